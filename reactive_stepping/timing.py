@@ -1,0 +1,50 @@
+"""Cycle-time statistics for diagnostics and benchmarks."""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import numpy as np
+
+
+def percentiles_us(samples_s: "np.ndarray | list[float]") -> dict[str, float]:
+    """p50/p99/max of durations given in seconds, returned in microseconds."""
+    arr = np.asarray(samples_s, dtype=float) * 1e6  # [s] -> [us]
+    if arr.size == 0:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan"), "n": 0}
+    return {
+        "p50": float(np.percentile(arr, 50)),
+        "p99": float(np.percentile(arr, 99)),
+        "max": float(arr.max()),
+        "n": int(arr.size),
+    }
+
+
+class CycleStats:
+    """Rolling window of cycle durations [s]."""
+
+    def __init__(self, window: int = 2000) -> None:
+        self._samples: deque[float] = deque(maxlen=window)
+        self._start: float | None = None
+
+    def start(self) -> None:
+        """Mark the beginning of a cycle."""
+        self._start = time.perf_counter()
+
+    def stop(self) -> float:
+        """Mark the end of a cycle; returns its duration [s]."""
+        if self._start is None:
+            return 0.0
+        dt = time.perf_counter() - self._start
+        self._samples.append(dt)
+        self._start = None
+        return dt
+
+    def add(self, duration_s: float) -> None:
+        """Record a duration measured elsewhere [s]."""
+        self._samples.append(duration_s)
+
+    def summary_us(self) -> dict[str, float]:
+        """p50/p99/max over the window [us]."""
+        return percentiles_us(list(self._samples))
