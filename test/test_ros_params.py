@@ -1,0 +1,51 @@
+"""ROS parameters declared from config dataclasses: descriptors and refused updates."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.parameter import Parameter  # noqa: E402
+
+from reactive_stepping.params import param  # noqa: E402
+from reactive_stepping.ros_params import ConfigParameters  # noqa: E402
+
+
+@dataclass(frozen=True)
+class _Limits:
+    forward: float = param(0.3, unit="m", description="reach forward", low=0.0, high=1.0)
+
+
+@dataclass(frozen=True)
+class _Cfg:
+    rate: float = param(200.0, unit="Hz", description="control rate", low=1.0, high=2000.0,
+                        dynamic=False)
+    threshold: float = param(0.02, unit="m", description="dead zone", low=0.0, high=0.5)
+    limits: _Limits = field(default_factory=_Limits)
+
+
+def test_declared_with_ranges_and_updates_validated(ros_env: dict[str, str]) -> None:
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    try:
+        node = rclpy.create_node("params_test", context=context)
+        seen: list[_Cfg] = []
+        bound = ConfigParameters(node, _Cfg(), on_change=seen.append)
+        desc = node.describe_parameter("limits.forward")
+        assert desc.floating_point_range[0].from_value == 0.0
+        assert desc.floating_point_range[0].to_value == 1.0
+        assert "[m]" in desc.description
+        assert node.describe_parameter("rate").read_only
+
+        ok = node.set_parameters([Parameter("threshold", value=0.05)])[0]
+        assert ok.successful and bound.config.threshold == 0.05 and seen[-1].threshold == 0.05
+
+        # Out of range: refused by the descriptor range or by our validation, with a reason.
+        bad = node.set_parameters([Parameter("limits.forward", value=2.0)])[0]
+        assert not bad.successful and bad.reason
+        assert bound.config.limits.forward == 0.3
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
