@@ -112,7 +112,8 @@ class RobotModel:
         joint_upper: Upper position limits [rad], (n_joints,).
         joint_velocity_limit: Velocity limits [rad/s], (n_joints,).
         q_half_sitting: Full configuration (nq,) of the half-sitting posture with
-            both soles on the ground plane z = 0, midway between the feet at x = y = 0.
+            both soles on the ground plane z = 0 and the base above the world
+            origin (as the MuJoCo bridge spawns the robot).
         sole_frame_id: Side -> pinocchio frame id of the sole.
         ankle_frame_id: Side -> pinocchio frame id of the ankle (F/T) link.
         torso_frame_id: Frame id of ``torso_2_link``.
@@ -149,6 +150,12 @@ class RobotModel:
         """Velocity size (free flyer included)."""
         return int(self.model.nv)
 
+    def frame_id(self, name: str) -> int:
+        """pinocchio frame id of ``name``; :class:`ModelError` if the model has none."""
+        if not self.model.existFrame(name):
+            raise ModelError(f"the model has no frame {name!r}", frame=name)
+        return int(self.model.getFrameId(name))
+
     def joint_index(self, name: str) -> int:
         """Index of joint ``name`` in joint vectors."""
         try:
@@ -175,7 +182,7 @@ class RobotModel:
             raise InvalidInputError(
                 "joint values", values.shape, f"expected {len(names)} values for {len(names)} names"
             )
-        out = (self.half_sitting_joints() if default is None else np.array(default, dtype=float))
+        out = self.half_sitting_joints() if default is None else np.array(default, dtype=float)
         for name, value in zip(names, values, strict=True):
             out[self.joint_index(name)] = value
         return out
@@ -196,7 +203,7 @@ class RobotModel:
 
     def clamp_joints(self, joint_q: np.ndarray) -> np.ndarray:
         """``joint_q`` clipped to the position limits."""
-        return np.clip(joint_q, self.joint_lower, self.joint_upper)
+        return np.minimum(np.maximum(joint_q, self.joint_lower), self.joint_upper)
 
 
 def load_talos(urdf_path: str | Path | None = None) -> RobotModel:
@@ -235,7 +242,7 @@ def load_talos(urdf_path: str | Path | None = None) -> RobotModel:
     pin.framesForwardKinematics(model, data, q)
     left = data.oMf[sole[Side.LEFT]].translation
     right = data.oMf[sole[Side.RIGHT]].translation
-    q[:3] -= np.array([(left[0] + right[0]) / 2, (left[1] + right[1]) / 2, left[2]])
+    q[2] -= (left[2] + right[2]) / 2.0  # soles on z = 0, base above the world origin
 
     lower = model.lowerPositionLimit[BASE_NQ:].copy()
     upper = model.upperPositionLimit[BASE_NQ:].copy()

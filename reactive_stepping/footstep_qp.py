@@ -1,0 +1,617 @@
+"""Footstep + ZMP-fluctuation QP of Section III.A (eqs. 25–36).
+
+The analytic planner of Section II always reaches the terminal COG condition by
+adding ZMP fluctuation P4 (eq. 24). Here the future foot placements ``u`` are
+decision variables too, so a push is absorbed by moving footsteps and only as
+much fluctuation as needed:
+
+    min  1/2 (u - u_ref)^T Q1 (u - u_ref) + 1/2 P4^T Q2 P4          eq. (31)
+    s.t. M s = N                                                    eqs. (30), (34), (35)
+         reach / no-crossing / swing-speed bounds on u, |fluctuation| <= limit
+
+Decision vector (both planes stacked, same section timing and omega, so the
+composition matrices are shared)::
+
+    s = [u_x (n_u), f_x (m), u_y (n_u), f_y (m)]
+
+where ``f_j = P4_j dT_j^4 / 16`` is the *ZMP fluctuation amplitude* of section j
+[m]: adding P4 with the section's boundary ZMP fixed (eq. 14) adds
+``P4 tau^2 (tau - dT)^2`` to the ZMP, whose peak is ``P4 dT^4 / 16``. This
+diagonal change of variables of eq. (33) makes Q2 and the admissible-fluctuation
+bounds physical (1/m^2 and m) and keeps the QP well conditioned when a section is
+short. :attr:`FootstepSolution.p4` gives the P4 coefficients back.
+
+Pass points (eq. 29): every ZMP pass point position is either fixed or
+``u_k + v_bar_j`` for one decision footstep k (``K`` of eq. 29 is the 0/1
+matrix of these dependencies). The terminal condition is the COG at rest over
+a point that may itself depend on a decision footstep (ERRATA, terminal
+condition): that dependence is moved into M, so
+
+    M = [B_p K - E K_T,  C_hat S]           E = [1, 0]^T              eq. (34)
+    N = X_T,fixed - A_hat X1 - B_p v_bar - B_i p_ini - B_v p_vel      eq. (35)
+
+Build the problem with :func:`build_footstep_qp`, solve it with
+:func:`solve_footstep_qp` (proxsuite dense, warm-started from the previous tick;
+closed form (32) first, the QP only when the closed form violates a bound) or
+:func:`solve_closed_form`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from proxsuite import proxqp
+
+from reactive_stepping.errors import ConfigError, InvalidInputError, SolverError
+from reactive_stepping.params import param
+from reactive_stepping.types import Side
+
+log = logging.getLogger(__name__)
+
+N_PLANES = 2  # x and y
+FLUCTUATION_PEAK = 1.0 / 16.0  # max of tau^2 (tau - dT)^2 / dT^4 over a section, at tau = dT/2
+BOUND_TOL = 1e-9  # [m] slack when checking whether a closed-form solution respects a bound
+INF = math.inf
+WARNING_PERIOD = 1.0  # [s] at most one QP-failure warning per period
+
+
+@dataclass(frozen=True)
+class FootstepQPConfig:
+    """Weights and limits of the footstep QP (eq. 31)."""
+
+    q1: float = param(
+        1.0, unit="1/m^2", low=1e-6, high=1e6,
+        description="Q1: weight on moving a footstep away from its reference (eq. 31)",
+    )
+    q2: float = param(
+        20.0, unit="1/m^2", low=1e-6, high=1e6,
+        description="Q2: weight on the ZMP fluctuation amplitude of each section (eq. 31)",
+    )
+    reach_forward: float = param(
+        0.40, unit="m", low=0.0, high=1.0,
+        description="largest forward step, in the previous foothold's frame",
+    )
+    reach_backward: float = param(
+        0.30, unit="m", low=0.0, high=1.0,
+        description="largest backward step, in the previous foothold's frame",
+    )
+    reach_outward: float = param(
+        0.20, unit="m", low=0.0, high=1.0,
+        description="largest lateral distance added to the nominal foot separation",
+    )
+    reach_inward: float = param(
+        0.10, unit="m", low=0.0, high=1.0,
+        description="largest lateral distance removed from the nominal foot separation",
+    )
+    min_foot_separation: float = param(
+        0.14, unit="m", low=0.0, high=1.0,
+        description="no leg crossing: smallest lateral distance between the feet (stance frame)",
+    )
+    max_fluctuation_x: float = param(
+        0.085, unit="m", low=0.0, high=0.5,
+        description="admissible ZMP fluctuation amplitude in x, single-support sections",
+    )
+    max_fluctuation_y: float = param(
+        0.05, unit="m", low=0.0, high=0.5,
+        description="admissible ZMP fluctuation amplitude in y, single-support sections",
+    )
+    max_fluctuation_double_x: float = param(
+        0.10, unit="m", low=0.0, high=0.5,
+        description="admissible ZMP fluctuation amplitude in x, double-support sections",
+    )
+    max_fluctuation_double_y: float = param(
+        0.10, unit="m", low=0.0, high=0.5,
+        description="admissible ZMP fluctuation amplitude in y, double-support sections",
+    )
+    eps_abs: float = param(
+        1e-9, low=1e-14, high=1e-3, description="proxsuite absolute tolerance",
+    )
+    max_iter: int = param(
+        200, low=1, high=100000, description="proxsuite iteration limit",
+    )
+
+    def check(self) -> None:
+        """Cross-field rules."""
+        if self.reach_forward + self.reach_backward <= 0.0:
+            raise ConfigError("footstep.reach_forward", self.reach_forward,
+                              "forward + backward reach must be > 0")
+
+
+@dataclass(frozen=True)
+class DecisionFootstep:
+    """A future foothold the QP may move.
+
+    Attributes:
+        side: Which foot lands there.
+        reference: (2,) [m] u_ref of eq. (31), world frame.
+        yaw: Sole yaw [rad] (not a decision variable).
+    """
+
+    side: Side
+    reference: np.ndarray
+    yaw: float
+
+
+@dataclass
+class FootstepQP:
+    """The QP of eq. (31) in proxsuite form.
+
+    min 1/2 s^T H s + g^T s  s.t.  A_eq s = b_eq,  l_in <= C_in s <= u_in,  lb <= s <= ub.
+
+    Attributes:
+        n_u: Decision footsteps per plane.
+        m: Sections (fluctuation variables per plane).
+        scale: (m,) f = P4 * scale (fluctuation amplitude per unit P4) [s^4].
+        M: (2, n_u + m) eq. (34), shared by both planes.
+        N: (2, 2) eq. (35), one column per plane.
+        Q: (n_u + m,) diagonal of eq. (36).
+        s_ref: (n,) eq. (33) stacked.
+    """
+
+    n_u: int
+    m: int
+    scale: np.ndarray
+    M: np.ndarray
+    N: np.ndarray
+    Q: np.ndarray
+    s_ref: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    A_eq: np.ndarray
+    b_eq: np.ndarray
+    C_in: np.ndarray
+    l_in: np.ndarray
+    u_in: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    footsteps: tuple[DecisionFootstep, ...] = ()
+    previous_foothold: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    previous_yaw: float = 0.0
+
+    @property
+    def n(self) -> int:
+        """Number of decision variables (both planes)."""
+        return N_PLANES * (self.n_u + self.m)
+
+    def plane_slice(self, plane: int) -> slice:
+        """Slice of plane 0 (x) or 1 (y) in s."""
+        k = self.n_u + self.m
+        return slice(plane * k, (plane + 1) * k)
+
+    def footsteps_of(self, s: np.ndarray) -> np.ndarray:
+        """(n_u, 2) foot placements [m] contained in s."""
+        k = self.n_u + self.m
+        return np.stack([s[: self.n_u], s[k : k + self.n_u]], axis=1)
+
+    def fluctuation_of(self, s: np.ndarray) -> np.ndarray:
+        """(m, 2) ZMP fluctuation amplitudes [m] contained in s."""
+        k = self.n_u + self.m
+        return np.stack([s[self.n_u : k], s[k + self.n_u :]], axis=1)
+
+    def violation(self, s: np.ndarray) -> float:
+        """Largest violation of the inequality bounds by s [m] (0 when feasible)."""
+        viol = 0.0
+        if self.C_in.shape[0]:
+            cs = self.C_in @ s
+            viol = max(viol, float(np.max(self.l_in - cs)), float(np.max(cs - self.u_in)))
+        viol = max(viol, float(np.max(self.lb - s)), float(np.max(s - self.ub)))
+        return max(viol, 0.0)
+
+
+@dataclass
+class FootstepSolution:
+    """Result of one footstep QP.
+
+    Attributes:
+        s: (n,) the decision vector (see module docstring).
+        footsteps: (n_u, 2) foot placements [m], world frame.
+        fluctuation: (m, 2) ZMP fluctuation amplitude per section and plane [m].
+        p4: (m, 2) the P4 coefficients of eq. (19) per plane [m/s^4].
+        status: "closed_form" (eq. 32, no bound active), "qp" (proxsuite), or
+            "fallback" (QP failed: clamped closed form).
+        iterations: proxsuite iterations (0 when not called).
+        equality_residual: max |M s - N| [m, m/s].
+    """
+
+    s: np.ndarray
+    footsteps: np.ndarray
+    fluctuation: np.ndarray
+    p4: np.ndarray
+    status: str
+    iterations: int = 0
+    equality_residual: float = 0.0
+
+
+class FootstepSolverState:
+    """Warm-start memory of :func:`solve_footstep_qp` across control ticks.
+
+    Holds the proxsuite dense QP object; it is re-created when the problem
+    dimensions change. WARM_START_WITH_PREVIOUS_RESULT is set only after the
+    first successful solve (setting it before the first solve segfaults).
+    """
+
+    def __init__(self, config: FootstepQPConfig | None = None) -> None:
+        self.config = config if config is not None else FootstepQPConfig()
+        self._qp: proxqp.dense.QP | None = None
+        self._dims: tuple[int, int, int] = (0, 0, 0)
+        self._warm = False
+        self.qp_solves = 0
+        self.fallbacks = 0
+        self.closed_form_solves = 0
+        self.last_status = "none"
+        self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
+
+    def reset(self) -> None:
+        """Forget the solver (next solve starts cold)."""
+        self._qp = None
+        self._dims = (0, 0, 0)
+        self._warm = False
+
+    def _prepare(self, qp: FootstepQP) -> proxqp.dense.QP:
+        dims = (qp.n, qp.A_eq.shape[0], qp.C_in.shape[0])
+        if self._qp is not None and dims == self._dims:
+            self._qp.update(
+                H=qp.H, g=qp.g, A=qp.A_eq, b=qp.b_eq, C=qp.C_in, l=qp.l_in, u=qp.u_in,
+                l_box=qp.lb, u_box=qp.ub, update_preconditioner=True,
+            )
+            return self._qp
+        solver = proxqp.dense.QP(dims[0], dims[1], dims[2], True, proxqp.dense.HessianType.Diagonal)
+        solver.settings.eps_abs = self.config.eps_abs
+        solver.settings.eps_rel = 0.0
+        solver.settings.max_iter = self.config.max_iter
+        solver.settings.verbose = False
+        solver.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+        solver.init(qp.H, qp.g, qp.A_eq, qp.b_eq, qp.C_in, qp.l_in, qp.u_in, qp.lb, qp.ub)
+        self._qp = solver
+        self._dims = dims
+        self._warm = False
+        return solver
+
+    def solve(self, qp: FootstepQP) -> tuple[np.ndarray | None, int, str]:
+        """Run proxsuite on ``qp``; returns (x or None, iterations, status text).
+
+        A warm-started solve that fails is retried once from a cold start (a warm
+        start far from the new optimum can end in a false infeasibility verdict).
+        """
+        warm = self._warm
+        x, iters, status = self._solve_once(qp)
+        if x is None and warm:
+            self.reset()
+            x, more, status = self._solve_once(qp)
+            iters += more
+        return x, iters, status
+
+    def _solve_once(self, qp: FootstepQP) -> tuple[np.ndarray | None, int, str]:
+        solver = self._prepare(qp)
+        solver.solve()
+        info = solver.results.info
+        ok = info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
+        x = np.array(solver.results.x)
+        if ok and np.all(np.isfinite(x)):
+            if not self._warm:
+                solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                self._warm = True
+            return x, int(info.iter), "solved"
+        # A failed solve leaves garbage to warm start from: start the next one cold.
+        self.reset()
+        return None, int(info.iter), str(info.status)
+
+    def multipliers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(y, z) of the last proxsuite solve (equality and [inequality; box] multipliers)."""
+        if self._qp is None:
+            raise SolverError("no QP solved yet")
+        return np.array(self._qp.results.y), np.array(self._qp.results.z)
+
+
+def _check_finite(name: str, value: np.ndarray) -> None:
+    if not np.all(np.isfinite(value)):
+        raise InvalidInputError(name, value, "must be finite")
+
+
+def build_footstep_qp(
+    *,
+    A_hat: np.ndarray,
+    B_hat: np.ndarray,
+    C_hat: np.ndarray,
+    durations: np.ndarray,
+    com_state: np.ndarray,
+    K: np.ndarray,
+    pass_offset: np.ndarray,
+    pass_velocity: np.ndarray,
+    terminal_weights: np.ndarray,
+    terminal_offset: np.ndarray,
+    terminal_velocity: np.ndarray,
+    footsteps: list[DecisionFootstep] | tuple[DecisionFootstep, ...],
+    previous_foothold: np.ndarray,
+    previous_yaw: float,
+    nominal_separation: float,
+    config: FootstepQPConfig,
+    swing_box: tuple[np.ndarray, np.ndarray] | None = None,
+    first_section_zmp: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    fluctuation_ref: np.ndarray | None = None,
+    fluctuation_limits: np.ndarray | None = None,
+) -> FootstepQP:
+    """Assemble eqs. (29)–(36) and the bounds of (31) for both planes.
+
+    Args:
+        A_hat: (2, 2) eq. (20).
+        B_hat: (2, 2(m+1)) eq. (21), columns [p_1, pdot_1, ..., p_{m+1}, pdot_{m+1}].
+        C_hat: (2, m) eq. (22).
+        durations: (m,) section durations dT_j [s].
+        com_state: (2, 2) initial COG state X(T1) (eqs. 37–38), column per plane:
+            [[x, y], [xdot, ydot]] [m, m/s].
+        K: (m+1, n_u) eq. (29): pass point j is ``K[j] @ u + pass_offset[j]`` (the final
+            point between two feet has weights 1/2, 1/2; fixed points have a zero row).
+        pass_offset: (m+1, 2) [m] v_bar (eqs. 25–26) plus every fixed contribution.
+        pass_velocity: (m+1, 2) [m/s] p_vel, ZMP velocities at the pass points.
+        terminal_weights: (n_u,) the terminal COG position is
+            ``terminal_weights @ u + terminal_offset`` (ERRATA: it moves with the last
+            foothold), its velocity ``terminal_velocity``.
+        terminal_offset: (2,) [m].
+        terminal_velocity: (2,) [m/s].
+        footsteps: The n_u decision footsteps in landing order.
+        previous_foothold: (2,) [m] the foothold the first decision footstep steps from
+            (the stance foot), world frame.
+        previous_yaw: Its yaw [rad].
+        nominal_separation: Nominal lateral distance between the feet [m].
+        config: Weights and limits.
+        swing_box: Optional ((2,), (2,)) [m] box reachable by the first decision footstep
+            (the current swing foot) in the remaining swing time (eq. 42).
+        first_section_zmp: Optional (G (r, 2), lo (r,), hi (r,)): rows
+            ``lo <= G @ (f_x1, f_y1) <= hi`` on the fluctuation of the current section,
+            e.g. the ZMP kept inside the stance foot at sample times (the caller
+            folds the fluctuation-free ZMP into lo and hi).
+        fluctuation_ref: Optional (m, 2) [m] reference fluctuation amplitudes (the
+            fluctuation part of s_ref, eq. 33; default 0). Passing the analytic plan's
+            own fluctuation (eq. 24) makes s_ref satisfy (30) when nothing disturbs
+            the plan, so the QP then changes nothing.
+        fluctuation_limits: Optional (m, 2) [m] admissible |amplitude| per section and
+            plane (default: ``config.max_fluctuation_x/y`` everywhere).
+
+    Returns:
+        The problem, ready for :func:`solve_footstep_qp` or :func:`solve_closed_form`.
+    """
+    m = C_hat.shape[1]
+    n_u = len(footsteps)
+    if K.shape != (m + 1, n_u):
+        raise InvalidInputError("K", K.shape, f"expected (m+1, n_u) = ({m + 1}, {n_u})")
+    if B_hat.shape != (2, 2 * (m + 1)):
+        raise InvalidInputError("B_hat", B_hat.shape, f"expected (2, {2 * (m + 1)})")
+    _check_finite("com_state", com_state)
+    k = n_u + m
+    B_pos = B_hat[:, 0::2]  # B_i and B_p columns (position of each pass point)
+    B_vel = B_hat[:, 1::2]  # B_v
+    scale = FLUCTUATION_PEAK * np.asarray(durations, dtype=float) ** 4  # f = P4 * scale
+
+    # eq. (34) with the terminal dependence moved into M (ERRATA)
+    M = np.empty((2, k))
+    M[:, :n_u] = B_pos @ K
+    M[0, :n_u] -= terminal_weights  # X_T depends on u: moved from N into M
+    M[:, n_u:] = C_hat / scale  # C_hat P4 = (C_hat / scale) f
+
+    # eq. (35): N, one column per plane
+    X_T = np.zeros((2, N_PLANES))
+    X_T[0] = terminal_offset
+    X_T[1] = terminal_velocity
+    N = X_T - A_hat @ com_state - B_pos @ pass_offset - B_vel @ pass_velocity
+    _check_finite("N", N)
+
+    # eq. (36): Q diagonal
+    Q = np.empty(k)
+    Q[:n_u] = config.q1
+    Q[n_u:] = config.q2
+    u_ref = np.array([f.reference for f in footsteps], dtype=float).reshape(n_u, N_PLANES)
+    s_ref = np.zeros(N_PLANES * k)
+    s_ref[:n_u] = u_ref[:, 0]
+    s_ref[k : k + n_u] = u_ref[:, 1]
+    if fluctuation_ref is not None:
+        s_ref[n_u:k] = fluctuation_ref[:, 0]
+        s_ref[k + n_u :] = fluctuation_ref[:, 1]
+    H = np.diag(np.concatenate([Q, Q]))
+    g = -np.concatenate([Q, Q]) * s_ref
+
+    A_eq = np.zeros((2 * N_PLANES, N_PLANES * k))
+    A_eq[:2, :k] = M
+    A_eq[2:, k:] = M
+    b_eq = np.concatenate([N[:, 0], N[:, 1]])
+
+    # Box bounds: swing-speed feasibility on the first footstep, admissible fluctuation.
+    lb = np.full(N_PLANES * k, -INF)
+    ub = np.full(N_PLANES * k, INF)
+    if fluctuation_limits is None:
+        ub[n_u:k] = config.max_fluctuation_x
+        ub[k + n_u :] = config.max_fluctuation_y
+    else:
+        ub[n_u:k] = fluctuation_limits[:, 0]
+        ub[k + n_u :] = fluctuation_limits[:, 1]
+    lb[n_u:k] = -ub[n_u:k]
+    lb[k + n_u :] = -ub[k + n_u :]
+    if swing_box is not None and n_u > 0:
+        lo, hi = swing_box
+        lb[0], ub[0] = lo[0], hi[0]
+        lb[k], ub[k] = lo[1], hi[1]
+
+    # Reach and no-crossing (general rows, they couple x and y through the yaw).
+    lateral_low = max(nominal_separation - config.reach_inward, config.min_foot_separation)
+    lateral_high = max(nominal_separation + config.reach_outward, lateral_low)
+    n_zmp = 0 if first_section_zmp is None else first_section_zmp[0].shape[0]
+    n_in = 2 * n_u + n_zmp
+    C_in = np.zeros((n_in, N_PLANES * k))
+    l_in = np.empty(n_in)
+    u_in = np.empty(n_in)
+    if first_section_zmp is not None:
+        G, lo_z, hi_z = first_section_zmp
+        C_in[2 * n_u :, n_u] = G[:, 0]
+        C_in[2 * n_u :, k + n_u] = G[:, 1]
+        l_in[2 * n_u :] = lo_z
+        u_in[2 * n_u :] = hi_z
+    prev_pos = np.asarray(previous_foothold, dtype=float)
+    prev_yaw = previous_yaw
+    for i, fs in enumerate(footsteps):
+        cy, sy = math.cos(prev_yaw), math.sin(prev_yaw)
+        sign = fs.side.lateral_sign
+        forward = (cy, sy)
+        lateral = (-sy * sign, cy * sign)  # outward direction for this foot
+        for r, (ax, ay), lo_r, hi_r in (
+            (2 * i, forward, -config.reach_backward, config.reach_forward),
+            (2 * i + 1, lateral, lateral_low, lateral_high),
+        ):
+            C_in[r, i] = ax
+            C_in[r, k + i] = ay
+            if i == 0:  # relative to the fixed stance foot
+                off = ax * prev_pos[0] + ay * prev_pos[1]
+            else:  # relative to the previous decision footstep
+                C_in[r, i - 1] = -ax
+                C_in[r, k + i - 1] = -ay
+                off = 0.0
+            l_in[r] = lo_r + off
+            u_in[r] = hi_r + off
+        prev_yaw = fs.yaw
+    return FootstepQP(
+        n_u=n_u, m=m, scale=scale, M=M, N=N, Q=Q, s_ref=s_ref, H=H, g=g,
+        A_eq=A_eq, b_eq=b_eq, C_in=C_in, l_in=l_in, u_in=u_in, lb=lb, ub=ub,
+        footsteps=tuple(footsteps), previous_foothold=prev_pos.copy(),
+        previous_yaw=previous_yaw,
+    )
+
+
+def _equality_ls(M: np.ndarray, Qinv: np.ndarray, s_ref: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """eq. (32) for one plane: s_ref - Q^-1 M^T (M Q^-1 M^T)^-1 (M s_ref - N)."""
+    MQ = M * Qinv  # M Q^-1 (Q diagonal)
+    lam = np.linalg.solve(MQ @ M.T, M @ s_ref - N)
+    return s_ref - MQ.T @ lam
+
+
+def _solution(qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0) -> FootstepSolution:
+    k = qp.n_u + qp.m
+    fluct = qp.fluctuation_of(s)
+    res = max(
+        float(np.max(np.abs(qp.M @ s[:k] - qp.N[:, 0]))),
+        float(np.max(np.abs(qp.M @ s[k:] - qp.N[:, 1]))),
+    )
+    return FootstepSolution(
+        s=s, footsteps=qp.footsteps_of(s), fluctuation=fluct,
+        p4=fluct / qp.scale[:, None], status=status, iterations=iterations,
+        equality_residual=res,
+    )
+
+
+def solve_closed_form(qp: FootstepQP) -> FootstepSolution:
+    """eq. (32) for both planes: the optimum of (31) when no bound is active.
+
+    Raises:
+        SolverError: when M Q^-1 M^T is singular or the result is not finite.
+    """
+    k = qp.n_u + qp.m
+    Qinv = 1.0 / qp.Q
+    try:
+        s = np.concatenate([
+            _equality_ls(qp.M, Qinv, qp.s_ref[:k], qp.N[:, 0]),
+            _equality_ls(qp.M, Qinv, qp.s_ref[k:], qp.N[:, 1]),
+        ])
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(f"eq. (32): M Q^-1 M^T is singular: {exc}") from exc
+    if not np.all(np.isfinite(s)):
+        raise SolverError("eq. (32) produced a non-finite solution")
+    return _solution(qp, s, "closed_form")
+
+
+def clamp_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> np.ndarray:
+    """Project foot placements, in landing order, into their reach regions and boxes.
+
+    Each footstep is clamped in the frame of the (already clamped) previous
+    foothold: forward in [-backward, forward], lateral in [low, high] (the rows of
+    ``C_in``), then into the swing box. Returns a new (n_u, 2) array.
+    """
+    out = np.array(footsteps, dtype=float).reshape(qp.n_u, N_PLANES)
+    k = qp.n_u + qp.m
+    prev = qp.previous_foothold
+    for i in range(qp.n_u):
+        rel = out[i] - prev
+        for r in (2 * i, 2 * i + 1):
+            axis = np.array([qp.C_in[r, i], qp.C_in[r, k + i]])
+            off = qp.l_in[r] - (axis @ prev if i == 0 else 0.0)
+            hi = qp.u_in[r] - (axis @ prev if i == 0 else 0.0)
+            proj = float(axis @ rel)
+            rel = rel + axis * (min(max(proj, off), hi) - proj)
+        out[i] = prev + rel
+        out[i, 0] = min(max(out[i, 0], qp.lb[i]), qp.ub[i])
+        out[i, 1] = min(max(out[i, 1], qp.lb[k + i]), qp.ub[k + i])
+        prev = out[i]
+    return out
+
+
+def solve_fixed_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> FootstepSolution:
+    """Footsteps given; the least-Q2 fluctuation that meets eq. (30) (unbounded).
+
+    Used by the fallback: the terminal condition still holds exactly; only the
+    fluctuation bound may be exceeded.
+    """
+    k = qp.n_u + qp.m
+    u = np.asarray(footsteps, dtype=float).reshape(qp.n_u, N_PLANES)
+    s = np.empty(qp.n)
+    Mf = qp.M[:, qp.n_u :]
+    Qinv = 1.0 / qp.Q[qp.n_u :]
+    for plane in range(N_PLANES):
+        rhs = qp.N[:, plane] - qp.M[:, : qp.n_u] @ u[:, plane]
+        f = _equality_ls(Mf, Qinv, np.zeros(qp.m), rhs)
+        s[plane * k : plane * k + qp.n_u] = u[:, plane]
+        s[plane * k + qp.n_u : (plane + 1) * k] = f
+    if not np.all(np.isfinite(s)):
+        raise SolverError("fixed-footstep fluctuation is not finite")
+    return _solution(qp, s, "fallback")
+
+
+def solve_footstep_qp(
+    qp: FootstepQP,
+    solver_state: FootstepSolverState,
+    *,
+    skip_qp_when_inactive: bool = True,
+) -> FootstepSolution:
+    """Solve eq. (31): closed form (32) when it respects every bound, else proxsuite.
+
+    Args:
+        qp: The problem from :func:`build_footstep_qp`.
+        solver_state: Warm-start memory and counters, kept across ticks.
+        skip_qp_when_inactive: When True (default, the hot path) and the closed form
+            violates no bound, it is the QP optimum and proxsuite is not called.
+
+    Returns:
+        The solution; status "closed_form", "qp" or "fallback". Never NaN: if the
+        QP fails, the closed form is clamped into the bounds and the fluctuation
+        re-solved so the terminal condition still holds (counted in
+        ``solver_state.fallbacks``).
+    """
+    closed: FootstepSolution | None
+    try:
+        closed = solve_closed_form(qp)
+    except SolverError:
+        closed = None
+    if skip_qp_when_inactive and closed is not None and qp.violation(closed.s) <= BOUND_TOL:
+        solver_state.closed_form_solves += 1
+        solver_state.last_status = "closed_form"
+        return closed
+    x, iters, status = solver_state.solve(qp)
+    solver_state.qp_solves += 1
+    if x is not None:
+        solver_state.last_status = "qp"
+        return _solution(qp, x, "qp", iters)
+    solver_state.fallbacks += 1
+    solver_state.last_status = f"fallback ({status})"
+    now = time.monotonic()
+    if now - solver_state.last_warning >= WARNING_PERIOD:
+        solver_state.last_warning = now
+        log.warning(
+            "footstep QP failed (%s); clamped closed form used (%d fallbacks so far)",
+            status, solver_state.fallbacks,
+        )
+    base = closed.footsteps if closed is not None else qp.footsteps_of(qp.s_ref)
+    try:
+        return solve_fixed_footsteps(qp, clamp_footsteps(qp, base))
+    except SolverError:
+        # Last resort: the reference itself (zero fluctuation); finite by construction.
+        return _solution(qp, qp.s_ref.copy(), "fallback")

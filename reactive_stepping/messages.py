@@ -1,0 +1,576 @@
+"""Conversions between the package's data types and ROS 2 messages (rclpy layer).
+
+This module is the only place where :mod:`reactive_stepping.reference` types
+meet ROS messages; ``planner_node``, ``stabilizer_node`` and the runners all go
+through it, so both ends of a topic agree on one layout. Every position is in
+the ``world`` frame (z up, x forward, y left); yaw is about world z and is
+carried as the quaternion ``(x, y, z, w) = (0, 0, sin(yaw/2), cos(yaw/2))``.
+
+``/reference`` — trajectory_msgs/MultiDOFJointTrajectory
+---------------------------------------------------------
+
+One message is one :class:`~reactive_stepping.reference.Reference`:
+``header.stamp`` = ``Reference.t`` (node clock, ns resolution),
+``header.frame_id`` = ``"world"``, exactly **one** point with
+``time_from_start = 0`` (the point applies at ``header.stamp``). Entries are
+looked up by name, never by position; ``transforms[i]``, ``velocities[i]``
+and ``accelerations[i]`` belong to ``joint_names[i]``:
+
+``com``
+    transform.translation = COG [m], rotation = identity;
+    velocity.linear = COG velocity [m/s]; acceleration.linear = COG acceleration [m/s²].
+``zmp``
+    transform.translation = reference ZMP [m], rotation = identity;
+    velocity.linear = ZMP velocity [m/s]; acceleration = 0.
+``left_foot``, ``right_foot``
+    transform.translation = sole origin [m], rotation = yaw quaternion;
+    velocity.linear = sole velocity [m/s], velocity.angular.z = yaw rate [rad/s];
+    acceleration.linear = sole acceleration [m/s²].
+``contact``
+    transform.translation = (left in contact 0/1, right in contact 0/1, phase progress 0..1),
+    rotation = identity;
+    velocity.linear = (phase_elapsed [s], phase_duration [s], support code: +1 left single
+    support, -1 right single support, 0 double support);
+    acceleration.linear.x = ``Reference.t`` [s] as float64 (exact; ``header.stamp`` is the
+    same time rounded to 1 ns), acceleration.linear.y/z = 0.
+``footstep_k``
+    transform.translation = landing sole origin [m], rotation = landing yaw quaternion;
+    velocity.linear = (t_land [s], side: +1 left / -1 right, step index); acceleration = 0.
+
+``k`` runs 0..N-1 over the planned landings. Phase progress is
+``phase_elapsed / phase_duration`` clipped to [0, 1] (0 when the duration is
+0); it is informational — the decoder reads the elapsed
+time and the duration. ``footstep_k`` are the planned landings ahead in the
+order they happen (``Reference.footsteps``); the same landings are on
+``/reference/footsteps``. :func:`reference_to_msg` then
+:func:`reference_from_msg` returns the same Reference: every float64 is
+carried unchanged; yaws pass through a quaternion and come back to within a
+few ulp (<= 1e-15 rad).
+
+Other conversions
+-----------------
+
+* ``/trunk_error`` — nav_msgs/Odometry (:func:`trunk_error_to_odometry`):
+  ``header.frame_id = "world"``, ``child_frame_id = "trunk"``,
+  ``header.stamp`` = measurement time, ``pose.pose.position`` = trunk
+  position error e = x_des − x_meas [m], ``twist.twist.linear`` = velocity
+  error ė [m/s] (sign convention of :mod:`reactive_stepping.reference`),
+  orientation identity, angular twist zero, covariances zero.
+* Footstep list ↔ nav_msgs/Path (:func:`path_from_footsteps`): one
+  PoseStamped per landing, ``header.stamp`` = landing time, pose = landing
+  sole pose. A Path has no side field: :func:`footsteps_from_path` takes the
+  side of the first landing and alternates (the planner always alternates).
+* :func:`markers_from_reference` — visualization_msgs/MarkerArray:
+  namespace ``footsteps`` (one foot-sized box per planned landing, left
+  green, right red), ``feet`` (the current foot references, translucent),
+  ``zmp`` (sphere), ``com`` (sphere) and ``com_ground`` (the COG projected
+  on the ground); the first marker is a DELETEALL so removed landings vanish.
+* :func:`diagnostic_array` — diagnostic_msgs/DiagnosticArray with one status
+  from a dict of key → value (numbers formatted, ints as integers);
+  :func:`diagnostic_values` reads one back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (
+    Point,
+    PointStamped,
+    Pose,
+    PoseStamped,
+    Quaternion,
+    Transform,
+    Twist,
+    Vector3,
+)
+from nav_msgs.msg import Odometry, Path
+from std_msgs.msg import ColorRGBA, Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
+from reactive_stepping.types import Side, Support
+
+WORLD_FRAME = "world"
+TRUNK_FRAME = "trunk"
+
+COM = "com"
+ZMP = "zmp"
+LEFT_FOOT = "left_foot"
+RIGHT_FOOT = "right_foot"
+CONTACT = "contact"
+FOOTSTEP_PREFIX = "footstep_"
+REQUIRED_ENTRIES = (COM, ZMP, LEFT_FOOT, RIGHT_FOOT, CONTACT)
+
+# Support codes carried in contact.velocities.linear.z.
+SUPPORT_CODE: dict[Support, float] = {Support.DOUBLE: 0.0, Support.LEFT: 1.0, Support.RIGHT: -1.0}
+_SUPPORT_FROM_CODE = {code: support for support, code in SUPPORT_CODE.items()}
+_SIDE_FROM_SIGN = {Side.LEFT.lateral_sign: Side.LEFT, Side.RIGHT.lateral_sign: Side.RIGHT}
+
+NS_PER_S = 1_000_000_000  # [ns/s]
+
+FOOTSTEP_MARKER_THICKNESS = 0.01  # [m] box height of a footstep marker
+POINT_MARKER_DIAMETER = 0.04  # [m] ZMP and COG spheres
+_LEFT_RGBA = (0.1, 0.8, 0.2, 0.8)
+_RIGHT_RGBA = (0.9, 0.2, 0.2, 0.8)
+_FEET_ALPHA = 0.3
+_ZMP_RGBA = (1.0, 0.8, 0.0, 1.0)
+_COM_RGBA = (0.1, 0.4, 1.0, 1.0)
+
+
+# --------------------------------------------------------------------------- time
+
+
+def time_from_seconds(t: float) -> Time:
+    """builtin_interfaces/Time of ``t`` [s], rounded to the nearest ns."""
+    if not math.isfinite(t):
+        raise InvalidInputError("time", t, "must be finite")
+    total_ns = round(t * NS_PER_S)
+    sec, nanosec = divmod(total_ns, NS_PER_S)
+    return Time(sec=int(sec), nanosec=int(nanosec))
+
+
+def seconds_from_time(stamp: Time) -> float:
+    """Seconds of a builtin_interfaces/Time (or Duration)."""
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+def header(t: float, frame_id: str = WORLD_FRAME) -> Header:
+    """A std_msgs/Header at ``t`` [s] in ``frame_id``."""
+    return Header(stamp=time_from_seconds(t), frame_id=frame_id)
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def vector3(values: Sequence[float] | np.ndarray) -> Vector3:
+    """geometry_msgs/Vector3 from a 3-vector."""
+    return Vector3(x=float(values[0]), y=float(values[1]), z=float(values[2]))
+
+
+def point(values: Sequence[float] | np.ndarray) -> Point:
+    """geometry_msgs/Point from a 3-vector [m]."""
+    return Point(x=float(values[0]), y=float(values[1]), z=float(values[2]))
+
+
+def array3(v: Vector3 | Point) -> np.ndarray:
+    """(3,) float array of a Vector3 or Point."""
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def quaternion_from_yaw(yaw: float) -> Quaternion:
+    """Rotation about world z by ``yaw`` [rad]."""
+    half = 0.5 * float(yaw)
+    return Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+
+
+def yaw_from_quaternion(q: Quaternion) -> float:
+    """Yaw [rad] of a quaternion (the z angle of its ZYX decomposition)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def pose(position: Sequence[float] | np.ndarray, yaw: float) -> Pose:
+    """geometry_msgs/Pose of a sole: position [m] and yaw [rad]."""
+    return Pose(position=point(position), orientation=quaternion_from_yaw(yaw))
+
+
+def point_stamped(position: Sequence[float] | np.ndarray, t: float) -> PointStamped:
+    """geometry_msgs/PointStamped in the world frame at ``t`` [s]."""
+    return PointStamped(header=header(t), point=point(position))
+
+
+def pose_stamped(position: Sequence[float] | np.ndarray, yaw: float, t: float) -> PoseStamped:
+    """geometry_msgs/PoseStamped of a sole in the world frame at ``t`` [s]."""
+    return PoseStamped(header=header(t), pose=pose(position, yaw))
+
+
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
+def _transform(translation: Sequence[float] | np.ndarray, yaw: float | None = None) -> Transform:
+    rotation = (
+        quaternion_from_yaw(yaw)
+        if yaw is not None
+        else Quaternion(x=_IDENTITY[0], y=_IDENTITY[1], z=_IDENTITY[2], w=_IDENTITY[3])
+    )
+    return Transform(translation=vector3(translation), rotation=rotation)
+
+
+def _twist(linear: Sequence[float] | np.ndarray, yaw_rate: float = 0.0) -> Twist:
+    return Twist(linear=vector3(linear), angular=Vector3(x=0.0, y=0.0, z=float(yaw_rate)))
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- /reference
+
+
+def reference_to_msg(reference: Reference) -> MultiDOFJointTrajectory:
+    """Encode a Reference as the ``/reference`` MultiDOFJointTrajectory (layout: module doc)."""
+    names: list[str] = []
+    transforms: list[Transform] = []
+    velocities: list[Twist] = []
+    accelerations: list[Twist] = []
+
+    def add(name: str, tf: Transform, vel: Twist, acc: Twist) -> None:
+        names.append(name)
+        transforms.append(tf)
+        velocities.append(vel)
+        accelerations.append(acc)
+
+    r = reference
+    add(COM, _transform(r.com_position), _twist(r.com_velocity), _twist(r.com_acceleration))
+    add(ZMP, _transform(r.zmp), _twist(r.zmp_velocity), _twist(_ZERO3))
+    for name, foot in ((LEFT_FOOT, r.left_foot), (RIGHT_FOOT, r.right_foot)):
+        add(
+            name,
+            _transform(foot.position, foot.yaw),
+            _twist(foot.velocity, foot.yaw_rate),
+            _twist(foot.acceleration),
+        )
+    progress = (
+        min(max(r.phase_elapsed / r.phase_duration, 0.0), 1.0) if r.phase_duration > 0.0 else 0.0
+    )
+    add(
+        CONTACT,
+        _transform((float(r.left_foot.in_contact), float(r.right_foot.in_contact), progress)),
+        _twist((r.phase_elapsed, r.phase_duration, SUPPORT_CODE[r.support])),
+        _twist((r.t, 0.0, 0.0)),
+    )
+    for k, step in enumerate(r.footsteps):
+        add(
+            f"{FOOTSTEP_PREFIX}{k}",
+            _transform(step.position, step.yaw),
+            _twist((step.t_land, step.side.lateral_sign, float(step.index))),
+            _twist(_ZERO3),
+        )
+    point_msg = MultiDOFJointTrajectoryPoint(
+        transforms=transforms,
+        velocities=velocities,
+        accelerations=accelerations,
+        time_from_start=Duration(sec=0, nanosec=0),
+    )
+    return MultiDOFJointTrajectory(
+        header=header(r.t) if math.isfinite(r.t) else Header(frame_id=WORLD_FRAME),
+        joint_names=names,
+        points=[point_msg],
+    )
+
+
+def _exact_int(value: float, what: str) -> int:
+    if not math.isfinite(value) or not float(value).is_integer():
+        raise InvalidInputError(what, value, "expected an integer value")
+    return int(value)
+
+
+def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
+    """Decode a ``/reference`` message.
+
+    Non-finite numbers are decoded as they are (check
+    :meth:`Reference.is_finite`); a message that does not follow the layout
+    raises :class:`InvalidInputError` naming the problem.
+    """
+    if msg.header.frame_id != WORLD_FRAME:
+        raise InvalidInputError(
+            "reference.header.frame_id", msg.header.frame_id, f"expected {WORLD_FRAME!r}"
+        )
+    if len(msg.points) != 1:
+        raise InvalidInputError("reference.points", len(msg.points), "expected exactly one point")
+    pt = msg.points[0]
+    n = len(msg.joint_names)
+    if not (len(pt.transforms) == len(pt.velocities) == len(pt.accelerations) == n):
+        raise InvalidInputError(
+            "reference.points[0]",
+            (n, len(pt.transforms), len(pt.velocities), len(pt.accelerations)),
+            "joint_names, transforms, velocities and accelerations must have the same length",
+        )
+    index = {name: i for i, name in enumerate(msg.joint_names)}
+    missing = [name for name in REQUIRED_ENTRIES if name not in index]
+    if missing:
+        raise InvalidInputError(
+            "reference.joint_names", list(msg.joint_names), f"missing {missing}"
+        )
+
+    def tf(name: str) -> Transform:
+        return pt.transforms[index[name]]
+
+    def vel(name: str) -> Twist:
+        return pt.velocities[index[name]]
+
+    def acc(name: str) -> Twist:
+        return pt.accelerations[index[name]]
+
+    contact_tf = array3(tf(CONTACT).translation)
+    contact_vel = array3(vel(CONTACT).linear)
+    code = float(contact_vel[2])
+    if code not in _SUPPORT_FROM_CODE:
+        raise InvalidInputError("reference.contact.support_code", code, "expected -1, 0 or +1")
+
+    def foot(name: str, in_contact: float) -> FootReference:
+        return FootReference(
+            position=array3(tf(name).translation),
+            yaw=yaw_from_quaternion(tf(name).rotation),
+            velocity=array3(vel(name).linear),
+            yaw_rate=float(vel(name).angular.z),
+            acceleration=array3(acc(name).linear),
+            in_contact=bool(in_contact >= 0.5),
+        )
+
+    footsteps: list[Footstep] = []
+    k = 0
+    while f"{FOOTSTEP_PREFIX}{k}" in index:
+        name = f"{FOOTSTEP_PREFIX}{k}"
+        t_land, sign, step_index = array3(vel(name).linear)
+        side = _SIDE_FROM_SIGN.get(float(sign))
+        if side is None:
+            raise InvalidInputError(f"reference.{name}.side", float(sign), "expected +1 or -1")
+        position = array3(tf(name).translation)
+        footsteps.append(
+            Footstep(
+                index=_exact_int(float(step_index), f"reference.{name}.index"),
+                side=side,
+                t_land=float(t_land),
+                position=(float(position[0]), float(position[1]), float(position[2])),
+                yaw=yaw_from_quaternion(tf(name).rotation),
+            )
+        )
+        k += 1
+    return Reference(
+        t=float(acc(CONTACT).linear.x),
+        com_position=array3(tf(COM).translation),
+        com_velocity=array3(vel(COM).linear),
+        com_acceleration=array3(acc(COM).linear),
+        zmp=array3(tf(ZMP).translation),
+        zmp_velocity=array3(vel(ZMP).linear),
+        left_foot=foot(LEFT_FOOT, float(contact_tf[0])),
+        right_foot=foot(RIGHT_FOOT, float(contact_tf[1])),
+        support=_SUPPORT_FROM_CODE[code],
+        phase_elapsed=float(contact_vel[0]),
+        phase_duration=float(contact_vel[1]),
+        footsteps=footsteps,
+    )
+
+
+def is_finite_reference(reference: Reference) -> bool:
+    """:meth:`Reference.is_finite` extended to the planned footsteps (positions, yaws, times)."""
+    if not reference.is_finite():
+        return False
+    return all(
+        math.isfinite(step.t_land)
+        and math.isfinite(step.yaw)
+        and all(map(math.isfinite, step.position))
+        for step in reference.footsteps
+    )
+
+
+def swing_foot_side(reference: Reference) -> Side | None:
+    """The foot in swing, or in double support the next one to swing; None if no step is planned."""
+    stance = reference.support.stance
+    if stance is not None:
+        return stance.other
+    if reference.footsteps:
+        return reference.footsteps[0].side
+    return None
+
+
+# --------------------------------------------------------------------------- /trunk_error
+
+
+def trunk_error_to_odometry(error: TrunkError) -> Odometry:
+    """``/trunk_error`` message of a TrunkError (layout: module doc)."""
+    msg = Odometry()
+    msg.header = header(error.stamp) if math.isfinite(error.stamp) else Header(frame_id=WORLD_FRAME)
+    msg.child_frame_id = TRUNK_FRAME
+    msg.pose.pose.position = point(error.position)
+    msg.pose.pose.orientation = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+    msg.twist.twist.linear = vector3(error.velocity)
+    return msg
+
+
+def trunk_error_from_odometry(msg: Odometry) -> TrunkError:
+    """TrunkError of a ``/trunk_error`` message; check :meth:`TrunkError.is_finite` after.
+
+    Raises:
+        InvalidInputError: the message is not in the world frame.
+    """
+    if msg.header.frame_id != WORLD_FRAME:
+        raise InvalidInputError(
+            "trunk_error.header.frame_id", msg.header.frame_id, f"expected {WORLD_FRAME!r}"
+        )
+    return TrunkError(
+        position=array3(msg.pose.pose.position),
+        velocity=array3(msg.twist.twist.linear),
+        stamp=seconds_from_time(msg.header.stamp),
+    )
+
+
+# --------------------------------------------------------------------------- footsteps
+
+
+def path_from_footsteps(footsteps: Iterable[Footstep], t: float) -> Path:
+    """nav_msgs/Path of landing poses; each pose is stamped with its landing time."""
+    poses = [
+        PoseStamped(header=header(step.t_land), pose=pose(step.position, step.yaw))
+        for step in footsteps
+    ]
+    return Path(header=header(t), poses=poses)
+
+
+def footsteps_from_path(path: Path, first_side: Side, first_index: int = 1) -> list[Footstep]:
+    """Footsteps of a Path written by :func:`path_from_footsteps`.
+
+    Args:
+        path: The message.
+        first_side: Side of the first landing; the following ones alternate.
+        first_index: Step index of the first landing.
+    """
+    out: list[Footstep] = []
+    side = first_side
+    for k, stamped in enumerate(path.poses):
+        p = stamped.pose.position
+        out.append(
+            Footstep(
+                index=first_index + k,
+                side=side,
+                t_land=seconds_from_time(stamped.header.stamp),
+                position=(float(p.x), float(p.y), float(p.z)),
+                yaw=yaw_from_quaternion(stamped.pose.orientation),
+            )
+        )
+        side = side.other
+    return out
+
+
+# --------------------------------------------------------------------------- markers
+
+
+def _color(rgba: tuple[float, float, float, float]) -> ColorRGBA:
+    return ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+
+
+def _box(
+    ns: str,
+    marker_id: int,
+    hdr: Header,
+    position: Sequence[float] | np.ndarray,
+    yaw: float,
+    foot_length: float,
+    foot_width: float,
+    rgba: tuple[float, float, float, float],
+) -> Marker:
+    m = Marker(header=hdr, ns=ns, id=marker_id, type=Marker.CUBE, action=Marker.ADD)
+    centre = np.asarray(position, dtype=float) + np.array([0.0, 0.0, FOOTSTEP_MARKER_THICKNESS / 2])
+    m.pose = pose(centre, yaw)
+    m.scale = Vector3(x=float(foot_length), y=float(foot_width), z=FOOTSTEP_MARKER_THICKNESS)
+    m.color = _color(rgba)
+    return m
+
+
+def _sphere(
+    ns: str, hdr: Header, position: Sequence[float] | np.ndarray, rgba: tuple[float, ...]
+) -> Marker:
+    m = Marker(header=hdr, ns=ns, id=0, type=Marker.SPHERE, action=Marker.ADD)
+    m.pose = pose(position, 0.0)
+    d = POINT_MARKER_DIAMETER
+    m.scale = Vector3(x=d, y=d, z=d)
+    m.color = _color((rgba[0], rgba[1], rgba[2], rgba[3]))
+    return m
+
+
+def markers_from_reference(
+    reference: Reference, foot_length: float, foot_width: float
+) -> MarkerArray:
+    """MarkerArray of the planned landings, current feet, ZMP and COG (namespaces: module doc).
+
+    Args:
+        reference: What to draw; stamped with ``reference.t``.
+        foot_length: Sole length along x [m].
+        foot_width: Sole width along y [m].
+    """
+    hdr = header(reference.t)
+    markers = [Marker(header=hdr, action=Marker.DELETEALL)]
+    side_rgba = {Side.LEFT: _LEFT_RGBA, Side.RIGHT: _RIGHT_RGBA}
+    for k, step in enumerate(reference.footsteps):
+        markers.append(
+            _box("footsteps", k, hdr, step.position, step.yaw, foot_length, foot_width,
+                 side_rgba[step.side])
+        )
+    for k, side in enumerate(Side):
+        foot = reference.foot(side)
+        r, g, b, _ = side_rgba[side]
+        markers.append(
+            _box("feet", k, hdr, foot.position, foot.yaw, foot_length, foot_width,
+                 (r, g, b, _FEET_ALPHA))
+        )
+    markers.append(_sphere("zmp", hdr, reference.zmp, _ZMP_RGBA))
+    markers.append(_sphere("com", hdr, reference.com_position, _COM_RGBA))
+    ground = np.array([reference.com_position[0], reference.com_position[1], reference.zmp[2]])
+    markers.append(_sphere("com_ground", hdr, ground, _COM_RGBA))
+    return MarkerArray(markers=markers)
+
+
+# --------------------------------------------------------------------------- diagnostics
+
+LEVELS: dict[str, bytes] = {
+    "ok": DiagnosticStatus.OK,
+    "warn": DiagnosticStatus.WARN,
+    "error": DiagnosticStatus.ERROR,
+    "stale": DiagnosticStatus.STALE,
+}
+
+
+def _format_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):.6g}"
+    return str(value)
+
+
+def diagnostic_array(
+    t: float,
+    name: str,
+    values: Mapping[str, Any],
+    *,
+    level: str = "ok",
+    message: str = "",
+    hardware_id: str = "",
+) -> DiagnosticArray:
+    """diagnostic_msgs/DiagnosticArray with one status built from ``values``.
+
+    Args:
+        t: Stamp [s].
+        name: Status name, e.g. ``"planner_node: planner"``.
+        values: Key -> value; floats are written with 6 significant digits.
+        level: ``"ok"``, ``"warn"``, ``"error"`` or ``"stale"``.
+        message: One-line summary.
+        hardware_id: Optional hardware id.
+    """
+    if level not in LEVELS:
+        raise InvalidInputError("level", level, f"expected one of {list(LEVELS)}")
+    status = DiagnosticStatus(
+        level=LEVELS[level],
+        name=name,
+        message=message,
+        hardware_id=hardware_id,
+        values=[KeyValue(key=str(k), value=_format_value(v)) for k, v in values.items()],
+    )
+    return DiagnosticArray(header=Header(stamp=time_from_seconds(t)), status=[status])
+
+
+def diagnostic_values(msg: DiagnosticArray, name: str) -> dict[str, str] | None:
+    """Key -> value of the status called ``name`` in ``msg``, or None if absent."""
+    for status in msg.status:
+        if status.name == name:
+            return {kv.key: kv.value for kv in status.values}
+    return None

@@ -1,0 +1,750 @@
+"""Sequential analytic COG/ZMP planning over N steps (paper Section II, Fig. 3).
+
+Every control tick the planner re-plans the next ``m = 2N+1`` sections from the
+current COG state: the first section is the remainder of the current phase, the
+following ones are the next phases of the :class:`~reactive_stepping.gait.Walk`.
+Both horizontal planes use the same section timing and omega, so one
+:class:`~reactive_stepping.lipm.Composition` serves x and y. A remainder shorter
+than ``min_section_duration`` is merged into the next section (the horizon still
+ends at the same phase), so a phase ending never produces a vanishing section,
+a huge P4 (eq. 24) or a jump. When fewer than two sections are left (end of the
+walk), a hold section (ZMP fixed at the final point) is appended so eq. (24)
+keeps two unknowns.
+
+API::
+
+    cfg = PlannerConfig()                       # gait: GaitConfig, p4_method, ...
+    walk = nominal_walk(cfg.gait, n_steps)
+    plan = plan_horizon(walk, walk.footsteps, t, com_x, com_y, zmp_x, zmp_y, cfg)
+    plan.x[j], plan.y[j]    # SectionTrajectory per section and plane
+    plan.p4_x, plan.p4_y    # P4_hat per plane
+    plan.composition        # A_hat, B_hat, C_hat, phi (shared by both planes)
+    plan.pass_points        # PassPoints: values, K, v_bar, footstep dependencies
+    plan.sample(t)          # PlanSample: COG pos/vel/acc, ZMP pos/vel at time t
+
+    planner = SequentialPlanner(walk, cfg)      # keeps the commanded trajectory
+    plan = planner.update(t, com_offset=...)    # eqs. (37)-(38) offset, optional footsteps
+
+    log = simulate_walk(cfg, n_steps, push=Push(...), dt=1e-3)   # what ``plan`` writes
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from reactive_stepping.errors import ConfigError, InvalidInputError
+from reactive_stepping.gait import GaitConfig, PhaseKind, Walk, nominal_walk
+from reactive_stepping.gait import initial_zmp as walk_initial_zmp
+from reactive_stepping.lipm import (
+    Composition,
+    Float2,
+    P4Method,
+    SectionTrajectory,
+    _reduced,
+    chain_states,
+    compose_durations,
+    hyperbolic_tails,
+    prepend_section,
+    solve_p4,
+)
+from reactive_stepping.params import param
+from reactive_stepping.reference import Footstep
+from reactive_stepping.types import Support
+
+_METHODS = {m.value: m for m in P4Method}
+HOLD = -1  # end_phase of an appended hold section (ZMP held at the final point)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Configuration of the sequential planner (``planner_node`` parameters)."""
+
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    p4_method: str = param(
+        "first_last", choices=("first_last", "all"),
+        description="ZMP fluctuation: first+last sections (eq. 24) or all (eq. 23)",
+    )
+    min_section_duration: float = param(
+        1e-6, unit="s", low=1e-9, high=0.1,
+        description="a remainder of the current phase shorter than this merges into the next",
+    )
+    min_fluctuation_duration: float = param(
+        0.08, unit="s", low=0.0, high=1.0,
+        description="shortest section that carries the ZMP fluctuation P4 of eq. (24); a "
+        "shorter first section keeps the quartic it is executing",
+    )
+    control_period: float = param(
+        1e-3, unit="s", low=1e-4, high=0.1, description="re-planning period (one control tick)"
+    )
+    terminal_com_offset: tuple[float, float] = param(
+        (0.0, 0.0), unit="m", low=-0.5, high=0.5,
+        description="terminal COG position relative to the last ZMP pass point",
+    )
+    terminal_com_velocity: tuple[float, float] = param(
+        (0.0, 0.0), unit="m/s", low=-2.0, high=2.0, description="terminal COG velocity"
+    )
+
+    def check(self) -> None:
+        """Cross-field rules."""
+        if self.min_fluctuation_duration > self.gait.settle_duration:
+            raise ConfigError(
+                "min_fluctuation_duration", self.min_fluctuation_duration,
+                f"must be <= gait.settle_duration = {self.gait.settle_duration} [s]",
+                self.gait.settle_duration,
+            )
+
+    @property
+    def method(self) -> P4Method:
+        """``p4_method`` as an enum."""
+        return _METHODS[self.p4_method]
+
+
+# ------------------------------------------------------------------ pass points
+
+
+class PassPoints:
+    """ZMP pass points p_1..p_{m+1} of a horizon and how they depend on footsteps.
+
+    For pass point j (0-based row, j = 0 is the current ZMP at T_1):
+    ``position[j] = sum_k K[j, k] u[free_steps[k]] + offset[j]`` where u are the
+    horizontal sole origins of the footsteps that have not landed yet (eq. 29 with
+    weights; rows of fixed points are zero and their offset is their value).
+
+    Attributes:
+        position: (m+1, 2) x, y [m].
+        velocity: (m+1, 2) [m/s] (ZMP velocities, p_vel).
+        footstep_index: per row, the latest future footstep it depends on, or -1.
+        free_steps: footstep indices of the columns of K.
+        K: (m+1, len(free_steps)).
+        offset: (m+1, 2) v_bar [m] (rotated sole offsets, eqs. 25–26).
+    """
+
+    __slots__ = ("__dict__", "_rows", "pos_xy", "vel_xy")
+
+    def __init__(
+        self,
+        pos_xy: list[Float2],
+        vel_xy: list[Float2],
+        rows: list[tuple[tuple[tuple[int, float], ...], Float2]],
+    ) -> None:
+        self.pos_xy = pos_xy
+        self.vel_xy = vel_xy
+        self._rows = rows  # (future weights, offset) per pass point
+
+    @cached_property
+    def free_steps(self) -> tuple[int, ...]:
+        """Indices of the future footsteps the pass points depend on (columns of K)."""
+        return tuple(sorted({k for w, _ in self._rows for k, _ in w}))
+
+    @cached_property
+    def footstep_index(self) -> tuple[int, ...]:
+        """Per pass point, the latest future footstep it depends on, or -1 when fixed."""
+        return tuple(max((k for k, _ in w), default=-1) for w, _ in self._rows)
+
+    @cached_property
+    def position(self) -> np.ndarray:
+        """(m+1, 2) [m]."""
+        return np.array(self.pos_xy)
+
+    @cached_property
+    def velocity(self) -> np.ndarray:
+        """(m+1, 2) [m/s]."""
+        return np.array(self.vel_xy)
+
+    @cached_property
+    def offset(self) -> np.ndarray:
+        """(m+1, 2) v_bar [m]."""
+        return np.array([off for _, off in self._rows])
+
+    @cached_property
+    def K(self) -> np.ndarray:
+        """(m+1, n_free) weights of the future footsteps."""
+        col = {k: c for c, k in enumerate(self.free_steps)}
+        out = np.zeros((len(self._rows), len(self.free_steps)))
+        for j, (weights, _) in enumerate(self._rows):
+            for k, w in weights:
+                out[j, col[k]] += w
+        return out
+
+
+# ------------------------------------------------------------------------- plan
+
+
+@dataclass(frozen=True)
+class PlanSample:
+    """The plan at one instant (world frame).
+
+    Attributes:
+        t: [s]. com_position, com_velocity, com_acceleration: (3,) [m, m/s, m/s^2].
+        zmp_position, zmp_velocity: (2,) [m, m/s].
+    """
+
+    t: float
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    com_acceleration: np.ndarray
+    zmp_position: np.ndarray
+    zmp_velocity: np.ndarray
+
+
+class HorizonPlan:
+    """One re-plan: m sections from ``t0`` in both planes.
+
+    Attributes:
+        t0: T_1 [s]. com_height: constant COG height [m]. omega: [1/s] (all sections).
+        durations: per section [s]. starts: T_1..T_m [s].
+        end_phases: per section, the walk phase whose end closes it (HOLD = -1).
+        merged: True when the remainder of the current phase was merged.
+        n_fixed: leading sections whose P4 was kept (too short to carry it).
+        p4_x, p4_y: P4_hat per plane [m/s^4].
+        p_hat_x, p_hat_y: 2(m+1) pass-point values [p_1, pdot_1, ...] (eq. 18).
+        com_x, com_y: COG states X(T_1) .. X(T_{m+1}) per plane.
+        com_end_x, com_end_y: terminal conditions X(T_{m+1}).
+        composition: eqs. (17)-(22), shared by x and y.
+        pass_points: :class:`PassPoints`.
+        x, y: SectionTrajectory per section (built on first access).
+    """
+
+    __slots__ = (
+        "_sx", "_sy", "com_end_x", "com_end_y", "com_height", "com_x", "com_y", "composition",
+        "durations", "end_phases", "merged", "n_fixed", "omega", "p4_x", "p4_y", "p_hat_x",
+        "p_hat_y", "pass_points", "starts", "t0",
+    )
+
+    def __init__(
+        self,
+        t0: float,
+        com_height: float,
+        omega: float,
+        durations: list[float],
+        starts: list[float],
+        end_phases: list[int],
+        merged: bool,
+        n_fixed: int,
+        p4_x: list[float],
+        p4_y: list[float],
+        p_hat_x: list[float],
+        p_hat_y: list[float],
+        com_x: list[Float2],
+        com_y: list[Float2],
+        com_end_x: Float2,
+        com_end_y: Float2,
+        composition: Composition,
+        pass_points: PassPoints,
+    ) -> None:
+        self.t0 = t0
+        self.com_height = com_height
+        self.omega = omega
+        self.durations = durations
+        self.starts = starts
+        self.end_phases = end_phases
+        self.merged = merged
+        self.n_fixed = n_fixed
+        self.p4_x = p4_x
+        self.p4_y = p4_y
+        self.p_hat_x = p_hat_x
+        self.p_hat_y = p_hat_y
+        self.com_x = com_x
+        self.com_y = com_y
+        self.com_end_x = com_end_x
+        self.com_end_y = com_end_y
+        self.composition = composition
+        self.pass_points = pass_points
+        self._sx: list[SectionTrajectory | None] = [None] * len(durations)
+        self._sy: list[SectionTrajectory | None] = [None] * len(durations)
+
+    @property
+    def m(self) -> int:
+        """Number of sections."""
+        return len(self.durations)
+
+    @property
+    def omegas(self) -> list[float]:
+        """omega per section [1/s]."""
+        return [self.omega] * len(self.durations)
+
+    @property
+    def t_end(self) -> float:
+        """T_{m+1} [s]."""
+        return self.starts[-1] + self.durations[-1]
+
+    def _section(self, j: int, plane: int) -> SectionTrajectory:
+        cache = self._sx if plane == 0 else self._sy
+        traj = cache[j]
+        if traj is None:
+            p_hat = self.p_hat_x if plane == 0 else self.p_hat_y
+            com = self.com_x if plane == 0 else self.com_y
+            p4 = self.p4_x if plane == 0 else self.p4_y
+            k = 2 * j
+            traj = SectionTrajectory.from_boundary(
+                self.durations[j], self.omega, com[j], (p_hat[k], p_hat[k + 1]),
+                (p_hat[k + 2], p_hat[k + 3]), p4[j],
+            )
+            cache[j] = traj
+        return traj
+
+    def section_x(self, j: int) -> SectionTrajectory:
+        """Section ``j`` (0-based) of the x plane."""
+        return self._section(j, 0)
+
+    def section_y(self, j: int) -> SectionTrajectory:
+        """Section ``j`` (0-based) of the y plane."""
+        return self._section(j, 1)
+
+    @property
+    def x(self) -> list[SectionTrajectory]:
+        """All sections of the x plane."""
+        return [self._section(j, 0) for j in range(len(self.durations))]
+
+    @property
+    def y(self) -> list[SectionTrajectory]:
+        """All sections of the y plane."""
+        return [self._section(j, 1) for j in range(len(self.durations))]
+
+    def locate(self, t: float) -> tuple[int, float]:
+        """(section, local time) of absolute time ``t``, clamped to the horizon."""
+        starts = self.starts
+        j = len(starts) - 1
+        while j > 0 and t < starts[j]:
+            j -= 1
+        tau = t - starts[j]
+        d = self.durations[j]
+        return j, (0.0 if tau < 0.0 else (d if tau > d else tau))
+
+    def com_zmp_xy(self, t: float) -> tuple[Float2, Float2, Float2, Float2]:
+        """((x, xd), (y, yd)) of the COG and ((px, pxd), (py, pyd)) of the ZMP at ``t``."""
+        j, tau = self.locate(t)
+        tx = self._section(j, 0)
+        ty = self._section(j, 1)
+        tails = hyperbolic_tails(self.omega * tau)
+        return (
+            tx.com_state_from_tails(tails),
+            ty.com_state_from_tails(tails),
+            tx.zmp_state(tau),
+            ty.zmp_state(tau),
+        )
+
+    def current_p4(self, t: float) -> Float2:
+        """(x, y) quartic coefficient of the ZMP executed at ``t``."""
+        j, _ = self.locate(t)
+        return (self.p4_x[j], self.p4_y[j])
+
+    def sample(self, t: float) -> PlanSample:
+        """COG position/velocity/acceleration and ZMP position/velocity at ``t``."""
+        cx, cy, zx, zy = self.com_zmp_xy(t)
+        w2 = self.omega * self.omega
+        return PlanSample(
+            t=t,
+            com_position=np.array([cx[0], cy[0], self.com_height]),
+            com_velocity=np.array([cx[1], cy[1], 0.0]),
+            com_acceleration=np.array([w2 * (cx[0] - zx[0]), w2 * (cy[0] - zy[0]), 0.0]),  # eq. (1)
+            zmp_position=np.array([zx[0], zy[0]]),
+            zmp_velocity=np.array([zx[1], zy[1]]),
+        )
+
+
+def _check_state(name: str, values: Float2) -> Float2:
+    if len(values) != 2:
+        raise InvalidInputError(name, values, "expected (position, velocity)")
+    a, b = values
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise InvalidInputError(name, values, "must be finite")
+    return (float(a), float(b))
+
+
+def horizon_last_phase(walk: Walk, phase_index: int) -> int:
+    """Index of the last phase of the horizon that starts in phase ``phase_index``.
+
+    The horizon ends with the N-th single support ahead, so its last section is
+    long (a terminal condition at the end of a 0.1 s double support would need a
+    huge P4 in eq. 24): from single support k it spans SS_k .. SS_{k+N}
+    (m = 2N+1 sections, as in the paper), from double support k DS_k .. SS_{k+N}
+    (m = 2N). Once SS_{k+N} would be the last step (or beyond), the horizon
+    runs to the end of the walk (settle phase).
+    """
+    phase = walk.phases[phase_index]
+    n_ahead = walk.config.n_steps_ahead
+    if phase.kind in (PhaseKind.FINAL, PhaseKind.SETTLE):
+        return len(walk.phases) - 1
+    k = phase.step  # SINGLE: the swinging step; INITIAL/DOUBLE: the last landed step
+    if k + n_ahead >= walk.n_steps:
+        return len(walk.phases) - 1
+    return 2 * (k + n_ahead) - 1  # phase index of SS_{k+N}
+
+
+def plan_horizon(
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    t: float,
+    com_x: Float2,
+    com_y: Float2,
+    zmp_x: Float2,
+    zmp_y: Float2,
+    cfg: PlannerConfig,
+    *,
+    terminal: tuple[Float2, Float2] | None = None,
+    current_p4: Float2 | None = None,
+    check: bool = True,
+) -> HorizonPlan:
+    """Plan the COG and ZMP of the next N steps from the current state (Fig. 3).
+
+    Args:
+        walk: Schedule (phase timing) of the walk.
+        footsteps: Footsteps to plan with (``walk.footsteps`` or modified ones,
+            same count and order; see :mod:`reactive_stepping.gait`).
+        t: Current time T_1 [s].
+        com_x, com_y: Current COG (position, velocity) per plane [m, m/s].
+        zmp_x, zmp_y: Current ZMP (position, velocity), pass point p_1 [m, m/s].
+        cfg: Planner configuration.
+        terminal: X(T_{m+1}) per plane; default: at rest over the last pass point
+            (plus ``cfg.terminal_com_offset`` / ``terminal_com_velocity``).
+        current_p4: (x, y) quartic coefficient of the ZMP being executed. A first
+            section shorter than ``cfg.min_fluctuation_duration`` keeps it (0 if
+            None) and the fluctuation of eq. (24) moves to the next long section:
+            a vanishing remainder has no authority over the COG, so solving P4 on
+            it would explode. With the executed quartic the re-plan reproduces the
+            previous plan exactly when nothing was disturbed.
+        check: Validate inputs (keep True unless they were just validated).
+
+    Raises:
+        InvalidInputError: non-finite time, states or footsteps.
+    """
+    if check:
+        if not math.isfinite(t):
+            raise InvalidInputError("t", t, "must be finite [s]")
+        com_x = _check_state("com_x", com_x)
+        com_y = _check_state("com_y", com_y)
+        zmp_x = _check_state("zmp_x", zmp_x)
+        zmp_y = _check_state("zmp_y", zmp_y)
+        if len(footsteps) != len(walk.footsteps):
+            walk.check_footsteps(footsteps)  # raises, naming the count
+    gait = walk.config
+    phases = walk.phases
+    n_phases = len(phases)
+    i = walk.phase_index_at(t)
+    omega = gait.omega  # constant COG height over flat ground: eq. (3) gives one omega
+    min_d = cfg.min_section_duration
+
+    # Sections: remainder of phase i, then the next phases up to the N-th single
+    # support ahead (eq. 17; m = 2N+1 from single support, 2N from double support).
+    durations: list[float] = []
+    end_phases: list[int] = []
+    first = max(phases[i].t_end - t, 0.0)
+    last_phase = horizon_last_phase(walk, i)
+    merged = False
+    k = i
+    if first < min_d:
+        merged = True
+        if i + 1 < n_phases:
+            k = i + 1
+            first += phases[k].duration
+        else:
+            k = HOLD  # end of the walk: the remainder merges into the hold section
+            first += gait.settle_duration
+    durations.append(first)
+    end_phases.append(k)
+    if k != HOLD:
+        for q in range(k + 1, last_phase + 1):
+            durations.append(phases[q].duration)
+            end_phases.append(q)
+    # The fluctuation (eq. 24) sits on the first section long enough to carry it and
+    # on the last one; append hold sections until there are two such sections.
+    min_f = cfg.min_fluctuation_duration
+    n_fixed = 0
+    while n_fixed < len(durations) and durations[n_fixed] < min_f:
+        n_fixed += 1
+    while len(durations) - n_fixed < 2:
+        durations.append(gait.settle_duration)
+        end_phases.append(HOLD)
+        if n_fixed == len(durations) - 1 and durations[n_fixed] < min_f:
+            n_fixed += 1
+    fixed_x: list[float] = [0.0] * n_fixed
+    fixed_y: list[float] = [0.0] * n_fixed
+    if n_fixed and current_p4 is not None and not merged:
+        fixed_x[0], fixed_y[0] = current_p4
+
+    # Pass points (eqs. 18, 25-29): current ZMP, then the end of every section.
+    specs = walk.end_specs
+    final_spec = specs[n_phases - 1]
+    pos_xy: list[Float2] = [(zmp_x[0], zmp_y[0])]
+    rows: list[tuple[tuple[tuple[int, float], ...], Float2]] = [((), (zmp_x[0], zmp_y[0]))]
+    p_hat_x: list[float] = [zmp_x[0], zmp_x[1]]
+    p_hat_y: list[float] = [zmp_y[0], zmp_y[1]]
+    for q in end_phases:
+        spec = final_spec if q == HOLD else specs[q]
+        ox, oy = spec.rotated_offset(footsteps)
+        px, py = ox, oy
+        future: list[tuple[int, float]] = []
+        for k, w in spec.weights:
+            pos = footsteps[k].position
+            px += w * pos[0]
+            py += w * pos[1]
+            if k >= 1 and i <= 2 * k - 1:  # footstep k has not landed yet
+                future.append((k, w))
+            else:
+                ox += w * pos[0]
+                oy += w * pos[1]
+        if check and not (math.isfinite(px) and math.isfinite(py)):
+            raise InvalidInputError("footsteps", [f.position for f in footsteps], "must be finite")
+        pos_xy.append((px, py))
+        rows.append((tuple(future), (ox, oy)))
+        p_hat_x += (px, 0.0)  # ZMP at rest at pass points
+        p_hat_y += (py, 0.0)
+    pass_points = PassPoints(pos_xy, [(zmp_x[1], zmp_y[1])] + [(0.0, 0.0)] * len(end_phases), rows)
+
+    if terminal is None:
+        ox, oy = cfg.terminal_com_offset
+        vx, vy = cfg.terminal_com_velocity
+        end_x: Float2 = (pos_xy[-1][0] + ox, vx)  # COG at rest over the last pass point
+        end_y: Float2 = (pos_xy[-1][1] + oy, vy)
+    else:
+        end_x = _check_state("terminal[0]", terminal[0])
+        end_y = _check_state("terminal[1]", terminal[1])
+
+    # eqs. (17)-(22): the sections after the first repeat from tick to tick (cached)
+    first_reduced = _reduced(durations[0], omega)
+    tail, tail_reduced = compose_durations(tuple(durations[1:]), omega)
+    comp = prepend_section(first_reduced, tail)
+    reduced = (first_reduced, *tail_reduced)
+    method = cfg.method
+    p4_x = solve_p4(comp, comp.residual(end_x, com_x, p_hat_x), method, fixed=fixed_x)  # (24)
+    p4_y = solve_p4(comp, comp.residual(end_y, com_y, p_hat_y), method, fixed=fixed_y)
+    starts = [t]
+    for d in durations[:-1]:
+        starts.append(starts[-1] + d)
+    return HorizonPlan(
+        t0=t,
+        com_height=gait.com_height,
+        omega=omega,
+        durations=durations,
+        starts=starts,
+        end_phases=end_phases,
+        merged=merged,
+        n_fixed=n_fixed,
+        p4_x=p4_x,
+        p4_y=p4_y,
+        p_hat_x=p_hat_x,
+        p_hat_y=p_hat_y,
+        com_x=chain_states(reduced, com_x, p_hat_x, p4_x),
+        com_y=chain_states(reduced, com_y, p_hat_y, p4_y),
+        com_end_x=end_x,
+        com_end_y=end_y,
+        composition=comp,
+        pass_points=pass_points,
+    )
+
+
+# ------------------------------------------------------------- sequential planner
+
+
+class SequentialPlanner:
+    """Re-plans every tick from the commanded COG state (Fig. 3, eqs. 37–38).
+
+    The initial state of each re-plan is the previous plan's COG at ``t``
+    (x_cmd) plus an optional compensation x_cmp; the current ZMP (position and
+    velocity) is the previous plan's, so the ZMP stays continuous.
+    """
+
+    def __init__(
+        self,
+        walk: Walk,
+        cfg: PlannerConfig,
+        com_start: tuple[Float2, Float2] | None = None,
+        zmp_start: tuple[Float2, Float2] | None = None,
+    ) -> None:
+        self.walk = walk
+        self.cfg = cfg
+        zx, zy = walk_initial_zmp(walk)
+        self._com = com_start if com_start is not None else ((zx, 0.0), (zy, 0.0))
+        self._zmp = zmp_start if zmp_start is not None else ((zx, 0.0), (zy, 0.0))
+        self.footsteps: tuple[Footstep, ...] = walk.footsteps
+        self.plan: HorizonPlan | None = None
+
+    def commanded(self, t: float) -> tuple[Float2, Float2, Float2, Float2]:
+        """x_cmd: COG (x, y) and ZMP (x, y) states of the last plan at ``t``."""
+        if self.plan is None:
+            return self._com[0], self._com[1], self._zmp[0], self._zmp[1]
+        return self.plan.com_zmp_xy(t)
+
+    def update(
+        self,
+        t: float,
+        com_offset: tuple[Float2, Float2] | None = None,
+        footsteps: Sequence[Footstep] | None = None,
+    ) -> HorizonPlan:
+        """Re-plan at ``t`` from x_cmd (+ ``com_offset`` = x_cmp per plane, eqs. 37–38)."""
+        cx, cy, zx, zy = self.commanded(t)
+        if com_offset is not None:
+            (dx, dvx), (dy, dvy) = com_offset
+            cx = (cx[0] + dx, cx[1] + dvx)  # eq. (37)/(38)
+            cy = (cy[0] + dy, cy[1] + dvy)
+        if footsteps is not None:
+            self.footsteps = tuple(footsteps)
+        self.plan = plan_horizon(
+            self.walk, self.footsteps, t, cx, cy, zx, zy, self.cfg, current_p4=self.current_p4(t)
+        )
+        return self.plan
+
+    def current_p4(self, t: float) -> Float2 | None:
+        """(x, y) quartic coefficient of the ZMP the last plan executes at ``t``."""
+        if self.plan is None:
+            return None
+        return self.plan.current_p4(t)
+
+
+# ------------------------------------------------------------------- simulation
+
+
+@dataclass(frozen=True)
+class Push:
+    """A COG velocity offset (vx, vy) [m/s] applied once at time ``t`` [s]."""
+
+    velocity: Float2
+    t: float
+
+
+@dataclass
+class PlanLog:
+    """What the planner commanded along a walk, sampled every ``dt``.
+
+    Attributes:
+        t: (n,) [s]. com: (n, 3) [m]. com_velocity: (n, 3) [m/s].
+        com_acceleration: (n, 3) [m/s^2]. zmp: (n, 2) [m]. zmp_velocity: (n, 2).
+        support: per sample. footsteps: as executed. walk: the schedule.
+        omega: [1/s]. max_abs_p4: largest |P4| over all re-plans [m/s^4].
+        n_replans: number of re-plans.
+    """
+
+    t: np.ndarray
+    com: np.ndarray
+    com_velocity: np.ndarray
+    com_acceleration: np.ndarray
+    zmp: np.ndarray
+    zmp_velocity: np.ndarray
+    support: list[Support]
+    footsteps: tuple[Footstep, ...]
+    walk: Walk
+    omega: float
+    max_abs_p4: float
+    n_replans: int
+
+
+ReplanFn = Callable[[SequentialPlanner, float, "tuple[Float2, Float2] | None"], HorizonPlan]
+
+
+def nominal_replan(
+    planner: SequentialPlanner, t: float, com_offset: tuple[Float2, Float2] | None
+) -> HorizonPlan:
+    """The default tick: re-plan with the planned footsteps (no footstep adaptation)."""
+    return planner.update(t, com_offset)
+
+
+def simulate_walk(
+    cfg: PlannerConfig,
+    n_steps: int,
+    push: Push | None = None,
+    dt: float = 1e-3,
+    *,
+    replan: ReplanFn = nominal_replan,
+    walk: Walk | None = None,
+) -> PlanLog:
+    """Re-plan every control tick along a nominal walk and sample the commands every ``dt``.
+
+    Args:
+        cfg: Planner configuration (``cfg.control_period`` is the tick).
+        n_steps: Landings of the walk (>= 1).
+        push: Optional COG velocity offset applied at the first tick at or after
+            ``push.t`` (as the compensation of eqs. 37–38 would).
+        dt: Output sampling period [s].
+        replan: One tick of planning; the reactive stepper plugs in here.
+        walk: Schedule and footsteps (default: :func:`nominal_walk`).
+
+    Returns:
+        The log until the end of the walk (COG at rest over the final point).
+    """
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise InvalidInputError("dt", dt, "must be a finite period > 0 [s]")
+    if push is not None:
+        _check_state("push.velocity", push.velocity)
+        if not math.isfinite(push.t):
+            raise InvalidInputError("push.t", push.t, "must be finite [s]")
+    if walk is None:
+        walk = nominal_walk(cfg.gait, n_steps)
+    planner = SequentialPlanner(walk, cfg)
+    tick = cfg.control_period
+    t_end = walk.t_end
+    n_samples = int(math.floor(t_end / dt + 1e-9)) + 1
+    sample_t = [i * dt for i in range(n_samples)]
+    if t_end - sample_t[-1] > 1e-9:
+        sample_t.append(t_end)
+    rows: list[tuple[float, ...]] = []
+    support: list[Support] = []
+    pushed = push is None
+    max_p4 = 0.0
+    n_replans = 0
+    s = 0
+    k = 0
+    while s < len(sample_t):
+        t_tick = k * tick
+        offset = None
+        if not pushed and push is not None and t_tick >= push.t - 1e-12:
+            offset = ((0.0, push.velocity[0]), (0.0, push.velocity[1]))
+            pushed = True
+        if t_tick < t_end or planner.plan is None:
+            plan = replan(planner, t_tick, offset)
+            n_replans += 1
+            max_p4 = max(max_p4, max(map(abs, plan.p4_x)), max(map(abs, plan.p4_y)))
+        else:
+            plan = planner.plan  # past the end: keep the last plan
+        t_next = (k + 1) * tick
+        while s < len(sample_t) and (sample_t[s] < t_next - 1e-12 or t_tick >= t_end):
+            ts = sample_t[s]
+            cx, cy, zx, zy = plan.com_zmp_xy(ts)
+            w2 = plan.omega * plan.omega
+            rows.append(
+                (ts, cx[0], cy[0], cx[1], cy[1], w2 * (cx[0] - zx[0]), w2 * (cy[0] - zy[0]),
+                 zx[0], zy[0], zx[1], zy[1])
+            )
+            support.append(walk.support_at(ts))
+            s += 1
+        k += 1
+    arr = np.array(rows)
+    n = len(rows)
+    height = np.full(n, cfg.gait.com_height)
+    zeros = np.zeros(n)
+    return PlanLog(
+        t=arr[:, 0],
+        com=np.column_stack([arr[:, 1], arr[:, 2], height]),
+        com_velocity=np.column_stack([arr[:, 3], arr[:, 4], zeros]),
+        com_acceleration=np.column_stack([arr[:, 5], arr[:, 6], zeros]),
+        zmp=arr[:, 7:9].copy(),
+        zmp_velocity=arr[:, 9:11].copy(),
+        support=support,
+        footsteps=planner.footsteps,
+        walk=walk,
+        omega=cfg.gait.omega,
+        max_abs_p4=max_p4,
+        n_replans=n_replans,
+    )
+
+
+__all__ = [
+    "HOLD",
+    "HorizonPlan",
+    "PassPoints",
+    "PhaseKind",
+    "PlanLog",
+    "PlanSample",
+    "PlannerConfig",
+    "Push",
+    "ReplanFn",
+    "SequentialPlanner",
+    "nominal_replan",
+    "plan_horizon",
+    "simulate_walk",
+]

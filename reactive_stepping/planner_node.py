@@ -1,0 +1,563 @@
+"""``planner_node``: the reactive stepping planner as a ROS 2 node.
+
+``ros2 run reactive_stepping planner_node [--ros-args --params-file planner.yaml]``
+
+Every control period (``control_rate``, node clock, so ``use_sim_time`` and a
+lockstep ``/clock`` drive it) the node re-plans with
+:class:`reactive_stepping.stepper.ReactiveStepper` from the latest trunk error
+(the paper's x̃^cmp, eqs. 37–38) and publishes:
+
+* ``/reference`` (trajectory_msgs/MultiDOFJointTrajectory): the bundle the
+  stabilizer consumes (layout: :mod:`reactive_stepping.messages`);
+* ``/reference/com``, ``/reference/zmp`` (geometry_msgs/PointStamped): COG
+  and ZMP references [m];
+* ``/reference/footsteps`` (nav_msgs/Path): planned landing poses, each
+  stamped with its landing time;
+* ``/reference/swing_foot`` (geometry_msgs/PoseStamped): the swing foot's
+  reference (in double support the foot that swings next; not published
+  while standing with no step planned);
+* ``/planner/markers`` (visualization_msgs/MarkerArray): footsteps, feet,
+  ZMP and COG, every ``markers_period``;
+* ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): every
+  ``diagnostics_period``; cycle and update times p50/p99, QP statistics,
+  input counters;
+
+and subscribes ``/trunk_error`` (nav_msgs/Odometry, world frame,
+``pose.pose.position`` = position error, ``twist.twist.linear`` = velocity
+error, desired − measured). A trunk error is used once, by the first tick
+after it arrives. Messages that are not in the world frame, non-finite, or
+older than ``trunk_error_timeout`` (by their stamp, on the node clock) are
+dropped and counted; without a fresh error the plan continues unchanged (the
+stepper is updated with ``None``). A planned reference that is not finite is
+never published: it is counted and skipped, and the stabilizer keeps the
+last one.
+
+Parameters (``planner_node: ros__parameters:``): the node's own
+:class:`PlannerNodeConfig` (top-level keys and ``initial.*``) plus the
+sections of :class:`~reactive_stepping.stepper.StepperConfig`, declared with
+descriptors (description with unit, range) by
+:class:`~reactive_stepping.ros_params.ConfigParameters`. They come, by
+increasing priority, from the dataclass defaults, the package's
+``config/planner.yaml`` (only when no ``--params-file`` is given), the
+``--params-file`` files in order, then ``-p name:=value``. All of it is
+validated before the node starts: a malformed file, an unknown key or a bad
+value stops the node with a message naming the key (exit status 2). At run
+time, dynamic parameters (weights, thresholds, limits, the staleness timeout)
+are validated again and a bad value is refused with the reason.
+
+Initial stance (``initial.*``): Talos half-sitting, as computed with
+pinocchio from ``talos_reduced_box.urdf`` and the SRDF posture — soles at
+(0, ±0.085, 0) m, yaw 0 (``gait.step_width`` = 0.17 m), COG over the middle of
+the feet at ``gait.com_height`` (0.87 m; pinocchio gives (5.7, 1.4, 876.7) mm
+for the half-sitting COG: the stabilizer absorbs the difference through the
+trunk error).
+
+Times: the planner runs on ``t - t_start`` (t_start = node time of the first
+tick) so its polynomials never see epoch-sized times; the published stamps,
+``Reference.t`` and landing times are node-clock times again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from reactive_stepping import messages
+from reactive_stepping.errors import ConfigError, InvalidInputError, ReactiveSteppingError
+from reactive_stepping.params import (
+    config_from_mapping,
+    flatten_config,
+    load_node_params,
+    param,
+    param_specs,
+)
+from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.resources import config_path
+from reactive_stepping.ros_params import ConfigParameters
+from reactive_stepping.stepper import ReactiveStepper, StepperConfig
+from reactive_stepping.timing import CycleStats
+
+NODE_NAME = "planner_node"
+DEFAULT_CONFIG = "planner.yaml"
+EXIT_CONFIG_ERROR = 2  # process exit status when the configuration is refused
+QUEUE_DEPTH = 10  # messages kept per topic
+DIAGNOSTIC_NAME = f"{NODE_NAME}: planner"
+
+# Talos half-sitting (see the module docstring).
+HALF_SITTING_FOOT_Y = 0.085  # [m] lateral sole offset
+TALOS_SOLE_LENGTH = 0.21  # [m] (reactive_stepping.robot_model.SOLE_LENGTH)
+TALOS_SOLE_WIDTH = 0.13  # [m] (reactive_stepping.robot_model.SOLE_WIDTH)
+
+
+@dataclass(frozen=True)
+class InitialStanceConfig:
+    """Where the robot stands when the node starts (world frame)."""
+
+    com_xy: tuple[float, float] = param(
+        (0.0, 0.0), unit="m", description="initial COG x, y (its height is gait.com_height "
+        "above the mean sole height)", low=-100.0, high=100.0, dynamic=False,
+    )
+    left_foot_position: tuple[float, float, float] = param(
+        (0.0, HALF_SITTING_FOOT_Y, 0.0), unit="m", description="initial left sole position",
+        low=-100.0, high=100.0, dynamic=False,
+    )
+    left_foot_yaw: float = param(
+        0.0, unit="rad", description="initial left sole yaw", low=-math.pi, high=math.pi,
+        dynamic=False,
+    )
+    right_foot_position: tuple[float, float, float] = param(
+        (0.0, -HALF_SITTING_FOOT_Y, 0.0), unit="m", description="initial right sole position",
+        low=-100.0, high=100.0, dynamic=False,
+    )
+    right_foot_yaw: float = param(
+        0.0, unit="rad", description="initial right sole yaw", low=-math.pi, high=math.pi,
+        dynamic=False,
+    )
+
+    def check(self) -> None:
+        """The left sole is on the left of the right sole."""
+        lateral = self.left_foot_position[1] - self.right_foot_position[1]
+        if lateral <= 0.0:
+            raise ConfigError(
+                "initial.left_foot_position", self.left_foot_position,
+                "the left sole must be to the left (+y) of the right sole",
+                self.right_foot_position,
+            )
+
+
+@dataclass(frozen=True)
+class PlannerNodeConfig:
+    """Node-level parameters of ``planner_node`` (the planner's own are in StepperConfig)."""
+
+    control_rate: float = param(
+        200.0, unit="Hz", description="re-planning and /reference publishing rate",
+        low=1.0, high=2000.0, dynamic=False,
+    )
+    trunk_error_timeout: float = param(
+        0.05, unit="s", description="trunk errors older than this (by stamp) are dropped",
+        low=1e-3, high=10.0,
+    )
+    diagnostics_period: float = param(
+        1.0, unit="s", description="period of /diagnostics", low=0.05, high=60.0, dynamic=False,
+    )
+    markers_period: float = param(
+        0.05, unit="s", description="period of /planner/markers (0: every control tick)",
+        low=0.0, high=60.0, dynamic=False,
+    )
+    log_throttle: float = param(
+        1.0, unit="s", description="minimum interval between two repeated warnings",
+        low=0.0, high=60.0,
+    )
+    foot_length: float = param(
+        TALOS_SOLE_LENGTH, unit="m", description="sole length drawn in /planner/markers",
+        low=0.01, high=1.0,
+    )
+    foot_width: float = param(
+        TALOS_SOLE_WIDTH, unit="m", description="sole width drawn in /planner/markers",
+        low=0.01, high=1.0,
+    )
+    initial: InitialStanceConfig = field(default_factory=InitialStanceConfig)
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+_IGNORED_KEYS = ("use_sim_time",)  # ROS's own parameters that may sit in the file
+
+
+def ros_args_files_and_overrides(argv: Sequence[str]) -> tuple[list[Path], dict[str, Any]]:
+    """``--params-file`` paths and ``-p name:=value`` overrides of a command line.
+
+    Only what follows ``--ros-args`` (up to ``--``) is read, as rcl does;
+    values are parsed as YAML, like rcl parses them.
+    """
+    files: list[Path] = []
+    overrides: dict[str, Any] = {}
+    in_ros_args = False
+    it: Iterator[str] = iter(argv)
+    for token in it:
+        if token == "--ros-args":
+            in_ros_args = True
+        elif token == "--":
+            in_ros_args = False
+        elif in_ros_args and token == "--params-file":
+            files.append(Path(next(it, "")))
+        elif in_ros_args and token in ("-p", "--param"):
+            assignment = next(it, "")
+            name, sep, raw = assignment.partition(":=")
+            if not sep:
+                raise ConfigError(assignment, None, "expected -p name:=value")
+            name = name.split(":", 1)[-1] if name.startswith(NODE_NAME + ":") else name
+            try:
+                overrides[name] = yaml.safe_load(raw)
+            except yaml.YAMLError as exc:
+                raise ConfigError(name, raw, f"malformed value: {exc}") from exc
+    return files, overrides
+
+
+def load_planner_config(
+    files: Sequence[Path], overrides: Mapping[str, Any] | None = None
+) -> tuple[PlannerNodeConfig, StepperConfig, dict[str, Any]]:
+    """Validated node and stepper configs from parameter files and overrides.
+
+    Args:
+        files: ROS 2 parameter YAML files, applied in order; the package's
+            ``config/planner.yaml`` when empty.
+        overrides: ``-p`` values, applied last.
+
+    Returns:
+        The two configs and every given key with its validated (typed) value.
+
+    Raises:
+        ConfigError: malformed file, unknown key or bad value (the message names the key).
+    """
+    paths = list(files) or [config_path(DEFAULT_CONFIG)]
+    raw: dict[str, Any] = {}
+    for path in paths:
+        if not path.is_file():
+            raise ConfigError(str(path), None, "parameter file not found")
+        raw.update(load_node_params(path, NODE_NAME))
+    raw.update(overrides or {})
+    for key in _IGNORED_KEYS:
+        raw.pop(key, None)
+    node_keys = {s.name for s in param_specs(PlannerNodeConfig)}
+    stepper_keys = {s.name for s in param_specs(StepperConfig)}
+    clash = node_keys & stepper_keys
+    if clash:
+        raise ConfigError(sorted(clash)[0], None, "declared by both the node and the stepper")
+    for key, value in raw.items():
+        if key not in node_keys and key not in stepper_keys:
+            raise ConfigError(key, value, f"unknown parameter of {NODE_NAME}")
+    node_cfg = config_from_mapping(
+        PlannerNodeConfig, {k: v for k, v in raw.items() if k in node_keys}
+    )
+    stepper_cfg = config_from_mapping(
+        StepperConfig, {k: v for k, v in raw.items() if k in stepper_keys}
+    )
+    typed = {**flatten_config(node_cfg), **flatten_config(stepper_cfg)}
+    return node_cfg, stepper_cfg, {k: typed[k] for k in raw}
+
+
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+# --------------------------------------------------------------------------- node
+
+
+@dataclass
+class InputCounters:
+    """What happened to the ``/trunk_error`` messages and to the planned references."""
+
+    trunk_errors_received: int = 0
+    trunk_errors_used: int = 0
+    dropped_nonfinite: int = 0
+    dropped_stale: int = 0
+    dropped_invalid: int = 0
+    ticks: int = 0
+    references_published: int = 0
+    nonfinite_references_skipped: int = 0
+    planner_errors: int = 0
+
+    @property
+    def dropped_inputs(self) -> int:
+        """All dropped trunk errors."""
+        return self.dropped_nonfinite + self.dropped_stale + self.dropped_invalid
+
+
+class PlannerNode(Node):
+    """The planner node (see the module docstring).
+
+    Args:
+        node_config: Validated node-level config.
+        stepper_config: Validated planner config.
+        typed_overrides: Values given in parameter files / ``-p``, already
+            validated and typed; they replace rcl's raw copies so that e.g.
+            ``q1: 1`` in YAML is accepted for a double parameter.
+    """
+
+    def __init__(
+        self,
+        node_config: PlannerNodeConfig,
+        stepper_config: StepperConfig,
+        typed_overrides: Mapping[str, Any] | None = None,
+    ) -> None:
+        overrides = [Parameter(k, value=_ros_value(v)) for k, v in (typed_overrides or {}).items()]
+        super().__init__(NODE_NAME, parameter_overrides=overrides)
+        self._node_params = ConfigParameters(self, node_config, on_change=self._on_node_config)
+        self._stepper_params = ConfigParameters(
+            self, stepper_config, on_change=self._on_stepper_config
+        )
+        self.config: PlannerNodeConfig = self._node_params.config
+        self._stepper = ReactiveStepper(self._stepper_params.config)
+        self._started = False
+        self._t_start = 0.0  # [s] node time of the first tick, the planner's t = 0
+        self._pending_error: TrunkError | None = None
+        self._last_reference: Reference | None = None
+        self.counters = InputCounters()
+        self._reported = InputCounters()  # counters at the previous diagnostics message
+        self._reported_fallbacks = 0
+        self._cycle = CycleStats()
+        self._update = CycleStats()
+        self._last_markers_t = -math.inf
+
+        qos = QoSProfile(depth=QUEUE_DEPTH)
+        self._pub_reference = self.create_publisher(MultiDOFJointTrajectory, "/reference", qos)
+        self._pub_com = self.create_publisher(PointStamped, "/reference/com", qos)
+        self._pub_zmp = self.create_publisher(PointStamped, "/reference/zmp", qos)
+        self._pub_footsteps = self.create_publisher(PathMsg, "/reference/footsteps", qos)
+        self._pub_swing = self.create_publisher(PoseStamped, "/reference/swing_foot", qos)
+        self._pub_markers = self.create_publisher(MarkerArray, "/planner/markers", qos)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.create_subscription(Odometry, "/trunk_error", self._on_trunk_error, qos)
+
+        period = 1.0 / self.config.control_rate  # [s]
+        self._timer = self.create_timer(period, self._on_tick)  # node clock
+        self._diag_timer = self.create_timer(self.config.diagnostics_period, self._on_diagnostics)
+        self.get_logger().info(
+            f"planning at {self.config.control_rate:g} Hz; "
+            f"trunk errors older than {self.config.trunk_error_timeout:g} s are dropped"
+        )
+
+    # -- parameters ----------------------------------------------------------------
+
+    def _on_node_config(self, cfg: PlannerNodeConfig) -> None:
+        self.config = cfg
+
+    def _on_stepper_config(self, cfg: StepperConfig) -> None:
+        self._stepper.set_config(cfg)
+        self.get_logger().info("planner parameters updated")
+
+    # -- helpers ---------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9  # [ns] -> [s]
+
+    def _warn(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=self.config.log_throttle)
+
+    # -- input -----------------------------------------------------------------------
+
+    def _on_trunk_error(self, msg: Odometry) -> None:
+        self.counters.trunk_errors_received += 1
+        try:
+            error = messages.trunk_error_from_odometry(msg)
+        except InvalidInputError as exc:
+            self.counters.dropped_invalid += 1
+            self._warn(f"/trunk_error dropped: {exc}")
+            return
+        if not error.is_finite():
+            self.counters.dropped_nonfinite += 1
+            self._warn(
+                f"/trunk_error dropped: non-finite value (position {error.position.tolist()}, "
+                f"velocity {error.velocity.tolist()}); {self.counters.dropped_nonfinite} so far"
+            )
+            return
+        age = self._now() - error.stamp  # [s]
+        if abs(age) > self.config.trunk_error_timeout:
+            self.counters.dropped_stale += 1
+            self._warn(
+                f"/trunk_error dropped: stamp {error.stamp:.3f} s is {age:+.3f} s from now "
+                f"(trunk_error_timeout = {self.config.trunk_error_timeout:g} s)"
+            )
+            return
+        self._pending_error = error
+
+    def _take_trunk_error(self, t: float) -> TrunkError | None:
+        """The fresh trunk error received since the previous tick, if any (used once)."""
+        error, self._pending_error = self._pending_error, None
+        if error is None:
+            return None
+        if t - error.stamp > self.config.trunk_error_timeout:
+            self.counters.dropped_stale += 1
+            return None
+        self.counters.trunk_errors_used += 1
+        return error
+
+    # -- control tick ----------------------------------------------------------------
+
+    def _reset(self, t: float) -> None:
+        init = self.config.initial
+        gait = self._stepper_params.config.gait
+        sole_z = 0.5 * (init.left_foot_position[2] + init.right_foot_position[2])  # [m]
+        com_in_world = np.array([init.com_xy[0], init.com_xy[1], sole_z + gait.com_height])
+        self._t_start = t
+        self._stepper.reset(
+            0.0,
+            com_in_world,
+            left_foot=(np.array(init.left_foot_position), init.left_foot_yaw),
+            right_foot=(np.array(init.right_foot_position), init.right_foot_yaw),
+        )
+        self._started = True
+
+    def _to_node_time(self, reference: Reference) -> Reference:
+        """The stepper's reference with its times shifted from plan time to node time."""
+        t0 = self._t_start
+        return dataclasses.replace(
+            reference,
+            t=reference.t + t0,
+            footsteps=[dataclasses.replace(s, t_land=s.t_land + t0) for s in reference.footsteps],
+        )
+
+    def _on_tick(self) -> None:
+        self._cycle.start()
+        t = self._now()
+        self.counters.ticks += 1
+        if not self._started:
+            self._reset(t)
+        error = self._take_trunk_error(t)
+        if error is not None:
+            error = dataclasses.replace(error, stamp=error.stamp - self._t_start)
+        self._update.start()
+        try:
+            planned = self._stepper.update(t - self._t_start, error)
+        except ReactiveSteppingError as exc:
+            self._update.stop()
+            self.counters.planner_errors += 1
+            self._warn(f"planner update failed at t = {t:.3f} s, keeping the last plan: {exc}")
+            self._cycle.stop()
+            return
+        self._update.stop()
+        reference = self._to_node_time(planned)
+        if not messages.is_finite_reference(reference):
+            self.counters.nonfinite_references_skipped += 1
+            self._warn(f"non-finite reference at t = {t:.3f} s not published")
+            self._cycle.stop()
+            return
+        self._publish(reference)
+        self._last_reference = reference
+        self._cycle.stop()
+
+    def _publish(self, reference: Reference) -> None:
+        t = reference.t
+        self._pub_reference.publish(messages.reference_to_msg(reference))
+        self._pub_com.publish(messages.point_stamped(reference.com_position, t))
+        self._pub_zmp.publish(messages.point_stamped(reference.zmp, t))
+        self._pub_footsteps.publish(messages.path_from_footsteps(reference.footsteps, t))
+        swing = messages.swing_foot_side(reference)
+        if swing is not None:
+            foot = reference.foot(swing)
+            self._pub_swing.publish(messages.pose_stamped(foot.position, foot.yaw, t))
+        if t - self._last_markers_t >= self.config.markers_period:
+            self._pub_markers.publish(
+                messages.markers_from_reference(
+                    reference, self.config.foot_length, self.config.foot_width
+                )
+            )
+            self._last_markers_t = t
+        self.counters.references_published += 1
+
+    # -- diagnostics -----------------------------------------------------------------
+
+    def stats_values(self) -> dict[str, Any]:
+        """Key -> value of the stepper's statistics (``stats`` dataclass or mapping)."""
+        stats = self._stepper.stats
+        if dataclasses.is_dataclass(stats) and not isinstance(stats, type):
+            return dataclasses.asdict(stats)
+        if isinstance(stats, Mapping):
+            return dict(stats)
+        return {}
+
+    def _on_diagnostics(self) -> None:
+        cycle = self._cycle.summary_us()
+        update = self._update.summary_us()
+        c = self.counters
+        values: dict[str, Any] = {}
+        if cycle["n"] > 0:
+            values.update(
+                cycle_time_p50_us=cycle["p50"],
+                cycle_time_p99_us=cycle["p99"],
+                cycle_time_max_us=cycle["max"],
+                update_time_p50_us=update["p50"],
+                update_time_p99_us=update["p99"],
+            )
+        values |= {
+            "control_rate_hz": self.config.control_rate,
+            **{f.name: getattr(c, f.name) for f in dataclasses.fields(c)},
+            "dropped_inputs": c.dropped_inputs,
+        }
+        stats = self.stats_values()
+        values.update(stats)
+        # Never publish a NaN, not even in diagnostics: undefined statistics are left out.
+        values = {
+            k: v for k, v in values.items()
+            if not (isinstance(v, (float, np.floating)) and not math.isfinite(v))
+        }
+        if self._last_reference is not None:
+            values["support"] = self._last_reference.support.value
+            values["planned_footsteps"] = len(self._last_reference.footsteps)
+        fallbacks = int(stats.get("qp_fallbacks", 0))
+        r = self._reported
+        problems = []
+        level = "ok"
+        if c.dropped_inputs > r.dropped_inputs:
+            problems.append(f"{c.dropped_inputs - r.dropped_inputs} trunk errors dropped")
+            level = "warn"
+        if fallbacks > self._reported_fallbacks:
+            problems.append(f"{fallbacks - self._reported_fallbacks} QP fallbacks")
+            level = "warn"
+        errors = c.planner_errors + c.nonfinite_references_skipped
+        if errors > r.planner_errors + r.nonfinite_references_skipped:
+            problems.append("planner errors or non-finite references")
+            level = "error"
+        if c.references_published == 0:
+            problems.append("no reference published yet")
+            level = "error" if level == "error" else "warn"
+        self._reported = dataclasses.replace(c)
+        self._reported_fallbacks = fallbacks
+        self._pub_diagnostics.publish(
+            messages.diagnostic_array(
+                self._now(), DIAGNOSTIC_NAME, values, level=level,
+                message="; ".join(problems) if problems else "planning",
+            )
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``planner_node``."""
+    argv = list(sys.argv if args is None else args)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    try:
+        files, overrides = ros_args_files_and_overrides(argv)
+        node_cfg, stepper_cfg, typed = load_planner_config(files, overrides)
+    except ConfigError as exc:
+        logger.fatal(f"invalid configuration, not starting: {exc}")
+        return EXIT_CONFIG_ERROR
+    rclpy.init(args=argv)
+    node: PlannerNode | None = None
+    try:
+        node = PlannerNode(node_cfg, stepper_cfg, typed)
+        rclpy.spin(node)
+    except ConfigError as exc:
+        logger.fatal(f"invalid configuration, not starting: {exc}")
+        return EXIT_CONFIG_ERROR
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

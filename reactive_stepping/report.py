@@ -1,0 +1,319 @@
+"""Plots and a markdown summary from a recorded run (``reactive-stepping report``).
+
+Reads an MCAP file written by the recorder (rosbag2 layout, CDR) with the
+``mcap`` reader and the ``mcap_ros2`` decoder; no rclpy needed. The series
+that are plotted are also saved to ``series.npz`` in the output folder, so what
+a figure shows can be checked against the recording.
+
+Figures (PNG):
+
+* ``xy_plane.png`` — the x–y plane: executed foot polygons, planned and
+  modified footsteps, ZMP and COG paths (the paper's Fig. 2/8 view);
+* ``com_zmp_time.png`` — COG and ZMP against time, per axis, reference and
+  measured;
+* ``trunk_error.png`` — the trunk error (desired − measured) with the
+  dead-zone thresholds of eq. (38);
+* ``swing_foot.png`` — swing-foot position and velocity (Fig. 6 view);
+* ``cycle_time.png`` — histogram of the planner's cycle time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections import defaultdict
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reactive_stepping.errors import InvalidInputError
+
+# Topic names (contracts of the nodes).
+TOPIC_REF_COM = "/reference/com"
+TOPIC_REF_ZMP = "/reference/zmp"
+TOPIC_FOOTSTEPS = "/reference/footsteps"
+TOPIC_SWING = "/reference/swing_foot"
+TOPIC_MEAS_COM = "/stabilizer/com"
+TOPIC_MEAS_ZMP = "/stabilizer/zmp"
+TOPIC_TRUNK_ERROR = "/trunk_error"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_GROUND_TRUTH = "/sim/ground_truth"
+TOPIC_CYCLE_TIME = "/planner/cycle_time"
+
+SOLE_LENGTH = 0.21  # [m] Talos box sole (x)
+SOLE_WIDTH = 0.13  # [m] Talos box sole (y)
+
+FIGURES = ("xy_plane.png", "com_zmp_time.png", "trunk_error.png", "swing_foot.png",
+           "cycle_time.png")
+
+
+def _stamp(header: Any) -> float:
+    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
+
+
+def _yaw(q: Any) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def iter_decoded(path: Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, Any, int]]:
+    """(topic, decoded message, log time [ns]) in log-time order."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, msg in reader.iter_decoded_messages(
+            topics=list(topics) if topics is not None else None, log_time_order=True
+        ):
+            yield channel.topic, msg, message.log_time
+
+
+@dataclass
+class RunSeries:
+    """Time series extracted from one recording; arrays are (n, k) with t in column 0."""
+
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    footstep_plans: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    thresholds: dict[str, float] = field(default_factory=dict)
+
+    def get(self, key: str) -> np.ndarray:
+        """Series ``key`` or an empty (0, 4) array."""
+        return self.arrays.get(key, np.zeros((0, 4)))
+
+
+def extract_series(path: str | Path) -> RunSeries:
+    """Read the series the report plots from an MCAP recording."""
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidInputError("mcap", str(path), "no such file")
+    rows: dict[str, list[list[float]]] = defaultdict(list)
+    out = RunSeries()
+    point_topics = {
+        TOPIC_REF_COM: "ref_com", TOPIC_REF_ZMP: "ref_zmp",
+        TOPIC_MEAS_COM: "meas_com", TOPIC_MEAS_ZMP: "meas_zmp",
+    }
+    for topic, msg, log_ns in iter_decoded(path):
+        if topic in point_topics:
+            p = msg.point
+            rows[point_topics[topic]].append([_stamp(msg.header), p.x, p.y, p.z])
+        elif topic == TOPIC_TRUNK_ERROR:
+            p, v = msg.pose.pose.position, msg.twist.twist.linear
+            rows["trunk_error"].append([_stamp(msg.header), p.x, p.y, p.z, v.x, v.y, v.z])
+        elif topic == TOPIC_SWING:
+            p = msg.pose.position
+            rows["swing"].append([_stamp(msg.header), p.x, p.y, p.z, _yaw(msg.pose.orientation)])
+        elif topic == TOPIC_GROUND_TRUTH:
+            p = msg.pose.pose.position
+            rows["base"].append([_stamp(msg.header), p.x, p.y, p.z])
+        elif topic == TOPIC_CYCLE_TIME:
+            rows["cycle_time"].append([1e-9 * log_ns, float(msg.data)])  # std_msgs/Float64 [us]
+        elif topic == TOPIC_FOOTSTEPS:
+            poses = np.array(
+                [[_stamp(ps.header), ps.pose.position.x, ps.pose.position.y,
+                  _yaw(ps.pose.orientation)] for ps in msg.poses]
+            ).reshape(-1, 4)
+            if not out.footstep_plans or not np.array_equal(out.footstep_plans[-1][1], poses):
+                out.footstep_plans.append((_stamp(msg.header), poses))
+        elif topic == TOPIC_DIAGNOSTICS:
+            for status in msg.status:
+                for kv in status.values:
+                    if kv.key.startswith("threshold."):
+                        with contextlib.suppress(ValueError):
+                            out.thresholds[kv.key] = float(kv.value)
+    for key, r in rows.items():
+        out.arrays[key] = np.asarray(r, dtype=float)
+    if "swing" in out.arrays and len(out.arrays["swing"]) > 2:
+        s = out.arrays["swing"]
+        vel = np.gradient(s[:, 1:4], s[:, 0], axis=0)
+        out.arrays["swing_velocity"] = np.column_stack([s[:, 0], vel])
+    return out
+
+
+def _foot_polygon(x: float, y: float, yaw: float) -> np.ndarray:
+    hx, hy = SOLE_LENGTH / 2.0, SOLE_WIDTH / 2.0
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return corners @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+
+
+def final_footsteps(series: RunSeries) -> dict[float, np.ndarray]:
+    """Landing time [s] -> last planned (x, y, yaw) of that step: what was executed."""
+    last: dict[float, np.ndarray] = {}
+    for _t, poses in series.footstep_plans:
+        for row in poses:
+            last[round(float(row[0]), 3)] = row[1:]
+    return last
+
+
+def first_footsteps(series: RunSeries) -> dict[float, np.ndarray]:
+    """Landing time [s] -> first planned (x, y, yaw) of that step."""
+    first: dict[float, np.ndarray] = {}
+    for _t, poses in series.footstep_plans:
+        for row in poses:
+            first.setdefault(round(float(row[0]), 3), row[1:])
+    return first
+
+
+def write_report(
+    path: str | Path, out_dir: str | Path, compare: str | Path | None = None
+) -> dict[str, Any]:
+    """Write the PNG figures, ``series.npz`` and ``summary.md``; returns what was written.
+
+    Args:
+        path: The run's MCAP file.
+        out_dir: Output folder (created).
+        compare: Optional second recording (e.g. reactive off) overlaid on the plots.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    series = extract_series(path)
+    other = extract_series(compare) if compare is not None else None
+    label = Path(path).stem
+    other_label = Path(compare).stem if compare is not None else ""
+
+    # x–y plane.
+    fig, ax = plt.subplots(figsize=(7, 6))
+    planned, executed = first_footsteps(series), final_footsteps(series)
+    for key, (x, y, yaw) in executed.items():
+        poly = _foot_polygon(x, y, yaw)
+        ax.plot(poly[:, 0], poly[:, 1], "k-", lw=1.2)
+        if key in planned and np.linalg.norm(planned[key][:2] - executed[key][:2]) > 1e-3:
+            pp = _foot_polygon(*planned[key])
+            ax.plot(pp[:, 0], pp[:, 1], "k:", lw=1.0)
+            ax.annotate("", xy=(x, y), xytext=(planned[key][0], planned[key][1]),
+                        arrowprops={"arrowstyle": "->", "color": "tab:red"})
+    for key, style, name in (("ref_zmp", "tab:red", "ZMP ref"), ("meas_zmp", "tab:orange", "ZMP"),
+                             ("ref_com", "tab:blue", "COG ref"), ("meas_com", "tab:cyan", "COG")):
+        a = series.get(key)
+        if len(a):
+            ax.plot(a[:, 1], a[:, 2], color=style, lw=1.0, label=f"{name} ({label})")
+    if other is not None:
+        for key, name in (("ref_com", "COG ref"), ("meas_com", "COG")):
+            a = other.get(key)
+            if len(a):
+                ax.plot(a[:, 1], a[:, 2], "--", lw=1.0, label=f"{name} ({other_label})")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=7)
+    ax.set_title("x–y plane: footsteps (dotted: as first planned), ZMP and COG")
+    fig.tight_layout()
+    fig.savefig(out / "xy_plane.png", dpi=110)
+    plt.close(fig)
+
+    # COG and ZMP against time.
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for i, axis in enumerate("xy"):
+        ax = axes[i]
+        for key, name in (("ref_com", "COG ref"), ("meas_com", "COG"), ("ref_zmp", "ZMP ref"),
+                          ("meas_zmp", "ZMP")):
+            a = series.get(key)
+            if len(a):
+                ax.plot(a[:, 0], a[:, 1 + i], lw=1.0, label=name)
+        if other is not None:
+            a = other.get("meas_com")
+            if len(a):
+                ax.plot(a[:, 0], a[:, 1 + i], "--", lw=1.0, label=f"COG ({other_label})")
+        ax.set_ylabel(f"{axis} [m]")
+        ax.legend(fontsize=7, ncol=3)
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(out / "com_zmp_time.png", dpi=110)
+    plt.close(fig)
+
+    # Trunk error with thresholds.
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    te = series.get("trunk_error")
+    for row, (name, unit, offset) in enumerate((("position", "m", 1), ("velocity", "m/s", 4))):
+        ax = axes[row]
+        if len(te):
+            for i, axis in enumerate("xy"):
+                ax.plot(te[:, 0], te[:, offset + i], lw=1.0, label=f"e_{axis}")
+        thr = series.thresholds.get(f"threshold.{name}")
+        if thr is not None:
+            ax.axhline(thr, color="k", ls="--", lw=0.8)
+            ax.axhline(-thr, color="k", ls="--", lw=0.8, label="dead zone")
+        ax.set_ylabel(f"{name} error [{unit}]")
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(out / "trunk_error.png", dpi=110)
+    plt.close(fig)
+
+    # Swing foot.
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    sw, swv = series.get("swing"), series.get("swing_velocity")
+    for i, axis in enumerate("xyz"):
+        if len(sw):
+            axes[0].plot(sw[:, 0], sw[:, 1 + i], lw=1.0, label=axis)
+        if len(swv):
+            axes[1].plot(swv[:, 0], swv[:, 1 + i], lw=1.0, label=axis)
+    axes[0].set_ylabel("swing foot position [m]")
+    axes[1].set_ylabel("swing foot velocity [m/s]")
+    axes[1].set_xlabel("t [s]")
+    for ax in axes:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "swing_foot.png", dpi=110)
+    plt.close(fig)
+
+    # Planner cycle time.
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ct = series.get("cycle_time")
+    if len(ct):
+        ax.hist(ct[:, 1], bins=50)
+    ax.set_xlabel("planner cycle time [us]")
+    ax.set_ylabel("cycles")
+    fig.tight_layout()
+    fig.savefig(out / "cycle_time.png", dpi=110)
+    plt.close(fig)
+
+    np.savez(out / "series.npz", **series.arrays)
+    summary = _summary_markdown(series, label, other, other_label)
+    (out / "summary.md").write_text(summary)
+    return {"figures": [str(out / f) for f in FIGURES], "series": str(out / "series.npz"),
+            "summary": str(out / "summary.md")}
+
+
+def _summary_markdown(series: RunSeries, label: str, other: RunSeries | None,
+                      other_label: str) -> str:
+    lines = [f"# Run report: {label}", ""]
+
+    def stats(s: RunSeries, name: str) -> list[str]:
+        rc, mc = s.get("ref_com"), s.get("meas_com")
+        out = [f"## {name}", ""]
+        if len(rc):
+            out.append(f"- duration of reference: {rc[-1, 0] - rc[0, 0]:.3f} s ({len(rc)} samples)")
+        if len(rc) and len(mc):
+            n = min(len(rc), len(mc))
+            err = np.linalg.norm(rc[:n, 1:3] - mc[:n, 1:3], axis=1)
+            rms = math.sqrt(float(np.mean(err**2)))
+            out.append(f"- COG tracking error RMS (x, y): {rms:.4f} m")
+        planned, executed = first_footsteps(s), final_footsteps(s)
+        changes = [float(np.linalg.norm(executed[k][:2] - planned[k][:2]))
+                   for k in executed if k in planned]
+        moved = [c for c in changes if c > 1e-3]
+        out.append(f"- footsteps: {len(executed)}, modified: {len(moved)}"
+                   + (f", largest change {max(moved):.3f} m" if moved else ""))
+        ct = s.get("cycle_time")
+        if len(ct):
+            out.append(f"- planner cycle time p50 {np.percentile(ct[:, 1], 50):.1f} us, "
+                       f"p99 {np.percentile(ct[:, 1], 99):.1f} us")
+        base = s.get("base")
+        if len(base):
+            out.append(f"- base height min {base[:, 3].min():.3f} m")
+        return [*out, ""]
+
+    lines += stats(series, label)
+    if other is not None:
+        lines += stats(other, other_label)
+    lines += ["Figures: " + ", ".join(f"`{f}`" for f in FIGURES), ""]
+    return "\n".join(lines)

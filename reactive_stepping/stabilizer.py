@@ -1,0 +1,526 @@
+"""Balance stabilizer of a position-controlled humanoid: DCM, COM admittance, foot damping.
+
+Method (per control tick, all quantities in the world frame):
+
+1. **State estimation** (:mod:`reactive_stepping.estimator`): base from IMU and
+   leg kinematics, COM and its velocity, measured ZMP p_m from the ankle F/T.
+2. **DCM feedback** (Englsberger, Ott, Albu-Schäffer, "Three-dimensional
+   bipedal walking control based on divergent component of motion", IEEE T-RO
+   2015, eq. 39 in its horizontal LIPM form): with omega = sqrt(g / h),
+   xi = c + c_dot / omega,
+
+       p_d = p_ref + (1 + k_xi / omega) (xi_m - xi_ref),
+
+   then p_d is clamped to the support polygon of the contact soles (shrunk by
+   a margin) — the ZMP a real contact can produce.
+3. **COM admittance** (Caron, Kheddar, Tempier, "Stair climbing stabilization
+   of the HRP-4 humanoid robot using whole-body admittance control", ICRA
+   2019, sec. IV): the COM target of the IK is shifted by an offset dc with
+
+       dc_ddot = A_c (p_m - p_d) - 2 dc_dot / T_c - dc / T_c^2,
+
+   a ZMP error moves the COM so the pendulum produces the wanted ZMP, and the
+   offset returns to zero with the critically damped time constant T_c.
+4. **Foot damping** (Kajita et al., "Biped walking stabilization based on
+   linear inverted pendulum tracking", IROS 2010, sec. III-C): p_d is
+   distributed over the contact feet (force ratio by the distance of p_d to
+   each sole, desired CoP = nearest point of that sole); each sole's roll and
+   pitch yield to the ankle-torque error,
+
+       dtheta_dot = A_f (tau_m - tau_d) - dtheta / T_f,
+
+   a spring-like ground makes tau_m follow tau_d (rotating a sole by +dtheta
+   about a horizontal axis adds -K dtheta of ground torque about that axis).
+5. **Torso attitude**: the trunk's target attitude is the reference (yaw of
+   the feet, upright) rotated by k_t times the measured roll/pitch error.
+6. **Whole-body IK** (:mod:`reactive_stepping.ik`) on the corrected COM, sole
+   and torso targets gives the joint commands.
+
+Trunk error for the planner (eqs. 37–38): ``TrunkError`` = reference COM minus
+measured COM (position and velocity), the convention of
+:mod:`reactive_stepping.reference`.
+
+A missing, non-finite or stale reference (older than ``reference_timeout``),
+or unusable sensor data, holds the last joint command and says so in
+``diagnostics["status"]``; nothing non-finite is ever returned.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.estimator import (
+    GRAVITY,
+    EstimatedState,
+    EstimatorConfig,
+    ImuSample,
+    StateEstimator,
+    WrenchSample,
+)
+from reactive_stepping.ik import IkConfig, IkTargets, WholeBodyIk
+from reactive_stepping.params import param
+from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.robot_model import BASE_NQ, SOLE_LENGTH, SOLE_WIDTH, RobotModel
+from reactive_stepping.types import Side
+
+LOG = logging.getLogger(__name__)
+
+MIN_PENDULUM_HEIGHT = 0.3  # [m] below this the reference COM height is refused for omega
+LOG_PERIOD = 1.0  # [s] rate limit of repeated warnings
+
+STATUS_OK = "ok"
+STATUS_NO_REFERENCE = "no_reference"
+STATUS_STALE_REFERENCE = "stale_reference"
+STATUS_BAD_REFERENCE = "nonfinite_reference"
+STATUS_BAD_SENSORS = "bad_sensors"
+
+
+@dataclass(frozen=True)
+class StabilizerConfig:
+    """Gains and limits of the stabilizer (ROS node ``stabilizer_node``)."""
+
+    control_period: float = param(
+        5e-3, unit="s", description="period of update() calls", low=1e-4, high=0.1
+    )
+    reference_timeout: float = param(
+        0.1,
+        unit="s",
+        description="reference older than this is stale: hold the last command",
+        low=0.0,
+    )
+    dcm_gain: float = param(
+        2.0,
+        unit="1/s",
+        description="k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi",
+        low=0.0,
+        high=50.0,
+    )
+    zmp_margin: float = param(
+        0.02,
+        unit="m",
+        description="support polygon shrink for the commanded ZMP",
+        low=0.0,
+        high=0.05,
+    )
+    com_admittance: float = param(
+        20.0,
+        unit="1/s^2",
+        description="A_c: COM acceleration per metre of ZMP error",
+        low=0.0,
+        high=500.0,
+    )
+    com_offset_time_constant: float = param(
+        0.5, unit="s", description="T_c: return time of the COM offset", low=0.01, high=10.0
+    )
+    com_offset_max: float = param(
+        0.04, unit="m", description="largest horizontal COM offset", low=0.0, high=0.2
+    )
+    foot_damping_gain: float = param(
+        0.002,
+        unit="rad/(N*m*s)",
+        description="A_f: sole rotation rate per N m of ankle torque error",
+        low=0.0,
+        high=0.1,
+    )
+    foot_damping_time_constant: float = param(
+        0.3, unit="s", description="T_f: return time of the sole rotation", low=0.01, high=10.0
+    )
+    foot_rotation_max: float = param(
+        0.1, unit="rad", description="largest sole roll/pitch correction", low=0.0, high=0.5
+    )
+    torso_gain: float = param(
+        0.3,
+        description="k_t: trunk attitude correction per rad of measured tilt",
+        low=0.0,
+        high=2.0,
+    )
+    torso_correction_max: float = param(
+        0.15, unit="rad", description="largest trunk attitude correction", low=0.0, high=0.5
+    )
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    ik: IkConfig = field(default_factory=IkConfig)
+
+
+@dataclass
+class StabilizerOutput:
+    """Result of one :meth:`Stabilizer.update`.
+
+    Attributes:
+        q_des: Joint command (n_joints,) [rad], model joint order, within limits.
+        trunk_error: Reference minus measured COM, world frame.
+        com_measured: Estimated COM [m], (3,).
+        zmp_measured: Measured ZMP [m], (3,).
+        diagnostics: Status string and figures (see :meth:`Stabilizer.update`).
+    """
+
+    q_des: np.ndarray
+    trunk_error: TrunkError
+    com_measured: np.ndarray
+    zmp_measured: np.ndarray
+    diagnostics: dict[str, float | str]
+
+
+def sole_corners(foot_to_world: pin.SE3, margin: float) -> np.ndarray:
+    """Horizontal corners (4, 2) of a sole rectangle shrunk by ``margin`` [m]."""
+    hx = max(SOLE_LENGTH / 2 - margin, 1e-3)
+    hy = max(SOLE_WIDTH / 2 - margin, 1e-3)
+    local = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+    world = local @ foot_to_world.rotation.T + foot_to_world.translation
+    return world[:, :2]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of 2D points (k, 2)."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple[float, float]] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Nearest point of a convex CCW polygon (k, 2) to a 2D point (itself if inside)."""
+    p = np.asarray(point, dtype=float)[:2]
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    rel = p - polygon
+    if ((edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]) >= 0.0).all():
+        return p.copy()
+    along = np.clip(
+        np.einsum("ij,ij->i", rel, edges) / np.maximum(np.einsum("ij,ij->i", edges, edges), 1e-12),
+        0.0,
+        1.0,
+    )
+    nearest = polygon + along[:, None] * edges
+    dist2 = np.einsum("ij,ij->i", nearest - p, nearest - p)
+    return np.asarray(nearest[int(np.argmin(dist2))])
+
+
+def clamp_to_sole(point: np.ndarray, foot_to_world: pin.SE3, margin: float) -> np.ndarray:
+    """Nearest point (2,) of a sole rectangle shrunk by ``margin`` [m] to a horizontal point."""
+    rot = foot_to_world.rotation
+    centre = foot_to_world.translation
+    dx, dy = point[0] - centre[0], point[1] - centre[1]
+    # Local (sole-frame) horizontal coordinates, the sole assumed flat (yaw only).
+    lx = rot[0, 0] * dx + rot[1, 0] * dy
+    ly = rot[0, 1] * dx + rot[1, 1] * dy
+    hx = max(SOLE_LENGTH / 2 - margin, 1e-3)
+    hy = max(SOLE_WIDTH / 2 - margin, 1e-3)
+    lx = min(max(lx, -hx), hx)
+    ly = min(max(ly, -hy), hy)
+    return np.array(
+        [centre[0] + rot[0, 0] * lx + rot[0, 1] * ly, centre[1] + rot[1, 0] * lx + rot[1, 1] * ly]
+    )
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (numpy.cross is slow for single vectors)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """Rotation (3, 3) about world z by ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def mean_yaw(a: float, b: float) -> float:
+    """Mean of two angles [rad] on the circle."""
+    return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
+
+
+class Stabilizer:
+    """Estimation + DCM/COM-admittance/foot-damping feedback + whole-body IK, once per tick."""
+
+    def __init__(self, robot: RobotModel, config: StabilizerConfig | None = None) -> None:
+        self.robot = robot
+        self.config = config if config is not None else StabilizerConfig()
+        self.estimator = StateEstimator(robot, self.config.estimator)
+        self.ik = WholeBodyIk(robot, self.config.ik)
+        self._last_q_des = robot.half_sitting_joints()
+        self._last_reference: Reference | None = None
+        self._com_offset = np.zeros(2)  # [m] dc (horizontal)
+        self._com_offset_rate = np.zeros(2)  # [m/s]
+        self._foot_rotation = {s: np.zeros(2) for s in Side}  # [rad] roll, pitch (world x, y)
+        self._last_log = -math.inf
+        self.counters: dict[str, int] = {
+            "ticks": 0,
+            "held": 0,
+            "stale_reference": 0,
+            "bad_sensors": 0,
+            "ik_failures": 0,
+        }
+        self._initialized = False
+        self._polygon_key: tuple[float, ...] = ()
+        self._polygon = np.zeros((0, 2))
+
+    def reset(
+        self,
+        joint_q: np.ndarray,
+        imu: ImuSample,
+        left_wrench: WrenchSample,
+        right_wrench: WrenchSample,
+        reference: Reference,
+    ) -> None:
+        """Start from the robot's measured state, the feet at the reference's poses."""
+        self.estimator.reset(self._feet_from_reference(reference))
+        est = self.estimator.update(
+            reference.t, joint_q, imu, {Side.LEFT: left_wrench, Side.RIGHT: right_wrench}
+        )
+        self.ik.reset(est.q)
+        self._last_q_des = self.robot.clamp_joints(np.asarray(joint_q, dtype=float))
+        self._last_reference = reference
+        self._com_offset[:] = 0.0
+        self._com_offset_rate[:] = 0.0
+        self._foot_rotation = {s: np.zeros(2) for s in Side}
+        self._initialized = True
+
+    @staticmethod
+    def _feet_from_reference(reference: Reference) -> dict[Side, pin.SE3]:
+        return {
+            s: pin.SE3(yaw_rotation(reference.foot(s).yaw), np.asarray(reference.foot(s).position))
+            for s in Side
+        }
+
+    def _hold(
+        self, status: str, t: float, est: EstimatedState | None, cycle_start: float
+    ) -> StabilizerOutput:
+        self.counters["held"] += 1
+        if t - self._last_log > LOG_PERIOD:
+            LOG.warning("stabilizer holds the last command: %s (t = %.3f s)", status, t)
+            self._last_log = t
+        com = est.com if est is not None else np.zeros(3)
+        zmp = est.zmp if est is not None else np.zeros(3)
+        ref = self._last_reference
+        err = TrunkError(stamp=t)
+        if est is not None and ref is not None:
+            err = TrunkError(ref.com_position - est.com, ref.com_velocity - est.com_velocity, t)
+        return StabilizerOutput(
+            self._last_q_des.copy(),
+            err,
+            com.copy(),
+            zmp.copy(),
+            {"status": status, "cycle_s": time.perf_counter() - cycle_start, **self.counters},
+        )
+
+    def update(
+        self,
+        t: float,
+        joint_q: np.ndarray,
+        joint_dq: np.ndarray,
+        imu: ImuSample,
+        left_wrench: WrenchSample,
+        right_wrench: WrenchSample,
+        reference: Reference | None,
+    ) -> StabilizerOutput:
+        """One control tick at time t [s].
+
+        Args:
+            t: Current time [s] (same clock as ``reference.t``).
+            joint_q: Measured joint vector (n_joints,) [rad], model order.
+            joint_dq: Measured joint velocities (n_joints,) [rad/s] (checked, not used yet).
+            imu: Trunk IMU sample.
+            left_wrench: Left ankle F/T (ground on robot, ankle frame).
+            right_wrench: Right ankle F/T.
+            reference: The latest planner reference, or None if none arrived.
+
+        Returns:
+            The joint command and measured quantities. ``diagnostics`` holds
+            ``status`` (``ok`` or why the last command is held), the DCM error,
+            the commanded ZMP, the COM offset, IK residuals and counters.
+        """
+        start = time.perf_counter()
+        cfg = self.config
+        self.counters["ticks"] += 1
+        wrenches = {Side.LEFT: left_wrench, Side.RIGHT: right_wrench}
+
+        if reference is not None and not reference.is_finite():
+            self.counters["stale_reference"] += 1
+            return self._hold(STATUS_BAD_REFERENCE, t, self.estimator.last, start)
+        if reference is None and self._last_reference is None:
+            return self._hold(STATUS_NO_REFERENCE, t, None, start)
+        if not self._initialized and reference is not None:
+            try:
+                self.reset(joint_q, imu, left_wrench, right_wrench, reference)
+            except InvalidInputError as exc:
+                self.counters["bad_sensors"] += 1
+                LOG.warning("stabilizer cannot start: %s", exc)
+                return self._hold(STATUS_BAD_SENSORS, t, None, start)
+
+        try:
+            dq = np.asarray(joint_dq, dtype=float)
+            if not np.isfinite(dq).all():
+                raise InvalidInputError("joint_dq", dq, "not finite")
+            t_est = time.perf_counter()
+            est = self.estimator.update(t, joint_q, imu, wrenches)
+            t_est = time.perf_counter() - t_est
+        except InvalidInputError as exc:
+            self.counters["bad_sensors"] += 1
+            if t - self._last_log > LOG_PERIOD:
+                LOG.warning("sensor data refused: %s", exc)
+            return self._hold(STATUS_BAD_SENSORS, t, self.estimator.last, start)
+
+        if reference is None or t - reference.t > cfg.reference_timeout:
+            self.counters["stale_reference"] += 1
+            status = STATUS_NO_REFERENCE if reference is None else STATUS_STALE_REFERENCE
+            return self._hold(status, t, est, start)
+        self._last_reference = reference
+        ref = reference
+        dt = cfg.control_period
+
+        # DCM feedback (Englsberger 2015), clamped to the support polygon.
+        height = max(float(ref.com_position[2] - ref.zmp[2]), MIN_PENDULUM_HEIGHT)
+        omega = math.sqrt(GRAVITY / height)
+        xi_ref = ref.com_position[:2] + ref.com_velocity[:2] / omega
+        xi_meas = est.com[:2] + est.com_velocity[:2] / omega
+        dcm_error = xi_meas - xi_ref
+        feet_ref = self._feet_from_reference(ref)
+        contacts = [s for s in Side if ref.foot(s).in_contact]
+        if not contacts:
+            contacts = list(Side)
+        zmp_cmd_raw = ref.zmp[:2] + (1.0 + cfg.dcm_gain / omega) * dcm_error
+        if len(contacts) == 1:
+            zmp_cmd = clamp_to_sole(zmp_cmd_raw, feet_ref[contacts[0]], cfg.zmp_margin)
+        else:
+            zmp_cmd = clamp_to_polygon(zmp_cmd_raw, self._support_polygon(feet_ref))
+
+        # COM admittance (Caron 2019), critically damped return to zero.
+        tc = cfg.com_offset_time_constant
+        zmp_error = est.zmp[:2] - zmp_cmd if est.zmp_valid else np.zeros(2)
+        accel = (
+            cfg.com_admittance * zmp_error
+            - 2.0 * self._com_offset_rate / tc
+            - self._com_offset / tc**2
+        )
+        self._com_offset_rate += dt * accel
+        self._com_offset += dt * self._com_offset_rate
+        norm = float(np.linalg.norm(self._com_offset))
+        if norm > cfg.com_offset_max:
+            self._com_offset *= cfg.com_offset_max / norm
+            self._com_offset_rate[:] = 0.0
+
+        # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
+        self._foot_damping(est, ref, feet_ref, contacts, zmp_cmd, dt)
+
+        # Torso attitude: reference upright at the feet's mean yaw, corrected by the measured tilt.
+        yaw = mean_yaw(ref.left_foot.yaw, ref.right_foot.yaw)
+        torso_ref = yaw_rotation(yaw)
+        torso_meas = est.torso_rotation
+        tilt = pin.log3(torso_ref @ torso_meas.T)
+        tilt[2] = 0.0
+        correction = np.clip(
+            cfg.torso_gain * tilt, -cfg.torso_correction_max, cfg.torso_correction_max
+        )
+        torso_target = pin.exp3(correction) @ torso_ref
+
+        # Whole-body IK on the corrected targets.
+        com_target = np.array(ref.com_position, dtype=float)
+        com_target[:2] += self._com_offset
+        foot_targets = {}
+        for s in Side:
+            rot = np.array([self._foot_rotation[s][0], self._foot_rotation[s][1], 0.0])
+            foot_targets[s] = pin.SE3(pin.exp3(rot) @ feet_ref[s].rotation, feet_ref[s].translation)
+        targets = IkTargets(com_target, foot_targets, torso_target)
+        failures_before = self.ik.solver.failures
+        t_ik = time.perf_counter()
+        result = self.ik.solve(targets, report_errors=False)
+        t_ik = time.perf_counter() - t_ik
+        self.counters["ik_failures"] += self.ik.solver.failures - failures_before
+        q_des = self.robot.clamp_joints(result.q[BASE_NQ:])
+        if not np.isfinite(q_des).all():  # defensive: never command NaN
+            self.counters["ik_failures"] += 1
+            self.ik.reset(est.q)
+            return self._hold(STATUS_BAD_SENSORS, t, est, start)
+        self._last_q_des = q_des
+
+        trunk_error = TrunkError(ref.com_position - est.com, ref.com_velocity - est.com_velocity, t)
+        diagnostics: dict[str, float | str] = {
+            "status": STATUS_OK,
+            "dcm_error_x": float(dcm_error[0]),
+            "dcm_error_y": float(dcm_error[1]),
+            "zmp_cmd_x": float(zmp_cmd[0]),
+            "zmp_cmd_y": float(zmp_cmd[1]),
+            "zmp_cmd_clamped": float(np.linalg.norm(zmp_cmd - zmp_cmd_raw) > 1e-9),
+            "com_offset_x": float(self._com_offset[0]),
+            "com_offset_y": float(self._com_offset[1]),
+            "ik_iterations": float(result.iterations),
+            "cycle_s": time.perf_counter() - start,
+            "estimation_s": t_est,
+            "ik_s": t_ik,
+            **self.counters,
+        }
+        return StabilizerOutput(
+            q_des.copy(), trunk_error, est.com.copy(), est.zmp.copy(), diagnostics
+        )
+
+    def _support_polygon(self, feet: dict[Side, pin.SE3]) -> np.ndarray:
+        """Convex hull of both shrunk soles, cached while the feet do not move."""
+        key = tuple(
+            float(v) for s in Side for v in (*feet[s].translation[:2], feet[s].rotation[0, 1])
+        )
+        if key != self._polygon_key:
+            corners = np.vstack([sole_corners(feet[s], self.config.zmp_margin) for s in Side])
+            self._polygon = convex_hull(corners)
+            self._polygon_key = key
+        return self._polygon
+
+    def _foot_damping(
+        self,
+        est: EstimatedState,
+        ref: Reference,
+        feet_ref: dict[Side, pin.SE3],
+        contacts: list[Side],
+        zmp_cmd: np.ndarray,
+        dt: float,
+    ) -> None:
+        cfg = self.config
+        total_fz = sum(max(est.normal_force[s], 0.0) for s in contacts)
+        # Force ratio: a foot whose sole is nearer the commanded ZMP carries more (Kajita 2010).
+        dist = {}
+        cops = {}
+        for s in contacts:
+            cops[s] = clamp_to_sole(zmp_cmd, feet_ref[s], 0.0)
+            dist[s] = float(np.linalg.norm(zmp_cmd - cops[s]))
+        for s in Side:
+            rot = self._foot_rotation[s]
+            if s not in contacts or not est.contact[s] or total_fz <= 0.0:
+                rot -= dt * rot / cfg.foot_damping_time_constant
+                continue
+            if len(contacts) == 2:
+                other = s.other
+                denom = dist[s] + dist[other]
+                ratio = 0.5 if denom < 1e-9 else dist[other] / denom
+            else:
+                ratio = 1.0
+            fz_des = ratio * total_fz
+            point = est.foot_wrench_point[s]
+            lever = np.array([cops[s][0], cops[s][1], est.foot_to_world[s].translation[2]]) - point
+            f_des = np.array([est.foot_force[s][0], est.foot_force[s][1], fz_des])
+            tau_des = cross3(lever, f_des)[:2]
+            tau_meas = est.foot_torque[s][:2]
+            rate = (
+                cfg.foot_damping_gain * (tau_meas - tau_des) - rot / cfg.foot_damping_time_constant
+            )
+            rot += dt * rate
+            np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)

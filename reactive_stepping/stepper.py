@@ -1,0 +1,850 @@
+"""The reactive stepper: analytic planner + footstep QP + swing feet, one call per tick.
+
+:class:`ReactiveStepper` is what a control loop (``planner_node``, the MuJoCo
+runner, the LIPM envelope harness) calls every tick::
+
+    stepper = ReactiveStepper(StepperConfig())
+    stepper.reset(t, com_in_world, left_foot=(p_l, yaw_l), right_foot=(p_r, yaw_r))
+    ref = stepper.update(t, trunk_error)      # reactive_stepping.reference.Reference
+
+Every tick (Fig. 3, Section III):
+
+1. The commanded COG/ZMP state is the previous plan at ``t`` (x_cmd).
+2. The trunk error (desired − measured) becomes the dead-zone compensation
+   x_cmp (eqs. 37–38, :mod:`reactive_stepping.compensation`); the plan restarts
+   from x_cmd + x_cmp.
+3. The next N steps are re-planned analytically (:func:`planner.plan_horizon`)
+   and, unless ``stepping.fixed_footsteps``, the footstep QP (eqs. 29–36,
+   :mod:`reactive_stepping.footstep_qp`) moves the future footholds and spreads
+   only as much ZMP fluctuation as the bounds allow: reach, no leg crossing,
+   swing-speed feasibility of the current swing foot (eq. 42) and the ZMP of
+   the current single-support section inside the stance foot.
+4. The swing foot is retargeted mid-swing (:meth:`SwingTrajectory.retarget`).
+
+Modes:
+
+* **Standing** (after :meth:`reset` without a walk, or once a walk has settled):
+  the COG is held over the middle of the feet. With ``stepping.on_demand`` a
+  compensation beyond the dead zone starts stepping in place; the first swing
+  foot is the one on the side the COG is pushed toward (its capture point
+  ``x_cmp + xdot_cmp / omega``), so the first step is outward.
+* **Walking**: :class:`WalkCommand` given to :meth:`reset` (N steps of a given
+  length along the stance foot's heading; the last step closes the feet).
+  While disturbed, in-place steps are appended so that N steps always remain;
+  after ``stepping.quiet_steps`` landings without compensation the appended
+  steps are dropped and the robot returns to standing after the next landing.
+
+Never NaN: when a tick fails, the last valid plan continues (counted in
+:attr:`StepperStats.planner_failures`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reactive_stepping.compensation import (
+    Compensation,
+    CompensationConfig,
+    compensation,
+    initial_com_state,
+)
+from reactive_stepping.errors import InvalidInputError, ReactiveSteppingError
+from reactive_stepping.footstep_qp import (
+    DecisionFootstep,
+    FootstepQPConfig,
+    FootstepSolution,
+    FootstepSolverState,
+    build_footstep_qp,
+    solve_footstep_qp,
+)
+from reactive_stepping.gait import GaitConfig, PhaseKind, Walk, schedule
+from reactive_stepping.lipm import Float2, chain_sections
+from reactive_stepping.params import param, validate_config
+from reactive_stepping.planner import HorizonPlan, PlannerConfig, SequentialPlanner, plan_horizon
+from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
+from reactive_stepping.swing import SwingConfig, SwingTrajectory
+from reactive_stepping.types import Side, Support
+
+log = logging.getLogger(__name__)
+
+MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its first plan "moved"
+ZMP_SAMPLES = (0.25, 0.5, 0.75)  # fractions of the current section where the ZMP is kept in the foot
+CAPTURE_SIDE_EPS = 1e-6  # [m] below this lateral capture offset the default first swing is used
+WARNING_PERIOD = 1.0  # [s] rate limit of planner-failure warnings
+
+
+@dataclass(frozen=True)
+class SteppingConfig:
+    """Stepping modes and the stance-foot geometry used by the bounds."""
+
+    fixed_footsteps: bool = param(
+        False, description="keep foot placements, use only eq. (24) fluctuation (paper Fig. 7)"
+    )
+    on_demand: bool = param(
+        True, description="while standing, a compensation beyond the dead zone starts stepping"
+    )
+    quiet_steps: int = param(
+        2, low=0, high=50,
+        description="landings without compensation before returning to standing",
+    )
+    min_section_duration: float = param(
+        0.01, unit="s", low=1e-4, high=0.1,
+        description="a remainder of the current phase shorter than this merges into the next",
+    )
+    foot_length: float = param(
+        0.21, unit="m", low=0.02, high=1.0, description="sole length (ZMP support region)"
+    )
+    foot_width: float = param(
+        0.13, unit="m", low=0.02, high=1.0, description="sole width (ZMP support region)"
+    )
+    zmp_margin: float = param(
+        0.01, unit="m", low=0.0, high=0.2,
+        description="the current section's ZMP is kept this far inside the stance sole edges",
+    )
+    on_demand_double_support: float = param(
+        0.1, unit="s", low=0.02, high=2.0,
+        description="double support before the first on-demand step",
+    )
+
+    def check(self) -> None:
+        """Cross-field rules."""
+        from reactive_stepping.errors import ConfigError
+
+        if 2.0 * self.zmp_margin >= min(self.foot_length, self.foot_width):
+            raise ConfigError("stepping.zmp_margin", self.zmp_margin, "must be < half the sole size")
+
+
+@dataclass(frozen=True)
+class StepperConfig:
+    """Everything :class:`ReactiveStepper` uses (``planner_node`` parameters)."""
+
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    swing: SwingConfig = field(default_factory=SwingConfig)
+    footstep: FootstepQPConfig = field(default_factory=FootstepQPConfig)
+    compensation: CompensationConfig = field(default_factory=CompensationConfig)
+    stepping: SteppingConfig = field(default_factory=SteppingConfig)
+
+    def planner_config(self) -> PlannerConfig:
+        """The analytic planner's configuration."""
+        return PlannerConfig(gait=self.gait, min_section_duration=self.stepping.min_section_duration)
+
+
+@dataclass(frozen=True)
+class WalkCommand:
+    """A walk to start from :meth:`ReactiveStepper.reset`.
+
+    Attributes:
+        n_steps: Landings (>= 1). The last one lands beside the previous foot.
+        step_length: Forward distance between successive feet [m] (None: gait config).
+        first_side: First swing foot (None: ``gait.first_swing``).
+    """
+
+    n_steps: int
+    step_length: float | None = None
+    first_side: Side | None = None
+
+    @classmethod
+    def to_distance(cls, distance: float, step_length: float, first_side: Side | None = None) -> WalkCommand:
+        """Enough steps of ``step_length`` [m] to advance ``distance`` [m] (then close the feet)."""
+        if not (math.isfinite(distance) and math.isfinite(step_length)) or step_length <= 0.0:
+            raise InvalidInputError("step_length", step_length, "must be finite and > 0 [m]")
+        n = max(1, math.ceil(abs(distance) / step_length - 1e-9)) + 1
+        return cls(n, math.copysign(step_length, distance), first_side)
+
+
+@dataclass
+class StepperStats:
+    """Counters of :class:`ReactiveStepper` (published in ``/diagnostics``)."""
+
+    updates: int = 0
+    qp_solves: int = 0
+    closed_form_solves: int = 0
+    qp_fallbacks: int = 0
+    last_qp_status: str = "none"
+    footsteps_modified: int = 0
+    largest_footstep_change: float = 0.0  # [m]
+    on_demand_starts: int = 0
+    planner_failures: int = 0
+    nonfinite_trunk_errors: int = 0
+    compensated_ticks: int = 0
+
+
+@dataclass
+class _Step:
+    """Mutable planned footstep of the current walk."""
+
+    side: Side
+    position: np.ndarray  # (3,) [m]
+    yaw: float  # [rad]
+    relative: tuple[float, float]  # nominal offset from the previous foothold, its frame [m]
+    first_plan: np.ndarray  # (3,) where it was first planned [m]
+    commanded: bool  # part of the commanded walk (not an appended in-place step)
+
+
+def _rot(yaw: float, v: tuple[float, float]) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+def _hermite(p0: Float2, p1: Float2, d: float, tau: float) -> float:
+    """Cubic Hermite ZMP from (p, pdot) = p0 to p1 over ``d`` at ``tau`` (P4 = 0, eq. 14)."""
+    s = tau / d
+    s2 = s * s
+    s3 = s2 * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * p0[0] + (s3 - 2 * s2 + s) * d * p0[1]
+        + (-2 * s3 + 3 * s2) * p1[0] + (s3 - s2) * d * p1[1]
+    )
+
+
+def reactive_plan(
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    t: float,
+    com_x: Float2,
+    com_y: Float2,
+    zmp_x: Float2,
+    zmp_y: Float2,
+    planner_cfg: PlannerConfig,
+    qp_cfg: FootstepQPConfig,
+    solver: FootstepSolverState,
+    *,
+    swing_box: tuple[np.ndarray, np.ndarray] | None = None,
+    stance_sole: tuple[np.ndarray, float, float, float] | None = None,
+) -> tuple[HorizonPlan, tuple[Footstep, ...], FootstepSolution | None]:
+    """One reactive re-plan: eq. (24) plan for the structure, then the footstep QP.
+
+    Args:
+        walk, footsteps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg: as
+            :func:`reactive_stepping.planner.plan_horizon` (footsteps = current plan).
+        qp_cfg: Weights and limits.
+        solver: Warm-start memory.
+        swing_box: Landing box of the current swing foot (eq. 42), world [m].
+        stance_sole: (center (2,), yaw, half_length, half_width) [m, rad] of the support
+            region the current single-support section's ZMP must stay in, or None.
+
+    Returns:
+        (plan, footsteps with the QP's placements, solution or None when no
+        footstep is free).
+    """
+    base = plan_horizon(walk, footsteps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg, check=False)
+    pp = base.pass_points
+    free = pp.free_steps
+    if not free:
+        return base, tuple(footsteps), None
+    comp = base.composition
+    K = pp.K
+    col = {kk: c for c, kk in enumerate(free)}
+    decisions = [
+        DecisionFootstep(
+            footsteps[kk].side, np.array(footsteps[kk].position[:2]), footsteps[kk].yaw
+        )
+        for kk in free
+    ]
+    prev = footsteps[free[0] - 1]
+    com_state = np.array([[com_x[0], com_y[0]], [com_x[1], com_y[1]]])
+    ox, oy = planner_cfg.terminal_com_offset
+    term_off = pp.offset[-1] + np.array([ox, oy])
+    durations = np.asarray(base.durations)
+    zmp_rows = None
+    if stance_sole is not None and not base.merged:
+        zmp_rows = _stance_zmp_rows(base, stance_sole)
+    f_ref = np.column_stack([base.p4_x, base.p4_y]) * (durations**4 / 16.0)[:, None]
+    limits = np.empty((len(durations), 2))
+    for j, q in enumerate(base.end_phases):
+        single = q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE
+        limits[j] = (
+            (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y) if single
+            else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
+        )
+    qp = build_footstep_qp(
+        A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat, durations=durations,
+        com_state=com_state, K=K, pass_offset=pp.offset, pass_velocity=pp.velocity,
+        terminal_weights=K[-1], terminal_offset=term_off,
+        terminal_velocity=np.asarray(planner_cfg.terminal_com_velocity, dtype=float),
+        footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
+        previous_yaw=prev.yaw, nominal_separation=walk.config.step_width, config=qp_cfg,
+        swing_box=swing_box if col.get(free[0]) == 0 else None, first_section_zmp=zmp_rows,
+        fluctuation_ref=f_ref, fluctuation_limits=limits,
+    )
+    sol = solve_footstep_qp(qp, solver)
+    new_steps = list(footsteps)
+    for kk in free:
+        c = col[kk]
+        f = footsteps[kk]
+        new_steps[kk] = dataclasses.replace(
+            f, position=(float(sol.footsteps[c, 0]), float(sol.footsteps[c, 1]), f.position[2])
+        )
+    pos = K @ sol.footsteps + pp.offset  # eq. (29)
+    vel = pp.velocity
+    p_hat_x = [v for j in range(pos.shape[0]) for v in (float(pos[j, 0]), float(vel[j, 0]))]
+    p_hat_y = [v for j in range(pos.shape[0]) for v in (float(pos[j, 1]), float(vel[j, 1]))]
+    p4_x = [float(v) for v in sol.p4[:, 0]]
+    p4_y = [float(v) for v in sol.p4[:, 1]]
+    end = sol.footsteps.T @ K[-1] + term_off
+    tv = planner_cfg.terminal_com_velocity
+    plan = HorizonPlan(
+        t0=base.t0, com_height=base.com_height, durations=base.durations, omegas=base.omegas,
+        starts=base.starts, end_phases=base.end_phases, merged=base.merged,
+        x=chain_sections(base.durations, base.omegas, com_x, p_hat_x, p4_x),
+        y=chain_sections(base.durations, base.omegas, com_y, p_hat_y, p4_y),
+        p4_x=p4_x, p4_y=p4_y, p_hat_x=p_hat_x, p_hat_y=p_hat_y,
+        com_end_x=(float(end[0]), tv[0]), com_end_y=(float(end[1]), tv[1]),
+        composition=comp, pass_points=pp,
+    )
+    return plan, tuple(new_steps), sol
+
+
+def _stance_zmp_rows(
+    base: HorizonPlan, stance_sole: tuple[np.ndarray, float, float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows keeping the first section's ZMP inside the stance sole at sample times.
+
+    ZMP(tau) = H(tau) + f b(tau) with H the fluctuation-free Hermite part (fixed
+    end points of a single support on a landed foot) and b = 16 tau^2 (dT - tau)^2 / dT^4.
+    """
+    center, yaw, half_l, half_w = stance_sole
+    d = base.durations[0]
+    px, py = base.p_hat_x, base.p_hat_y
+    axes = (np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)]))
+    rows: list[np.ndarray] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    for frac in ZMP_SAMPLES:
+        tau = frac * d
+        h = np.array([
+            _hermite((px[0], px[1]), (px[2], px[3]), d, tau),
+            _hermite((py[0], py[1]), (py[2], py[3]), d, tau),
+        ])
+        b = 16.0 * frac * frac * (1.0 - frac) * (1.0 - frac)
+        for axis, half in zip(axes, (half_l, half_w), strict=True):
+            off = float(axis @ (h - center))
+            rows.append(b * axis)
+            lo.append(-half - off)
+            hi.append(half - off)
+    return np.array(rows), np.array(lo), np.array(hi)
+
+
+class ReactiveStepper:
+    """Reactive stepping planner (Sections II–IV); see the module docstring."""
+
+    def __init__(self, config: StepperConfig | None = None) -> None:
+        cfg = config if config is not None else StepperConfig()
+        validate_config(cfg)
+        self._cfg = cfg
+        self._planner_cfg = cfg.planner_config()
+        self._solver = FootstepSolverState(cfg.footstep)
+        self._stats = StepperStats()
+        self._executed: list[Footstep] = []
+        self._walk: Walk | None = None
+        self._steps: list[_Step] = []
+        self._initial_swing: Footstep | None = None
+        self._feet: dict[Side, tuple[np.ndarray, float]] = {}
+        self._swing: SwingTrajectory | None = None
+        self._swing_step = 0
+        self._landed = 0
+        self._quiet = 0
+        self._disturbed = False
+        self._plan: HorizonPlan | None = None
+        self._stand_point = np.zeros(2)
+        self._com_z = 0.0
+        self._ground_z = 0.0
+        self._t_last = -math.inf
+        self._t_phase0 = 0.0
+        self._last_ref: Reference | None = None
+        self._last_warning = -math.inf
+        self._ready = False
+
+    # ------------------------------------------------------------------ config
+    @property
+    def config(self) -> StepperConfig:
+        """The configuration in use."""
+        return self._cfg
+
+    def set_config(self, config: StepperConfig) -> None:
+        """Apply a new configuration (thresholds, weights, limits) from the next tick.
+
+        Gait timing and geometry changes apply to walks started afterwards.
+        """
+        validate_config(config)
+        self._cfg = config
+        self._planner_cfg = dataclasses.replace(
+            self._planner_cfg, min_section_duration=config.stepping.min_section_duration
+        )
+        if config.footstep != self._solver.config:
+            self._solver.config = config.footstep
+            self._solver.reset()
+
+    @property
+    def stats(self) -> StepperStats:
+        """Counters (QP solves, fallbacks, last status, footsteps modified, ...)."""
+        s = self._stats
+        s.qp_solves = self._solver.qp_solves
+        s.closed_form_solves = self._solver.closed_form_solves
+        s.qp_fallbacks = self._solver.fallbacks
+        s.last_qp_status = self._solver.last_status
+        return s
+
+    @property
+    def executed_footsteps(self) -> list[Footstep]:
+        """Footholds as executed: both initial feet (index 0), then every landing."""
+        return list(self._executed)
+
+    @property
+    def planned_footsteps(self) -> list[Footstep]:
+        """Landings not done yet, as currently planned (all of the walk)."""
+        return self._future_footsteps(len(self._steps))
+
+    @property
+    def walking(self) -> bool:
+        """True while a walk (commanded or on-demand) is in progress."""
+        return self._walk is not None
+
+    @property
+    def plan(self) -> HorizonPlan | None:
+        """The plan made by the last :meth:`update` (None while standing still)."""
+        return self._plan
+
+    @property
+    def omega(self) -> float:
+        """sqrt(g / z~) [1/s]."""
+        return self._cfg.gait.omega
+
+    # ------------------------------------------------------------------- reset
+    def reset(
+        self,
+        t: float,
+        com_in_world: np.ndarray,
+        left_foot: tuple[np.ndarray, float],
+        right_foot: tuple[np.ndarray, float],
+        walk: WalkCommand | None = None,
+    ) -> None:
+        """Start standing (COG at rest at ``com_in_world``) or walking with ``walk``.
+
+        Args:
+            t: Current time [s].
+            com_in_world: (3,) COG position [m]; its height sets the plan's COG z.
+            left_foot: (position (3,) [m], yaw [rad]) of the left sole, world frame.
+            right_foot: Same for the right sole.
+            walk: Optional walk to start now.
+        """
+        com = np.asarray(com_in_world, dtype=float).reshape(3)
+        feet = {}
+        for side, (pos, yaw) in ((Side.LEFT, left_foot), (Side.RIGHT, right_foot)):
+            p = np.asarray(pos, dtype=float).reshape(3)
+            if not (np.all(np.isfinite(p)) and math.isfinite(yaw)):
+                raise InvalidInputError(f"{side.value}_foot", (p, yaw), "must be finite")
+            feet[side] = (p.copy(), float(yaw))
+        if not (math.isfinite(t) and np.all(np.isfinite(com))):
+            raise InvalidInputError("com_in_world", com, "must be finite")
+        self._feet = feet
+        self._ground_z = 0.5 * (feet[Side.LEFT][0][2] + feet[Side.RIGHT][0][2])
+        self._com_z = float(com[2])
+        self._executed = [
+            Footstep(0, side, t, tuple(float(v) for v in feet[side][0]), feet[side][1])  # type: ignore[arg-type]
+            for side in (Side.LEFT, Side.RIGHT)
+        ]
+        self._walk = None
+        self._steps = []
+        self._swing = None
+        self._landed = 0
+        self._quiet = 0
+        self._disturbed = False
+        self._plan = None
+        self._solver.reset()
+        self._cmd = ((float(com[0]), 0.0), (float(com[1]), 0.0))
+        mid = 0.5 * (feet[Side.LEFT][0][:2] + feet[Side.RIGHT][0][:2])
+        self._zmp_cmd = ((float(mid[0]), 0.0), (float(mid[1]), 0.0))
+        self._stand_point = mid
+        self._t_last = t
+        self._t_phase0 = t
+        self._last_ref = None
+        self._ready = True
+        if walk is not None:
+            self._start_walk(t, walk.n_steps, walk.step_length, walk.first_side, commanded=True)
+
+    # ------------------------------------------------------------------ walks
+    def _start_walk(
+        self, t: float, n_steps: int, step_length: float | None, first: Side | None,
+        *, commanded: bool, initial_ds: float | None = None,
+    ) -> None:
+        gait = self._cfg.gait
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise InvalidInputError("walk.n_steps", n_steps, "must be an integer >= 1")
+        first = first if first is not None else Side(gait.first_swing)
+        length = gait.step_length if step_length is None else float(step_length)
+        if not math.isfinite(length):
+            raise InvalidInputError("walk.step_length", step_length, "must be finite [m]")
+        self._gait_walk = dataclasses.replace(
+            gait, first_swing=first.value,
+            initial_double_support_duration=(
+                gait.initial_double_support_duration if initial_ds is None else initial_ds
+            ),
+        )
+        self._walk_t0 = t
+        stance_pos, stance_yaw = self._feet[first.other]
+        swing_pos, swing_yaw = self._feet[first]
+        self._steps = [
+            _Step(first.other, stance_pos.copy(), stance_yaw, (0.0, 0.0), stance_pos.copy(), True)
+        ]
+        self._initial_swing = Footstep(0, first, t, tuple(float(v) for v in swing_pos), swing_yaw)  # type: ignore[arg-type]
+        width = gait.step_width
+        for k in range(1, n_steps + 1):
+            side = first if k % 2 == 1 else first.other
+            rel = (length if k < n_steps else 0.0, side.lateral_sign * width)
+            self._append_step(side, rel, commanded)
+        self._landed = 0
+        self._quiet = 0
+        self._swing = None
+        self._rebuild_walk()
+
+    def _append_step(self, side: Side, rel: tuple[float, float], commanded: bool) -> None:
+        prev = self._steps[-1]
+        pos = prev.position.copy()
+        pos[:2] += _rot(prev.yaw, rel)
+        self._steps.append(_Step(side, pos, prev.yaw, rel, pos.copy(), commanded))
+
+    def _rebuild_walk(self) -> None:
+        n = len(self._steps) - 1
+        phases = schedule(self._gait_walk, n, self._walk_t0)
+        assert self._initial_swing is not None
+        self._walk = Walk(self._gait_walk, phases, self._footsteps_tuple(phases), self._initial_swing)
+
+    def _footsteps_tuple(self, phases: Sequence[object] | None = None) -> tuple[Footstep, ...]:
+        assert self._walk is not None or phases is not None
+        ph = phases if phases is not None else self._walk.phases  # type: ignore[union-attr]
+        out = []
+        for k, s in enumerate(self._steps):
+            t_land = self._walk_t0 if k == 0 else ph[2 * k - 1].t_end  # type: ignore[attr-defined]
+            out.append(Footstep(k, s.side, t_land, (float(s.position[0]), float(s.position[1]), float(s.position[2])), s.yaw))
+        return tuple(out)
+
+    def _future_footsteps(self, count: int) -> list[Footstep]:
+        if self._walk is None:
+            return []
+        fs = self._walk.footsteps
+        return list(fs[self._landed + 1 : self._landed + 1 + count])
+
+    def _extend_for_disturbance(self, t: float) -> None:
+        """While disturbed, keep N steps ahead by appending in-place steps."""
+        assert self._walk is not None
+        i = self._walk.phase_index_at(t)
+        n = len(self._steps) - 1
+        if i >= 2 * n:  # final double support / settle: too late to extend this walk
+            return
+        need = self._landed + 1 + self._cfg.gait.n_steps_ahead
+        if n >= need:
+            return
+        width = self._cfg.gait.step_width
+        while len(self._steps) - 1 < need:
+            side = self._steps[-1].side.other
+            self._append_step(side, (0.0, side.lateral_sign * width), False)
+        self._rebuild_walk()
+
+    def _truncate_when_quiet(self) -> None:
+        """After ``quiet_steps`` quiet landings, drop appended steps after the next one."""
+        keep = self._landed + 1
+        n = len(self._steps) - 1
+        while n > keep and not self._steps[n].commanded:
+            n -= 1
+        if n < len(self._steps) - 1:
+            del self._steps[n + 1 :]
+            self._rebuild_walk()
+
+    # ----------------------------------------------------------------- advance
+    def _advance(self, t: float) -> None:
+        """Landings and lift-offs up to ``t``; end of the walk."""
+        walk = self._walk
+        if walk is None:
+            return
+        n = len(self._steps) - 1
+        while self._landed < n and t >= walk.phases[2 * self._landed + 1].t_end:
+            self._land(self._landed + 1)
+            walk = self._walk
+            assert walk is not None
+            n = len(self._steps) - 1
+        if t >= walk.t_end:
+            a = self._feet[Side.LEFT][0][:2]
+            b = self._feet[Side.RIGHT][0][:2]
+            self._stand_point = 0.5 * (a + b)
+            self._walk = None
+            self._steps = []
+            self._swing = None
+            self._t_phase0 = walk.t_end
+            return
+        i = walk.phase_index_at(t)
+        phase = walk.phases[i]
+        if phase.kind is PhaseKind.SINGLE and (self._swing is None or self._swing_step != phase.step):
+            k = phase.step
+            step = self._steps[k]
+            start_pos, start_yaw = self._feet[step.side]
+            self._swing = SwingTrajectory.plan(
+                start_pos, start_yaw, step.position, step.yaw, phase.t_start, phase.duration,
+                self._cfg.swing,
+            )
+            self._swing_step = k
+
+    def _land(self, k: int) -> None:
+        step = self._steps[k]
+        walk = self._walk
+        assert walk is not None
+        if self._swing is not None and self._swing_step == k:
+            step.position = np.array(self._swing.target_position, dtype=float)
+            step.yaw = self._swing.target_yaw
+        self._feet[step.side] = (step.position.copy(), step.yaw)
+        t_land = walk.phases[2 * k - 1].t_end
+        self._executed.append(
+            Footstep(k, step.side, t_land, tuple(float(v) for v in step.position), step.yaw)  # type: ignore[arg-type]
+        )
+        change = float(np.linalg.norm(step.position[:2] - step.first_plan[:2]))
+        if change > MOVED_TOLERANCE:
+            self._stats.footsteps_modified += 1
+        self._stats.largest_footstep_change = max(self._stats.largest_footstep_change, change)
+        self._landed = k
+        self._swing = None
+        self._quiet = 0 if self._disturbed else self._quiet + 1
+        self._disturbed = False
+        if self._quiet >= self._cfg.stepping.quiet_steps:
+            self._truncate_when_quiet()
+
+    # ------------------------------------------------------------------ update
+    def update(self, t: float, trunk_error: TrunkError | None) -> Reference:
+        """Re-plan at ``t`` [s] from the commanded state plus the compensation of ``trunk_error``.
+
+        Returns the reference at ``t``. A non-finite trunk error is ignored (counted);
+        if planning fails the last valid plan continues; the result is never NaN.
+
+        Raises:
+            InvalidInputError: ``t`` not finite, or :meth:`reset` never called.
+        """
+        if not self._ready:
+            raise InvalidInputError("stepper", None, "reset() must be called before update()")
+        if not math.isfinite(t):
+            raise InvalidInputError("t", t, "must be finite [s]")
+        self._stats.updates += 1
+        if trunk_error is not None and not trunk_error.is_finite():
+            self._stats.nonfinite_trunk_errors += 1
+            trunk_error = None
+        comp = compensation(trunk_error, self._cfg.compensation)
+        try:
+            ref = self._tick(t, comp)
+        except (ReactiveSteppingError, ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
+            self._stats.planner_failures += 1
+            self._warn(f"planning failed at t = {t:.4f} s ({exc}); last plan kept")
+            ref = self._reference_from_last(t)
+        if not ref.is_finite():
+            self._stats.planner_failures += 1
+            self._warn(f"non-finite reference at t = {t:.4f} s; last plan kept")
+            ref = self._reference_from_last(t)
+        else:
+            self._last_ref = ref
+        self._t_last = t
+        return ref
+
+    def _warn(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_warning >= WARNING_PERIOD:
+            self._last_warning = now
+            log.warning(text)
+
+    def _commanded(self, t: float) -> tuple[Float2, Float2, Float2, Float2]:
+        if self._plan is None:
+            return self._cmd[0], self._cmd[1], self._zmp_cmd[0], self._zmp_cmd[1]
+        return self._plan.com_zmp_xy(t)
+
+    def _tick(self, t: float, comp: Compensation) -> Reference:
+        cx, cy, zx, zy = self._commanded(t)
+        cfg = self._cfg
+        disturbed = not comp.is_zero
+        if disturbed:
+            self._stats.compensated_ticks += 1
+        x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
+        com_x = (float(x1[0, 0]), float(x1[1, 0]))
+        com_y = (float(x1[0, 1]), float(x1[1, 1]))
+        self._advance(t)
+        if self._walk is None and disturbed and cfg.stepping.on_demand:
+            self._stats.on_demand_starts += 1
+            capture_y = comp.position[1] + comp.velocity[1] / self.omega
+            first = None
+            if abs(capture_y) > CAPTURE_SIDE_EPS:
+                first = Side.LEFT if capture_y > 0.0 else Side.RIGHT
+            n = cfg.gait.n_steps_ahead + 1
+            self._start_walk(
+                t, n, 0.0, first, commanded=False,
+                initial_ds=cfg.stepping.on_demand_double_support,
+            )
+            for s in self._steps[1:]:
+                s.commanded = False
+            self._advance(t)
+        if self._walk is not None and disturbed:
+            self._disturbed = True
+            self._extend_for_disturbance(t)
+        if self._walk is None:
+            plan = self._standing_plan(t, com_x, com_y, zx, zy)
+        else:
+            plan = self._walking_plan(t, com_x, com_y, zx, zy)
+        self._plan = plan
+        return self._reference(t)
+
+    def _standing_plan(self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2) -> HorizonPlan:
+        """Hold the COG over the middle of the feet: a one-step-free settle horizon."""
+        gait = self._cfg.gait
+        cfg = self._planner_cfg
+        a = self._feet[Side.LEFT]
+        b = self._feet[Side.RIGHT]
+        stance = Footstep(0, Side.RIGHT, t, tuple(float(v) for v in b[0]), b[1])  # type: ignore[arg-type]
+        other = Footstep(1, Side.LEFT, t, tuple(float(v) for v in a[0]), a[1])  # type: ignore[arg-type]
+        g = dataclasses.replace(
+            gait, initial_double_support_duration=cfg.min_section_duration,
+            single_support_duration=cfg.min_section_duration,
+            final_double_support_duration=cfg.min_section_duration,
+        )
+        phases = schedule(g, 1, t - 3.0 * cfg.min_section_duration - 1e-9)  # t in SETTLE
+        walk = Walk(g, phases, (stance, other), stance)
+        return plan_horizon(walk, walk.footsteps, t, com_x, com_y, zx, zy, cfg, check=False)
+
+    def _walking_plan(self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2) -> HorizonPlan:
+        walk = self._walk
+        assert walk is not None
+        cfg = self._cfg
+        footsteps = walk.footsteps
+        if cfg.stepping.fixed_footsteps:
+            return plan_horizon(walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg, check=False)
+        i = walk.phase_index_at(t)
+        phase = walk.phases[i]
+        swing_box = None
+        stance_sole = None
+        if phase.kind is PhaseKind.SINGLE:
+            if self._swing is not None:
+                swing_box = self._swing.reachable_box(t)
+            stance_side = phase.support.stance
+            assert stance_side is not None
+            pos, yaw = self._feet[stance_side]
+            st = cfg.stepping
+            stance_sole = (
+                pos[:2].copy(), yaw,
+                0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin,
+            )
+        plan, new_steps, _sol = reactive_plan(
+            walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg, cfg.footstep,
+            self._solver, swing_box=swing_box, stance_sole=stance_sole,
+        )
+        self._apply_footsteps(t, plan, new_steps)
+        return plan
+
+    def _apply_footsteps(self, t: float, plan: HorizonPlan, new_steps: tuple[Footstep, ...]) -> None:
+        """Store the QP's footholds, retarget the swing foot, carry the tail along."""
+        free = plan.pass_points.free_steps
+        if not free:
+            return
+        for k in free:
+            self._steps[k].position[:2] = new_steps[k].position[:2]
+        last = free[-1]
+        for k in range(last + 1, len(self._steps)):
+            prev = self._steps[k - 1]
+            s = self._steps[k]
+            s.position[:2] = prev.position[:2] + _rot(prev.yaw, s.relative)
+        if self._swing is not None and self._swing_step in free:
+            step = self._steps[self._swing_step]
+            self._swing = self._swing.retarget(t, step.position, step.yaw)
+            # The swing may freeze an axis near landing: plan with where it will land.
+            step.position[:2] = self._swing.target_position[:2]
+        assert self._walk is not None
+        self._walk = Walk(
+            self._walk.config, self._walk.phases, self._footsteps_tuple(), self._walk.initial_swing_foot
+        )
+
+    # --------------------------------------------------------------- reference
+    def _reference(self, t: float) -> Reference:
+        plan = self._plan
+        assert plan is not None
+        s = plan.sample(t)
+        com = s.com_position.copy()
+        com[2] = self._com_z
+        zmp = np.array([s.zmp_position[0], s.zmp_position[1], self._ground_z])
+        zmp_vel = np.array([s.zmp_velocity[0], s.zmp_velocity[1], 0.0])
+        feet: dict[Side, FootReference] = {}
+        support = Support.DOUBLE
+        elapsed = t - self._t_phase0
+        duration = 0.0
+        if self._walk is not None:
+            phase = self._walk.phases[self._walk.phase_index_at(t)]
+            support = phase.support
+            elapsed = t - phase.t_start
+            duration = phase.duration
+        for side in (Side.LEFT, Side.RIGHT):
+            if support.stance is side.other and self._swing is not None:
+                feet[side] = self._swing.foot_reference(t)
+            else:
+                pos, yaw = self._feet[side]
+                feet[side] = FootReference(position=pos.copy(), yaw=yaw, in_contact=True)
+        return Reference(
+            t=t, com_position=com, com_velocity=s.com_velocity, com_acceleration=s.com_acceleration,
+            zmp=zmp, zmp_velocity=zmp_vel, left_foot=feet[Side.LEFT], right_foot=feet[Side.RIGHT],
+            support=support, phase_elapsed=elapsed, phase_duration=duration,
+            footsteps=self._future_footsteps(self._cfg.gait.n_steps_ahead),
+        )
+
+    def _reference_from_last(self, t: float) -> Reference:
+        if self._plan is not None:
+            try:
+                ref = self._reference(t)
+                if ref.is_finite():
+                    return ref
+            except (ReactiveSteppingError, ArithmeticError, ValueError):
+                pass
+        if self._last_ref is not None:
+            return dataclasses.replace(self._last_ref, t=t)
+        mid = self._stand_point
+        return Reference(
+            t=t, com_position=np.array([self._cmd[0][0], self._cmd[1][0], self._com_z]),
+            zmp=np.array([mid[0], mid[1], self._ground_z]),
+        )
+
+
+def make_reactive_replan(config: StepperConfig | None = None):  # type: ignore[no-untyped-def]
+    """A ``replan`` hook for :func:`reactive_stepping.planner.simulate_walk` (``plan`` command).
+
+    Each tick re-plans with the footstep QP and stores the moved footsteps in the
+    planner, so ``planner.footsteps`` ends as the footsteps finally executed. The
+    swing-speed bound needs swing trajectories, which ``simulate_walk`` does not
+    model; the ZMP of the current single support is kept inside the stance sole.
+    """
+    cfg = config if config is not None else StepperConfig()
+    solver = FootstepSolverState(cfg.footstep)
+
+    def replan(
+        planner: SequentialPlanner, t: float, com_offset: tuple[Float2, Float2] | None
+    ) -> HorizonPlan:
+        cx, cy, zx, zy = planner.commanded(t)
+        if com_offset is not None:
+            (dx, dvx), (dy, dvy) = com_offset
+            cx = (cx[0] + dx, cx[1] + dvx)  # eq. (37)/(38)
+            cy = (cy[0] + dy, cy[1] + dvy)
+        walk = planner.walk
+        i = walk.phase_index_at(t)
+        phase = walk.phases[i]
+        stance_sole = None
+        if phase.kind is PhaseKind.SINGLE:
+            f = planner.footsteps[phase.step - 1]
+            st = cfg.stepping
+            stance_sole = (
+                np.array(f.position[:2]), f.yaw,
+                0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin,
+            )
+        plan, steps, _ = reactive_plan(
+            walk, planner.footsteps, t, cx, cy, zx, zy, planner.cfg, cfg.footstep, solver,
+            stance_sole=stance_sole,
+        )
+        planner.footsteps = steps
+        planner.plan = plan
+        return plan
+
+    return replan

@@ -1,0 +1,261 @@
+"""``sim_bridge_node`` as its own process, over real topics (loopback DDS, a domain per test)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from sim_bridge.bridge_node import COUNTERS_STATUS_NAME, check_command
+
+DISCOVERY_TIMEOUT = 20.0  # [s]
+CONTROL_PERIOD = 5e-3  # [s] config/sim_bridge.yaml
+NS = 1_000_000_000
+ARM_JOINT = "arm_left_4_joint"  # elbow: moves without disturbing the balance much
+
+
+class Probe:
+    """The test's side of the graph: subscribers, a command publisher, service clients."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("bridge_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.joint_states: list[JointState] = []
+        self.clock: list[int] = []
+        self.diagnostics: list[dict[str, str]] = []
+        self.events: list[tuple[str, dict[str, str]]] = []
+        self.raw: list[bytes] = []
+        self.on_joint_state: Callable[[JointState], None] | None = None
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.sub_js = self.node.create_subscription(JointState, "/joint_states", self._on_js, qos)
+        self.sub_clock = self.node.create_subscription(
+            Clock, "/clock", lambda m: self.clock.append(m.clock.sec * NS + m.clock.nanosec), qos
+        )
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(DiagnosticArray, "/sim/events", self._on_events, latched)
+        self.pub_cmd = None
+
+    def _on_js(self, msg: JointState) -> None:
+        self.joint_states.append(msg)
+        self.raw.append(serialize_message(msg))
+        if self.on_joint_state is not None:
+            self.on_joint_state(msg)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == COUNTERS_STATUS_NAME:
+                self.diagnostics.append({kv.key: kv.value for kv in status.values})
+
+    def _on_events(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.events.append((status.message, {kv.key: kv.value for kv in status.values}))
+
+    def command_publisher(self) -> Any:
+        self.pub_cmd = self.node.create_publisher(JointState, "/joint_commands", 100)
+        return self.pub_cmd
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+            if predicate():
+                return True
+        return predicate()
+
+    def call(self, service: str, timeout: float = DISCOVERY_TIMEOUT) -> Trigger.Response:
+        client = self.node.create_client(Trigger, service)
+        assert self.spin_until(client.service_is_ready, timeout), f"{service} not available"
+        future = client.call_async(Trigger.Request())
+        assert self.spin_until(future.done, timeout)
+        result = future.result()
+        assert result is not None
+        return result
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(ros_env: dict[str, str]) -> Iterator[Probe]:
+    p = Probe()
+    yield p
+    p.close()
+
+
+def _bridge(start_node, *params: str):  # type: ignore[no-untyped-def]
+    args = ["--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    return start_node("sim_bridge_node", *args)
+
+
+def _connected(probe: Probe, bridge) -> None:  # type: ignore[no-untyped-def]
+    ok = probe.spin_until(
+        lambda: probe.sub_js.get_publisher_count() > 0 and probe.sub_clock.get_publisher_count() > 0,
+        DISCOVERY_TIMEOUT,
+    )
+    assert ok, bridge.log()
+    if probe.pub_cmd is not None:
+        assert probe.spin_until(lambda: probe.pub_cmd.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
+
+
+def test_check_command_refuses_and_clamps() -> None:
+    index = {"a": 0, "b": 1}
+    lower, upper = np.array([-1.0, -2.0]), np.array([1.0, 2.0])
+    assert check_command(["a"], [float("nan")], index, lower, upper).reason == "non_finite"
+    assert check_command(["a", "zz"], [0.0, 0.0], index, lower, upper).reason == "unknown_joint"
+    assert check_command(["a", "b"], [0.0], index, lower, upper).reason == "size"
+    assert check_command(["a", "a"], [0.0, 0.1], index, lower, upper).reason == "size"
+    assert check_command([], [], index, lower, upper).reason == "empty"
+    ok = check_command(["b", "a"], [3.0, 0.5], index, lower, upper)
+    assert ok.reason == "" and ok.n_clamped == 1
+    assert list(ok.indices) == [1, 0] and list(ok.positions) == [2.0, 0.5]
+
+
+def test_lockstep_rates_follow_the_configured_control_period(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    period = 0.01  # [s] configured here instead of the default 5 ms
+    duration = 0.5  # [s]
+    bridge = _bridge(start_node, "autostart:=false", f"duration:={duration}", f"sim.control_period:={period}")
+    _connected(probe, bridge)
+    assert probe.call("/sim/start").success
+    n = round(duration / period)
+    assert probe.spin_until(lambda: len(probe.joint_states) >= n and len(probe.clock) >= n, 30.0), bridge.log()
+    probe.spin_until(lambda: False, 0.3)  # nothing more may come
+    stamps = [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
+    assert len(stamps) == n  # exactly duration x rate
+    assert np.all(np.diff(stamps) == round(period * NS))
+    assert probe.clock == stamps  # /clock ticks with the sensors
+    assert [e for e, _ in probe.events][:2] == ["start", "reset"] and probe.events[-1][0] == "done"
+    assert probe.events[-1][1]["published./joint_states"] == str(n)
+
+
+def test_realtime_mode_publishes_at_the_configured_wall_rate(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    rtf = 0.5  # 200 Hz simulated -> 100 Hz wall
+    bridge = _bridge(start_node, "mode:=realtime", f"real_time_factor:={rtf}", "autostart:=false", "duration:=1.5")
+    _connected(probe, bridge)
+    assert probe.call("/sim/start").success
+    assert probe.spin_until(lambda: len(probe.joint_states) >= 20, 10.0), bridge.log()
+    t0, n0 = time.monotonic(), len(probe.joint_states)
+    probe.spin_until(lambda: False, 1.0)
+    rate = (len(probe.joint_states) - n0) / (time.monotonic() - t0)  # [Hz] wall
+    assert rate == pytest.approx(rtf / CONTROL_PERIOD, rel=0.15)
+
+
+def test_nan_and_unknown_joint_are_refused_and_counted_posture_held(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    pub = probe.command_publisher()
+    bridge = _bridge(start_node, "command_timeout:=0.02", "diagnostics_period:=0.05")
+    _connected(probe, bridge)
+    assert probe.spin_until(lambda: len(probe.joint_states) > 5, 10.0), bridge.log()
+    names = list(probe.joint_states[0].name)
+    q0 = np.array(probe.joint_states[0].position)
+    bad_nan = JointState(name=[ARM_JOINT], position=[float("nan")])
+    bad_unknown = JointState(name=[ARM_JOINT, "no_such_joint"], position=[0.3, 0.0])
+    bad_size = JointState(name=[ARM_JOINT], position=[0.1, 0.2])
+    for msg in (bad_nan, bad_unknown, bad_size):
+        pub.publish(msg)
+
+    def counted() -> bool:
+        d = probe.diagnostics[-1] if probe.diagnostics else {}
+        return (
+            int(d.get("refused_non_finite", 0)) >= 1
+            and int(d.get("refused_unknown_joint", 0)) >= 1
+            and int(d.get("refused_size", 0)) >= 1
+            and int(d.get("timeouts", 0)) >= 3
+        )
+
+    assert probe.spin_until(counted, 15.0), (probe.diagnostics[-1:], bridge.log())
+    d = probe.diagnostics[-1]
+    assert int(d["applied"]) == 0 and int(d["refused"]) == 3
+    assert "refused (non_finite)" in bridge.log() and "refused (unknown_joint)" in bridge.log()
+    # Nothing of the refused messages was applied: silence -> half-sitting held, no NaN published.
+    n = len(probe.joint_states)
+    assert probe.spin_until(lambda: len(probe.joint_states) >= n + 20, 15.0)
+    q = np.array(probe.joint_states[-1].position)
+    assert np.all(np.isfinite(q))
+    assert np.max(np.abs(q - q0)) < 0.02  # [rad] servo tracking error only
+    assert probe.joint_states[-1].name == names
+
+
+def test_silence_holds_the_last_valid_command(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    pub = probe.command_publisher()
+    bridge = _bridge(start_node, "command_timeout:=0.01", "diagnostics_period:=0.05")
+    _connected(probe, bridge)
+    assert probe.spin_until(lambda: len(probe.joint_states) > 2, 10.0), bridge.log()
+    names = list(probe.joint_states[0].name)
+    i = names.index(ARM_JOINT)
+    target = float(probe.joint_states[0].position[i]) - 0.3  # [rad] elbow bends by 0.3 rad
+    pub.publish(JointState(name=[ARM_JOINT], position=[target]))  # unstamped, partial: one joint
+    # Then silence: every tick times out, the last valid command is held.
+    n = len(probe.joint_states)
+    sim_time = 1.0  # [s]
+    assert probe.spin_until(lambda: len(probe.joint_states) >= n + round(sim_time / CONTROL_PERIOD), 60.0)
+    last = probe.joint_states[-1]
+    assert last.position[i] == pytest.approx(target, abs=0.02)
+    others = [k for k in range(len(names)) if k != i]
+    q0 = np.array(probe.joint_states[0].position)
+    assert np.max(np.abs(np.array(last.position)[others] - q0[others])) < 0.03  # [rad]
+    d = probe.diagnostics[-1]
+    assert int(d["applied"]) == 1 and int(d["timeouts"]) > 100
+
+
+def _lockstep_run(probe: Probe, start_node, duration: float) -> list[bytes]:  # type: ignore[no-untyped-def]
+    """One run with a scripted controller that answers every tick (stamp echoed)."""
+    pub = probe.command_publisher()
+
+    def answer(msg: JointState) -> None:
+        k = round((msg.header.stamp.sec * NS + msg.header.stamp.nanosec) / (CONTROL_PERIOD * NS))
+        i = list(msg.name).index(ARM_JOINT)
+        # Closed loop: the command depends on the measured state, so any reordering shows.
+        cmd = JointState(name=[ARM_JOINT], position=[msg.position[i] - 0.002 * (k % 50)])
+        cmd.header.stamp = msg.header.stamp
+        pub.publish(cmd)
+
+    probe.on_joint_state = answer
+    bridge = _bridge(start_node, "autostart:=false", f"duration:={duration}", "hold_without_controller:=false")
+    _connected(probe, bridge)
+    assert probe.call("/sim/start").success
+    n = round(duration / CONTROL_PERIOD)
+    assert probe.spin_until(lambda: bool(probe.events) and probe.events[-1][0] == "done", 60.0), bridge.log()
+    assert probe.spin_until(lambda: len(probe.raw) >= n, 5.0)
+    assert bridge.stop() == 0
+    d = probe.diagnostics[-1]
+    assert int(d["timeouts"]) == 0 and int(d["applied"]) == n  # every tick answered
+    return list(probe.raw)
+
+
+def test_lockstep_runs_are_deterministic(ros_env: dict[str, str], start_node) -> None:  # type: ignore[no-untyped-def]
+    runs = []
+    for _ in range(2):
+        probe = Probe()
+        try:
+            runs.append(_lockstep_run(probe, start_node, duration=0.4))
+        finally:
+            probe.close()
+    assert len(runs[0]) == round(0.4 / CONTROL_PERIOD)
+    assert runs[0] == runs[1]
+    # and the controller did act on the state: the elbow moved away from half-sitting
+    from rclpy.serialization import deserialize_message
+
+    first = deserialize_message(runs[0][0], JointState)
+    last = deserialize_message(runs[0][-1], JointState)
+    i = list(first.name).index(ARM_JOINT)
+    assert abs(last.position[i] - first.position[i]) > 0.01

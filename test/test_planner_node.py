@@ -1,0 +1,320 @@
+"""Topic-level tests of ``planner_node``: its own process, real rclpy, real DDS on loopback.
+
+The test process publishes ``/trunk_error`` and reads every output topic; it
+waits for matched publishers/subscribers instead of sleeping.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from reactive_stepping import messages as rmsg
+from reactive_stepping.planner_node import DIAGNOSTIC_NAME, EXIT_CONFIG_ERROR
+from reactive_stepping.reference import TrunkError
+
+pytestmark = pytest.mark.ros
+
+CONTROL_RATE = 200.0  # [Hz] the default, checked at the topic level
+RATE_TOLERANCE = 0.10  # ±10 %
+RATE_WINDOW = 2.0  # [s]
+POSITION_THRESHOLD = 0.02  # [m] dead zone passed to the node
+VELOCITY_THRESHOLD = 0.05  # [m/s]
+PUSH_VELOCITY_ERROR = -0.4  # [m/s] desired - measured: the trunk moves forward faster than planned
+DISCOVERY_TIMEOUT = 15.0  # [s]
+QOS = QoSProfile(depth=500)  # the probe must not lose 200 Hz messages while it is busy
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _pose_finite(pose: Any) -> bool:
+    p, q = pose.position, pose.orientation
+    return _finite(p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+
+
+@dataclass
+class Received:
+    """Everything the probe got, per topic, with local receipt times."""
+
+    reference: list[MultiDOFJointTrajectory] = field(default_factory=list)
+    com: list[PointStamped] = field(default_factory=list)
+    zmp: list[PointStamped] = field(default_factory=list)
+    footsteps: list[tuple[float, PathMsg]] = field(default_factory=list)
+    swing: list[PoseStamped] = field(default_factory=list)
+    markers: list[MarkerArray] = field(default_factory=list)
+    diagnostics: list[DiagnosticArray] = field(default_factory=list)
+
+
+class Probe:
+    """The test's own rclpy node: publishes trunk errors, records outputs, calls services."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("planner_node_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.rx = Received()
+        n = self.node
+        self.subs = [
+            n.create_subscription(MultiDOFJointTrajectory, "/reference", self.rx.reference.append,
+                                  QOS),
+            n.create_subscription(PointStamped, "/reference/com", self.rx.com.append, QOS),
+            n.create_subscription(PointStamped, "/reference/zmp", self.rx.zmp.append, QOS),
+            n.create_subscription(
+                PathMsg, "/reference/footsteps",
+                lambda m: self.rx.footsteps.append((time.monotonic(), m)), QOS,
+            ),
+            n.create_subscription(PoseStamped, "/reference/swing_foot", self.rx.swing.append, QOS),
+            n.create_subscription(MarkerArray, "/planner/markers", self.rx.markers.append, QOS),
+            n.create_subscription(DiagnosticArray, "/diagnostics", self.rx.diagnostics.append,
+                                  QOS),
+        ]
+        self.trunk_error = n.create_publisher(Odometry, "/trunk_error", QoSProfile(depth=50))
+        self.set_params = n.create_client(SetParameters, "/planner_node/set_parameters")
+        self.get_params = n.create_client(GetParameters, "/planner_node/get_parameters")
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, duration: float) -> None:
+        deadline = time.monotonic() + duration
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def now(self) -> float:
+        return float(self.node.get_clock().now().nanoseconds) * 1e-9
+
+    def publish_error(self, position: tuple[float, float, float],
+                      velocity: tuple[float, float, float], stamp: float | None = None) -> None:
+        err = TrunkError(position=np.array(position), velocity=np.array(velocity),
+                         stamp=self.now() if stamp is None else stamp)
+        msg = rmsg.trunk_error_to_odometry(err)
+        if stamp is None or math.isfinite(stamp):
+            msg.header.stamp = rmsg.time_from_seconds(err.stamp)
+        self.trunk_error.publish(msg)
+
+    def call(self, client: Any, request: Any) -> Any:
+        self.spin_until(client.service_is_ready, DISCOVERY_TIMEOUT, f"service {client.srv_name}")
+        future = client.call_async(request)
+        self.spin_until(future.done, 10.0, f"response of {client.srv_name}")
+        return future.result()
+
+    def set_double(self, name: str, value: float) -> Any:
+        param = ParameterMsg(name=name, value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+        return self.call(self.set_params, SetParameters.Request(parameters=[param])).results[0]
+
+    def get_double(self, name: str) -> float:
+        response = self.call(self.get_params, GetParameters.Request(names=[name]))
+        return float(response.values[0].double_value)
+
+    def latest_diagnostics(self) -> dict[str, str] | None:
+        for msg in reversed(self.rx.diagnostics):
+            values = rmsg.diagnostic_values(msg, DIAGNOSTIC_NAME)
+            if values is not None:
+                return values
+        return None
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(ros_env: dict[str, str]) -> Iterator[Probe]:
+    p = Probe()
+    yield p
+    p.close()
+
+
+def _landings(path: PathMsg) -> list[tuple[float, float, float, float]]:
+    """(t_land, x, y, yaw) of each planned landing."""
+    return [
+        (rmsg.seconds_from_time(s.header.stamp), s.pose.position.x, s.pose.position.y,
+         rmsg.yaw_from_quaternion(s.pose.orientation))
+        for s in path.poses
+    ]
+
+
+def _assert_outputs_finite(rx: Received) -> None:
+    for msg in rx.reference:
+        assert rmsg.is_finite_reference(rmsg.reference_from_msg(msg))
+    for p in rx.com + rx.zmp:
+        assert _finite(p.point.x, p.point.y, p.point.z)
+    for _, path in rx.footsteps:
+        assert all(_pose_finite(s.pose) for s in path.poses)
+    assert all(_pose_finite(s.pose) for s in rx.swing)
+    for arr in rx.markers:
+        assert all(_pose_finite(m.pose) for m in arr.markers)
+    for arr in rx.diagnostics:
+        for status in arr.status:
+            for kv in status.values:
+                assert kv.value.lower() not in ("nan", "inf", "-inf"), (kv.key, kv.value)
+
+
+def test_planner_node_over_topics(
+    start_node: Callable[..., Any], probe: Probe, tmp_path: Path
+) -> None:
+    params = tmp_path / "planner.yaml"
+    # An integer where a double is declared is accepted (q2 = 20 -> 20.0).
+    params.write_text("planner_node:\n  ros__parameters:\n    footstep: {q2: 20}\n")
+    node = start_node(
+        "planner_node", "--ros-args", "--params-file", str(params),
+        "-p", f"compensation.position_threshold:={POSITION_THRESHOLD}",
+        "-p", f"compensation.velocity_threshold:={VELOCITY_THRESHOLD}",
+        "-p", "trunk_error_timeout:=0.5",
+        "-p", "diagnostics_period:=0.2",
+    )
+    rx = probe.rx
+
+    # Discovery: the node subscribes our trunk errors and publishes every output.
+    def matched() -> bool:
+        if node.proc.poll() is not None:
+            raise AssertionError(f"planner_node exited:\n{node.log()}")
+        return probe.trunk_error.get_subscription_count() >= 1 and all(
+            s.get_publisher_count() >= 1 for s in probe.subs
+        )
+
+    probe.spin_until(matched, DISCOVERY_TIMEOUT, "planner_node's publishers and subscriber")
+    probe.spin_until(lambda: len(rx.reference) >= 10, 10.0, "the first references")
+
+    # The thresholds we passed are what the node runs with.
+    assert probe.get_double("compensation.position_threshold") == POSITION_THRESHOLD
+    assert probe.get_double("compensation.velocity_threshold") == VELOCITY_THRESHOLD
+    assert probe.get_double("footstep.q2") == 20.0
+
+    # 1. /reference at the configured rate (±10 %), from the node-clock stamps and on arrival.
+    start = len(rx.reference)
+    t0 = time.monotonic()
+    probe.spin_for(RATE_WINDOW)
+    elapsed = time.monotonic() - t0
+    window = rx.reference[start:]
+    stamps = np.array([rmsg.seconds_from_time(m.header.stamp) for m in window])
+    assert np.all(np.diff(stamps) > 0.0), "stamps must increase"
+    stamp_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    arrival_rate = len(window) / elapsed
+    assert abs(stamp_rate - CONTROL_RATE) <= RATE_TOLERANCE * CONTROL_RATE, stamp_rate
+    assert abs(arrival_rate - CONTROL_RATE) <= RATE_TOLERANCE * CONTROL_RATE, arrival_rate
+
+    # 2. Below the dead zone nothing moves: the planned landings stay exactly as they were.
+    before = _landings(rx.footsteps[-1][1])
+    below = 0.5  # fraction of each threshold
+    for _ in range(10):
+        probe.publish_error((-below * POSITION_THRESHOLD, below * POSITION_THRESHOLD, 0.0),
+                            (-below * VELOCITY_THRESHOLD, below * VELOCITY_THRESHOLD, 0.0))
+        probe.spin_for(0.05)
+    t_quiet = time.monotonic()
+    probe.spin_for(0.3)
+    quiet = [p for t, p in rx.footsteps if t >= t_quiet - 0.5]
+    assert quiet
+    assert all(_landings(p) == before for p in quiet), "footsteps moved below the dead zone"
+
+    # 3. Beyond it, the landings move, forward for a forward push.
+    t_push = time.monotonic()
+    probe.publish_error((0.0, 0.0, 0.0), (PUSH_VELOCITY_ERROR, 0.0, 0.0))
+
+    def moved() -> bool:
+        return any(_landings(p) != before for t, p in rx.footsteps if t >= t_push)
+
+    probe.spin_until(moved, 3.0, "footsteps moved by a push beyond the dead zone")
+    probe.spin_for(0.2)
+    after = _landings(rx.footsteps[-1][1])
+    assert after, "a push beyond the dead zone must plan steps"
+    initial_x = max(x for _, x, _, _ in before) if before else 0.0  # [m] standing feet at x = 0
+    assert max(x for _, x, _, _ in after) > initial_x + 0.01, after
+
+    # 4. Non-finite and stale trunk errors are dropped and counted; references keep coming.
+    n_nan = 5
+    for k in range(n_nan):
+        bad = [0.0, 0.0, 0.0]
+        bad[k % 3] = math.nan if k % 2 == 0 else math.inf
+        probe.publish_error((bad[0], 0.0, 0.0), (0.0, bad[1], bad[2]))
+    probe.publish_error((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), stamp=probe.now() - 10.0)  # stale
+    refs_before = len(rx.reference)
+
+    def counted() -> bool:
+        values = probe.latest_diagnostics()
+        return (values is not None and int(values["dropped_nonfinite"]) >= n_nan
+                and int(values["dropped_stale"]) >= 1)
+
+    probe.spin_until(counted, 5.0, "/diagnostics counting the dropped trunk errors")
+    values = probe.latest_diagnostics()
+    assert values is not None
+    assert int(values["dropped_nonfinite"]) == n_nan
+    assert int(values["dropped_inputs"]) >= n_nan + 1
+    for key in ("cycle_time_p50_us", "cycle_time_p99_us"):
+        assert 0.0 < float(values[key]) < 1e6 / CONTROL_RATE, (key, values[key])
+    probe.spin_until(lambda: len(rx.reference) > refs_before + 20, 5.0, "references after NaN")
+
+    # 5. Out-of-range and read-only parameters are refused with a reason; the value is kept.
+    result = probe.set_double("compensation.position_threshold", -0.1)
+    assert not result.successful
+    # The reason names the parameter and its bound (0 m).
+    assert "compensation.position_threshold" in result.reason and "0.0" in result.reason
+    assert probe.get_double("compensation.position_threshold") == POSITION_THRESHOLD
+    result = probe.set_double("control_rate", 100.0)
+    assert not result.successful and "read-only" in result.reason
+    result = probe.set_double("footstep.q1", 2.0)  # a valid run-time change is accepted
+    assert result.successful, result.reason
+    assert probe.get_double("footstep.q1") == 2.0
+    n_refs = len(rx.reference)
+    probe.spin_until(lambda: len(rx.reference) > n_refs + 10, 5.0, "references after the change")
+
+    # 6. No NaN anywhere, on every output topic.
+    assert rx.com and rx.zmp and rx.markers and rx.diagnostics and rx.swing
+    _assert_outputs_finite(rx)
+    assert node.proc.poll() is None, node.log()
+
+
+@pytest.mark.parametrize(
+    ("yaml_text", "key"),
+    [
+        ("planner_node:\n  ros__parameters:\n    compensation: {position_threshold: -1.0}\n",
+         "compensation.position_threshold"),
+        ("planner_node:\n  ros__parameters:\n    footstep: {q1: [1, 2]}\n", "footstep.q1"),
+        ("planner_node:\n  ros__parameters:\n    control_rat: 100.0\n", "control_rat"),
+        ("planner_node:\n  ros__parameters:\n    footstep: {q1: 1.0\n", "line"),
+    ],
+)
+def test_bad_parameter_file_stops_the_node_naming_the_key(
+    tmp_path: Path, ros_env: dict[str, str], yaml_text: str, key: str
+) -> None:
+    params = tmp_path / "planner.yaml"
+    params.write_text(yaml_text)
+    proc = subprocess.run(
+        [str(Path(sys.prefix) / "bin" / "planner_node"), "--ros-args", "--params-file",
+         str(params)],
+        env=ros_env, capture_output=True, text=True, timeout=60,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == EXIT_CONFIG_ERROR, out
+    assert key in out, out
