@@ -168,6 +168,10 @@ class EstimatedState:
     foot_wrench_point: np.ndarray
 
 
+_YZX = [1, 2, 0]
+_ZXY = [2, 0, 1]
+
+
 def zmp_from_wrenches(
     points: np.ndarray, forces: np.ndarray, torques: np.ndarray, ground_z: float
 ) -> tuple[np.ndarray, float]:
@@ -181,7 +185,8 @@ def zmp_from_wrenches(
     forces = np.atleast_2d(forces)
     total_f = forces.sum(axis=0)
     # Moment about the world origin: sum tau_i + p_i x f_i.
-    total_m = np.atleast_2d(torques).sum(axis=0) + np.cross(points, forces).sum(axis=0)
+    cross = points[:, _YZX] * forces[:, _ZXY] - points[:, _ZXY] * forces[:, _YZX]  # p_i x f_i
+    total_m = np.atleast_2d(torques).sum(axis=0) + cross.sum(axis=0)
     fz = float(total_f[2])
     if fz == 0.0:
         return np.array([math.nan, math.nan, ground_z]), 0.0
@@ -330,7 +335,7 @@ class StateEstimator:
 
         # 4. ZMP on the ground plane of the stance soles.
         points += base_position
-        ground_z = float(np.mean(soles_world[stance, 2]))
+        ground_z = float(sum(soles_world[i, 2] for i in stance)) / len(stance)
         zmp, fz = zmp_from_wrenches(points, forces, torques, ground_z)
         zmp_valid = fz > cfg.zmp_min_force
         if not zmp_valid:

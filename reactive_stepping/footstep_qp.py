@@ -334,6 +334,7 @@ def build_footstep_qp(
     first_section_zmp: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     fluctuation_ref: np.ndarray | None = None,
     fluctuation_limits: np.ndarray | None = None,
+    n_fixed: int = 0,
 ) -> FootstepQP:
     """Assemble eqs. (29)–(36) and the bounds of (31) for both planes.
 
@@ -371,6 +372,8 @@ def build_footstep_qp(
             the plan, so the QP then changes nothing.
         fluctuation_limits: Optional (m, 2) [m] admissible |amplitude| per section and
             plane (default: ``config.max_fluctuation_x/y`` everywhere).
+        n_fixed: Leading sections whose fluctuation is fixed at ``fluctuation_ref``
+            (sections too short to carry any, see ``planner.plan_horizon``).
 
     Returns:
         The problem, ready for :func:`solve_footstep_qp` or :func:`solve_closed_form`.
@@ -430,6 +433,9 @@ def build_footstep_qp(
         ub[k + n_u :] = fluctuation_limits[:, 1]
     lb[n_u:k] = -ub[n_u:k]
     lb[k + n_u :] = -ub[k + n_u :]
+    for j in range(min(n_fixed, m)):
+        for idx in (n_u + j, k + n_u + j):
+            lb[idx] = ub[idx] = s_ref[idx]
     if swing_box is not None and n_u > 0:
         lo, hi = swing_box
         lb[0], ub[0] = lo[0], hi[0]

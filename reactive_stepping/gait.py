@@ -27,6 +27,7 @@ from __future__ import annotations
 import bisect
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from reactive_stepping.errors import ConfigError, InvalidInputError
@@ -149,7 +150,7 @@ class ZmpPoint:
     weights: tuple[tuple[int, float], ...]
     offset: tuple[float, float]
 
-    def value(self, footsteps: tuple[Footstep, ...] | list[Footstep]) -> tuple[float, float]:
+    def value(self, footsteps: Sequence[Footstep]) -> tuple[float, float]:
         """(x, y) of the point for these footsteps [m]."""
         x, y = self.offset
         for k, w in self.weights:
@@ -173,7 +174,7 @@ class PassPointSpec:
     sole_offset: tuple[float, float, float]
     sole: int
 
-    def rotated_offset(self, footsteps: tuple[Footstep, ...] | list[Footstep]) -> tuple[float, float]:
+    def rotated_offset(self, footsteps: Sequence[Footstep]) -> tuple[float, float]:
         """v_bar = R v (eqs. 25–26) for these footsteps [m]."""
         v = self.sole_offset
         if self.sole < 0:
@@ -183,7 +184,7 @@ class PassPointSpec:
             return (v[0], v[1])
         return rotate_offset(yaw, v)
 
-    def resolve(self, footsteps: tuple[Footstep, ...] | list[Footstep]) -> ZmpPoint:
+    def resolve(self, footsteps: Sequence[Footstep]) -> ZmpPoint:
         """The point for these footsteps."""
         return ZmpPoint(self.weights, self.rotated_offset(footsteps))
 
@@ -237,19 +238,22 @@ class Walk:
         return step >= 1 and phase_index <= 2 * step - 1
 
     def phase_end_point(
-        self, phase_index: int, footsteps: tuple[Footstep, ...] | list[Footstep] | None = None
+        self, phase_index: int, footsteps: Sequence[Footstep] | None = None
     ) -> ZmpPoint:
         """The ZMP pass point at the end of phase ``phase_index`` (eqs. 25–26).
 
         ``footsteps`` (default: the walk's) supply the sole yaws of the offsets.
         """
-        return self.end_specs[phase_index].resolve(self.footsteps if footsteps is None else footsteps)
+        steps = self.footsteps if footsteps is None else footsteps
+        return self.end_specs[phase_index].resolve(steps)
 
-    def check_footsteps(self, footsteps: tuple[Footstep, ...] | list[Footstep]) -> None:
+    def check_footsteps(self, footsteps: Sequence[Footstep]) -> None:
         """Raise unless ``footsteps`` matches this walk (count, indices, finite poses)."""
         if len(footsteps) != len(self.footsteps):
             raise InvalidInputError(
-                "footsteps", len(footsteps), f"expected {len(self.footsteps)} (initial stance + landings)"
+                "footsteps",
+                len(footsteps),
+                f"expected {len(self.footsteps)} (initial stance + landings)",
             )
         for k, f in enumerate(footsteps):
             if f.index != k and not (k == 0 and f.index == 0):

@@ -75,7 +75,12 @@ class IkConfig:
     damping: float = param(
         1e-6, unit="", description="Levenberg-Marquardt damping lambda on dv", low=0.0, high=1.0
     )
-    iterations: int = param(3, description="IK iterations per control tick", low=1, high=50)
+    iterations: int = param(
+        1,
+        description="IK iterations per control tick (warm start: the previous tick's solution)",
+        low=1,
+        high=50,
+    )
     joint_step_max: float = param(
         0.1, unit="rad", description="largest joint change of one iteration", low=1e-4, high=1.0
     )

@@ -55,11 +55,14 @@ _NS_PER_S = 1_000_000_000
 INFINITE_DURATION_NS = 2**63 - 1  # RMW_DURATION_INFINITE [ns]
 
 _PRIMITIVE_TYPES = frozenset(
-    "bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 int64 uint64 string".split()
+    ["bool", "byte", "char", "float32", "float64", "string"]
+    + [f"{sign}int{bits}" for sign in ("", "u") for bits in (8, 16, 32, 64)]
 )
 # Field types of a .msg file ("foo_msgs/Bar" in "foo_msgs/Bar[] bar"), as rosbag2 parses them.
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
-_TYPE_NAME = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)/(?:([a-zA-Z][a-zA-Z0-9_]*)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
+_TYPE_NAME = re.compile(
+    r"^([a-zA-Z][a-zA-Z0-9_]*)/(?:([a-zA-Z][a-zA-Z0-9_]*)/)?([a-zA-Z][a-zA-Z0-9_]*)$"
+)
 
 
 # --------------------------------------------------------------------------- definitions
@@ -96,7 +99,7 @@ def _msg_text(type_name: str) -> tuple[str, str]:
 
 
 def _msg_dependencies(text: str, package: str) -> list[str]:
-    """Non-primitive field types, sorted like rosbag2's std::set; package-relative names qualified."""
+    """Non-primitive field types, sorted (rosbag2's std::set); bare names get the package."""
     deps: set[str] = set()
     for match in _MSG_FIELD_TYPE.finditer(text):
         type_name = match.group(1)
@@ -230,7 +233,9 @@ def parse_qos_profiles(text: str) -> list[QosProfile]:
                 liveliness_lease_duration_ns=_duration_ns(
                     node.get("liveliness_lease_duration"), "liveliness_lease_duration"
                 ),
-                avoid_ros_namespace_conventions=bool(node.get("avoid_ros_namespace_conventions", False)),
+                avoid_ros_namespace_conventions=bool(
+                    node.get("avoid_ros_namespace_conventions", False)
+                ),
             )
         )
     return out
@@ -280,7 +285,11 @@ class _Topic:
     count: int = 0
 
 
-_COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+_COMPRESSION = {
+    "none": CompressionType.NONE,
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+}
 
 
 class Ros2McapWriter:
@@ -304,7 +313,9 @@ class Ros2McapWriter:
         custom_data: dict[str, str] | None = None,
     ) -> None:
         if compression not in _COMPRESSION:
-            raise InvalidInputError("compression", compression, f"must be one of {sorted(_COMPRESSION)}")
+            raise InvalidInputError(
+                "compression", compression, f"must be one of {sorted(_COMPRESSION)}"
+            )
         if chunk_size <= 0:
             raise InvalidInputError("chunk_size", chunk_size, "must be > 0 [bytes]")
         self.path = Path(path)
@@ -371,7 +382,12 @@ class Ros2McapWriter:
         self._topics[topic] = _Topic(topic, type_name, channel_id, qos_yaml, type_hash)
 
     def write(
-        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None, sequence: int = 0
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        sequence: int = 0,
     ) -> None:
         """Append one serialized (CDR) message of a registered topic.
 
@@ -446,7 +462,9 @@ class Ros2McapWriter:
             return
         self._closed = True
         try:
-            serialized = yaml.safe_dump(self.bag_metadata(), sort_keys=False, default_flow_style=False)
+            serialized = yaml.safe_dump(
+                self.bag_metadata(), sort_keys=False, default_flow_style=False
+            )
             self._writer.add_metadata(
                 ROSBAG2_METADATA_NAME, {"serialized_metadata": serialized, "ROS_DISTRO": ROS_DISTRO}
             )
@@ -518,7 +536,9 @@ def _complete_prefix(data: bytes) -> tuple[bytes, bool]:
         if end > len(data):
             break
         pos = end
-    complete = len(data) >= pos + _MAGIC_SIZE and data[pos : pos + _MAGIC_SIZE] == data[:_MAGIC_SIZE]
+    complete = (
+        len(data) >= pos + _MAGIC_SIZE and data[pos : pos + _MAGIC_SIZE] == data[:_MAGIC_SIZE]
+    )
     return (data if complete else data[:pos]), complete
 
 
@@ -543,7 +563,9 @@ def _records(path: Path, contents: McapContents) -> Iterator[Message]:
             elif isinstance(record, Metadata):
                 contents.metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Message):
-                contents.message_counts[record.channel_id] = contents.message_counts.get(record.channel_id, 0) + 1
+                contents.message_counts[record.channel_id] = (
+                    contents.message_counts.get(record.channel_id, 0) + 1
+                )
                 yield record
     except McapError:
         if complete:
@@ -596,7 +618,9 @@ def iter_messages(
     for msg in _records(Path(path), contents):
         channel = contents.channels.get(msg.channel_id)
         if channel is None:
-            raise InvalidInputError("mcap", str(path), f"message on unknown channel {msg.channel_id}")
+            raise InvalidInputError(
+                "mcap", str(path), f"message on unknown channel {msg.channel_id}"
+            )
         if wanted is not None and channel.topic not in wanted:
             continue
         schema = contents.schemas.get(channel.schema_id)

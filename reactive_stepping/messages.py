@@ -165,6 +165,13 @@ def array3(v: Vector3 | Point) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
+def _set3(v: Vector3 | Point, values: Sequence[float] | np.ndarray) -> None:
+    """Fill a Vector3/Point in place (cheaper than building one: rosidl checks every field)."""
+    v.x = float(values[0])
+    v.y = float(values[1])
+    v.z = float(values[2])
+
+
 def quaternion_from_yaw(yaw: float) -> Quaternion:
     """Rotation about world z by ``yaw`` [rad]."""
     half = 0.5 * float(yaw)
@@ -178,7 +185,12 @@ def yaw_from_quaternion(q: Quaternion) -> float:
 
 def pose(position: Sequence[float] | np.ndarray, yaw: float) -> Pose:
     """geometry_msgs/Pose of a sole: position [m] and yaw [rad]."""
-    return Pose(position=point(position), orientation=quaternion_from_yaw(yaw))
+    out = Pose()
+    _set3(out.position, position)
+    half = 0.5 * float(yaw)
+    out.orientation.z = math.sin(half)
+    out.orientation.w = math.cos(half)
+    return out
 
 
 def point_stamped(position: Sequence[float] | np.ndarray, t: float) -> PointStamped:
@@ -191,20 +203,22 @@ def pose_stamped(position: Sequence[float] | np.ndarray, yaw: float, t: float) -
     return PoseStamped(header=header(t), pose=pose(position, yaw))
 
 
-_IDENTITY = (0.0, 0.0, 0.0, 1.0)
-
-
 def _transform(translation: Sequence[float] | np.ndarray, yaw: float | None = None) -> Transform:
-    rotation = (
-        quaternion_from_yaw(yaw)
-        if yaw is not None
-        else Quaternion(x=_IDENTITY[0], y=_IDENTITY[1], z=_IDENTITY[2], w=_IDENTITY[3])
-    )
-    return Transform(translation=vector3(translation), rotation=rotation)
+    tf = Transform()  # rotation defaults to the identity quaternion
+    _set3(tf.translation, translation)
+    if yaw is not None:
+        half = 0.5 * float(yaw)
+        tf.rotation.z = math.sin(half)
+        tf.rotation.w = math.cos(half)
+    return tf
 
 
 def _twist(linear: Sequence[float] | np.ndarray, yaw_rate: float = 0.0) -> Twist:
-    return Twist(linear=vector3(linear), angular=Vector3(x=0.0, y=0.0, z=float(yaw_rate)))
+    tw = Twist()
+    _set3(tw.linear, linear)
+    if yaw_rate != 0.0:
+        tw.angular.z = float(yaw_rate)
+    return tw
 
 
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -452,8 +466,8 @@ def footsteps_from_path(path: Path, first_side: Side, first_index: int = 1) -> l
 # --------------------------------------------------------------------------- markers
 
 
-def _color(rgba: tuple[float, float, float, float]) -> ColorRGBA:
-    return ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+def _set_color(color: ColorRGBA, rgba: Sequence[float]) -> None:
+    color.r, color.g, color.b, color.a = (float(c) for c in rgba)
 
 
 def _box(
@@ -469,8 +483,8 @@ def _box(
     m = Marker(header=hdr, ns=ns, id=marker_id, type=Marker.CUBE, action=Marker.ADD)
     centre = np.asarray(position, dtype=float) + np.array([0.0, 0.0, FOOTSTEP_MARKER_THICKNESS / 2])
     m.pose = pose(centre, yaw)
-    m.scale = Vector3(x=float(foot_length), y=float(foot_width), z=FOOTSTEP_MARKER_THICKNESS)
-    m.color = _color(rgba)
+    _set3(m.scale, (foot_length, foot_width, FOOTSTEP_MARKER_THICKNESS))
+    _set_color(m.color, rgba)
     return m
 
 
@@ -480,8 +494,8 @@ def _sphere(
     m = Marker(header=hdr, ns=ns, id=0, type=Marker.SPHERE, action=Marker.ADD)
     m.pose = pose(position, 0.0)
     d = POINT_MARKER_DIAMETER
-    m.scale = Vector3(x=d, y=d, z=d)
-    m.color = _color((rgba[0], rgba[1], rgba[2], rgba[3]))
+    _set3(m.scale, (d, d, d))
+    _set_color(m.color, rgba)
     return m
 
 

@@ -90,8 +90,8 @@ def _field_kind(hint: Any) -> type:
         return tuple
     if hint in (float, int, bool, str):
         return hint  # type: ignore[no-any-return]
-    if is_dataclass(hint):
-        return hint  # type: ignore[no-any-return]
+    if isinstance(hint, type) and is_dataclass(hint):
+        return hint
     args = [a for a in get_args(hint) if a is not type(None)]
     if len(args) == 1:
         return _field_kind(args[0])
@@ -107,7 +107,17 @@ def param_specs(cls_or_obj: Any, prefix: str = "") -> list[ParamSpec]:
         kind = _field_kind(hints[f.name])
         name = f"{prefix}{f.name}"
         if is_dataclass(kind):
-            out.extend(param_specs(kind, prefix=f"{name}."))
+            # Recurse into the instance's value (or the field's default) so a nested
+            # config keeps its own values, not its class defaults.
+            if not isinstance(cls_or_obj, type):
+                nested: Any = getattr(cls_or_obj, f.name)
+            elif f.default_factory is not dataclasses.MISSING:
+                nested = f.default_factory()
+            elif f.default is not dataclasses.MISSING:
+                nested = f.default
+            else:
+                nested = kind
+            out.extend(param_specs(nested, prefix=f"{name}."))
             continue
         default = f.default
         if default is dataclasses.MISSING and f.default_factory is not dataclasses.MISSING:

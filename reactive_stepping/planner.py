@@ -31,9 +31,11 @@ API::
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,6 +45,7 @@ from reactive_stepping.gait import initial_zmp as walk_initial_zmp
 from reactive_stepping.lipm import (
     Composition,
     Float2,
+    Float4,
     P4Method,
     SectionTrajectory,
     _reduced,
@@ -52,7 +55,7 @@ from reactive_stepping.lipm import (
     prepend_section,
     solve_p4,
 )
-from reactive_stepping.params import param
+from reactive_stepping.params import config_from_mapping, load_node_params, param
 from reactive_stepping.reference import Footstep
 from reactive_stepping.types import Support
 
@@ -71,10 +74,11 @@ class PlannerConfig:
     )
     min_section_duration: float = param(
         1e-6, unit="s", low=1e-9, high=0.1,
-        description="a remainder of the current phase shorter than this merges into the next",
+        description="a remainder of the current phase shorter than this merges into the next "
+        "(merging stretches that section: the plan changes in proportion; keep it < 1 tick)",
     )
     min_fluctuation_duration: float = param(
-        0.08, unit="s", low=0.0, high=1.0,
+        0.2, unit="s", low=0.0, high=1.0,
         description="shortest section that carries the ZMP fluctuation P4 of eq. (24); a "
         "shorter first section keeps the quartic it is executing",
     )
@@ -102,6 +106,34 @@ class PlannerConfig:
     def method(self) -> P4Method:
         """``p4_method`` as an enum."""
         return _METHODS[self.p4_method]
+
+
+NODE_NAME = "planner_node"  # section of config/planner.yaml
+
+
+def planner_config_from_params(params: Mapping[str, Any]) -> PlannerConfig:
+    """PlannerConfig from dotted ``planner_node`` parameters.
+
+    ``gait.*`` keys build :class:`GaitConfig`; ``planner.*`` keys set the other
+    fields of :class:`PlannerConfig` (``planner.p4_method`` ...). Keys of other
+    components' sections (``swing.*``, ``footstep.*``, node keys ...) are ignored;
+    an unknown key inside ``gait`` or ``planner`` raises ConfigError naming it.
+    """
+    mine: dict[str, Any] = {}
+    for key, value in params.items():
+        if key.startswith("gait."):
+            mine[key] = value
+        elif key.startswith("planner."):
+            name = key[len("planner.") :]
+            if name.startswith("gait."):
+                raise ConfigError(key, value, "use the top-level gait section")
+            mine[name] = value
+    return config_from_mapping(PlannerConfig, mine)
+
+
+def load_planner_config(path: str | Path) -> PlannerConfig:
+    """PlannerConfig from the ``planner_node`` section of a parameter YAML file."""
+    return planner_config_from_params(load_node_params(path, NODE_NAME))
 
 
 # ------------------------------------------------------------------ pass points
@@ -203,7 +235,8 @@ class HorizonPlan:
         n_fixed: leading sections whose P4 was kept (too short to carry it).
         p4_x, p4_y: P4_hat per plane [m/s^4].
         p_hat_x, p_hat_y: 2(m+1) pass-point values [p_1, pdot_1, ...] (eq. 18).
-        com_x, com_y: COG states X(T_1) .. X(T_{m+1}) per plane.
+        com_start_x, com_start_y: X(T_1) per plane.
+        com_x, com_y: COG states X(T_1) .. X(T_{m+1}) per plane (computed on access).
         com_end_x, com_end_y: terminal conditions X(T_{m+1}).
         composition: eqs. (17)-(22), shared by x and y.
         pass_points: :class:`PassPoints`.
@@ -211,7 +244,8 @@ class HorizonPlan:
     """
 
     __slots__ = (
-        "_sx", "_sy", "com_end_x", "com_end_y", "com_height", "com_x", "com_y", "composition",
+        "_com_x", "_com_y", "_reduced", "_sx", "_sy", "com_end_x", "com_end_y", "com_height",
+        "com_start_x", "com_start_y", "composition",
         "durations", "end_phases", "merged", "n_fixed", "omega", "p4_x", "p4_y", "p_hat_x",
         "p_hat_y", "pass_points", "starts", "t0",
     )
@@ -230,8 +264,9 @@ class HorizonPlan:
         p4_y: list[float],
         p_hat_x: list[float],
         p_hat_y: list[float],
-        com_x: list[Float2],
-        com_y: list[Float2],
+        com_start_x: Float2,
+        com_start_y: Float2,
+        reduced: tuple[tuple[Float4, Float4, Float4, Float2], ...],
         com_end_x: Float2,
         com_end_y: Float2,
         composition: Composition,
@@ -249,14 +284,53 @@ class HorizonPlan:
         self.p4_y = p4_y
         self.p_hat_x = p_hat_x
         self.p_hat_y = p_hat_y
-        self.com_x = com_x
-        self.com_y = com_y
+        self.com_start_x = com_start_x
+        self.com_start_y = com_start_y
+        self._reduced = reduced
+        self._com_x: list[Float2] | None = None
+        self._com_y: list[Float2] | None = None
         self.com_end_x = com_end_x
         self.com_end_y = com_end_y
         self.composition = composition
         self.pass_points = pass_points
         self._sx: list[SectionTrajectory | None] = [None] * len(durations)
         self._sy: list[SectionTrajectory | None] = [None] * len(durations)
+
+    _INIT_FIELDS = (
+        "t0", "com_height", "omega", "durations", "starts", "end_phases", "merged", "n_fixed",
+        "p4_x", "p4_y", "p_hat_x", "p_hat_y", "com_start_x", "com_start_y", "reduced",
+        "com_end_x", "com_end_y", "composition", "pass_points",
+    )
+
+    def replace(self, **overrides: Any) -> HorizonPlan:
+        """A copy with some constructor arguments replaced (same sections and timing).
+
+        E.g. the footstep QP's pass points and fluctuations:
+        ``plan.replace(p_hat_x=..., p_hat_y=..., p4_x=..., p4_y=..., com_end_x=..., ...)``.
+        """
+        kwargs = {}
+        for name in self._INIT_FIELDS:
+            if name in overrides:
+                kwargs[name] = overrides.pop(name)
+            else:
+                kwargs[name] = getattr(self, "_reduced" if name == "reduced" else name)
+        if overrides:
+            raise InvalidInputError("overrides", sorted(overrides), "unknown HorizonPlan fields")
+        return HorizonPlan(**kwargs)
+
+    @property
+    def com_x(self) -> list[Float2]:
+        """COG states X(T_1) .. X(T_{m+1}) of the x plane (eq. 15)."""
+        if self._com_x is None:
+            self._com_x = chain_states(self._reduced, self.com_start_x, self.p_hat_x, self.p4_x)
+        return self._com_x
+
+    @property
+    def com_y(self) -> list[Float2]:
+        """COG states X(T_1) .. X(T_{m+1}) of the y plane (eq. 15)."""
+        if self._com_y is None:
+            self._com_y = chain_states(self._reduced, self.com_start_y, self.p_hat_y, self.p4_y)
+        return self._com_y
 
     @property
     def m(self) -> int:
@@ -278,11 +352,14 @@ class HorizonPlan:
         traj = cache[j]
         if traj is None:
             p_hat = self.p_hat_x if plane == 0 else self.p_hat_y
-            com = self.com_x if plane == 0 else self.com_y
             p4 = self.p4_x if plane == 0 else self.p4_y
+            if j == 0:
+                start = self.com_start_x if plane == 0 else self.com_start_y
+            else:
+                start = (self.com_x if plane == 0 else self.com_y)[j]
             k = 2 * j
             traj = SectionTrajectory.from_boundary(
-                self.durations[j], self.omega, com[j], (p_hat[k], p_hat[k + 1]),
+                self.durations[j], self.omega, start, (p_hat[k], p_hat[k + 1]),
                 (p_hat[k + 2], p_hat[k + 3]), p4[j],
             )
             cache[j] = traj
@@ -425,118 +502,198 @@ def plan_horizon(
             walk.check_footsteps(footsteps)  # raises, naming the count
     gait = walk.config
     phases = walk.phases
-    n_phases = len(phases)
     i = walk.phase_index_at(t)
     omega = gait.omega  # constant COG height over flat ground: eq. (3) gives one omega
-    min_d = cfg.min_section_duration
 
-    # Sections: remainder of phase i, then the next phases up to the N-th single
-    # support ahead (eq. 17; m = 2N+1 from single support, 2N from double support).
-    durations: list[float] = []
-    end_phases: list[int] = []
-    first = max(phases[i].t_end - t, 0.0)
-    last_phase = horizon_last_phase(walk, i)
-    merged = False
+    # First section: the remainder of phase i, merged into the next phase (or the
+    # final hold) when shorter than min_section_duration.
+    first = phases[i].t_end - t
+    if first < 0.0:
+        first = 0.0
+    merged = first < cfg.min_section_duration
     k = i
-    if first < min_d:
-        merged = True
-        if i + 1 < n_phases:
-            k = i + 1
-            first += phases[k].duration
-        else:
-            k = HOLD  # end of the walk: the remainder merges into the hold section
-            first += gait.settle_duration
-    durations.append(first)
-    end_phases.append(k)
-    if k != HOLD:
-        for q in range(k + 1, last_phase + 1):
-            durations.append(phases[q].duration)
-            end_phases.append(q)
-    # The fluctuation (eq. 24) sits on the first section long enough to carry it and
-    # on the last one; append hold sections until there are two such sections.
-    min_f = cfg.min_fluctuation_duration
-    n_fixed = 0
-    while n_fixed < len(durations) and durations[n_fixed] < min_f:
-        n_fixed += 1
-    while len(durations) - n_fixed < 2:
-        durations.append(gait.settle_duration)
-        end_phases.append(HOLD)
-        if n_fixed == len(durations) - 1 and durations[n_fixed] < min_f:
-            n_fixed += 1
+    if merged:
+        k = i + 1 if i + 1 < len(phases) else HOLD
+        first += phases[k].duration if k != HOLD else gait.settle_duration
+    first_short = first < cfg.min_fluctuation_duration
+    sk = _skeleton(walk, footsteps, cfg, i, k, first_short)
+
+    n_fixed = sk.n_fixed
     fixed_x: list[float] = [0.0] * n_fixed
     fixed_y: list[float] = [0.0] * n_fixed
     if n_fixed and current_p4 is not None and not merged:
         fixed_x[0], fixed_y[0] = current_p4
 
-    # Pass points (eqs. 18, 25-29): current ZMP, then the end of every section.
-    specs = walk.end_specs
-    final_spec = specs[n_phases - 1]
-    pos_xy: list[Float2] = [(zmp_x[0], zmp_y[0])]
-    rows: list[tuple[tuple[tuple[int, float], ...], Float2]] = [((), (zmp_x[0], zmp_y[0]))]
-    p_hat_x: list[float] = [zmp_x[0], zmp_x[1]]
-    p_hat_y: list[float] = [zmp_y[0], zmp_y[1]]
-    for q in end_phases:
-        spec = final_spec if q == HOLD else specs[q]
-        ox, oy = spec.rotated_offset(footsteps)
-        px, py = ox, oy
-        future: list[tuple[int, float]] = []
-        for k, w in spec.weights:
-            pos = footsteps[k].position
-            px += w * pos[0]
-            py += w * pos[1]
-            if k >= 1 and i <= 2 * k - 1:  # footstep k has not landed yet
-                future.append((k, w))
-            else:
-                ox += w * pos[0]
-                oy += w * pos[1]
-        if check and not (math.isfinite(px) and math.isfinite(py)):
-            raise InvalidInputError("footsteps", [f.position for f in footsteps], "must be finite")
-        pos_xy.append((px, py))
-        rows.append((tuple(future), (ox, oy)))
-        p_hat_x += (px, 0.0)  # ZMP at rest at pass points
-        p_hat_y += (py, 0.0)
-    pass_points = PassPoints(pos_xy, [(zmp_x[1], zmp_y[1])] + [(0.0, 0.0)] * len(end_phases), rows)
-
+    # Pass points (eq. 18): the current ZMP, then the (cached) ends of the sections.
+    p_hat_x = [zmp_x[0], zmp_x[1], *sk.p_hat_x]
+    p_hat_y = [zmp_y[0], zmp_y[1], *sk.p_hat_y]
+    pass_points = PassPoints(
+        [(zmp_x[0], zmp_y[0]), *sk.pos_xy],
+        [(zmp_x[1], zmp_y[1]), *sk.vel_xy],
+        [((), (zmp_x[0], zmp_y[0])), *sk.rows],
+    )
     if terminal is None:
-        ox, oy = cfg.terminal_com_offset
-        vx, vy = cfg.terminal_com_velocity
-        end_x: Float2 = (pos_xy[-1][0] + ox, vx)  # COG at rest over the last pass point
-        end_y: Float2 = (pos_xy[-1][1] + oy, vy)
+        end_x, end_y = sk.terminal
     else:
         end_x = _check_state("terminal[0]", terminal[0])
         end_y = _check_state("terminal[1]", terminal[1])
 
-    # eqs. (17)-(22): the sections after the first repeat from tick to tick (cached)
-    first_reduced = _reduced(durations[0], omega)
-    tail, tail_reduced = compose_durations(tuple(durations[1:]), omega)
-    comp = prepend_section(first_reduced, tail)
-    reduced = (first_reduced, *tail_reduced)
+    # eqs. (17)-(22): the sections after the first are cached in the skeleton
+    first_reduced = _reduced(first, omega)
+    comp = prepend_section(first_reduced, sk.tail_comp)
+    reduced = (first_reduced, *sk.tail_reduced)
     method = cfg.method
     p4_x = solve_p4(comp, comp.residual(end_x, com_x, p_hat_x), method, fixed=fixed_x)  # (24)
     p4_y = solve_p4(comp, comp.residual(end_y, com_y, p_hat_y), method, fixed=fixed_y)
-    starts = [t]
-    for d in durations[:-1]:
-        starts.append(starts[-1] + d)
+    t2 = t + first
     return HorizonPlan(
         t0=t,
         com_height=gait.com_height,
         omega=omega,
-        durations=durations,
-        starts=starts,
-        end_phases=end_phases,
+        durations=[first, *sk.tail_durations],
+        starts=[t, *(t2 + o for o in sk.tail_offsets)],
+        end_phases=sk.end_phases,
         merged=merged,
         n_fixed=n_fixed,
         p4_x=p4_x,
         p4_y=p4_y,
         p_hat_x=p_hat_x,
         p_hat_y=p_hat_y,
-        com_x=chain_states(reduced, com_x, p_hat_x, p4_x),
-        com_y=chain_states(reduced, com_y, p_hat_y, p4_y),
+        com_start_x=com_x,
+        com_start_y=com_y,
+        reduced=reduced,
         com_end_x=end_x,
         com_end_y=end_y,
         composition=comp,
         pass_points=pass_points,
     )
+
+
+@dataclass(slots=True)
+class _Skeleton:
+    """What a horizon shares from tick to tick within one phase (sections 2..m)."""
+
+    walk: Walk
+    footsteps: Sequence[Footstep]
+    cfg: PlannerConfig
+    end_phases: list[int]
+    n_fixed: int
+    tail_durations: tuple[float, ...]
+    tail_offsets: tuple[float, ...]
+    tail_comp: Composition
+    tail_reduced: tuple[tuple[Float4, Float4, Float4, Float2], ...]
+    pos_xy: list[Float2]
+    vel_xy: list[Float2]
+    rows: list[tuple[tuple[tuple[int, float], ...], Float2]]
+    p_hat_x: list[float]
+    p_hat_y: list[float]
+    terminal: tuple[Float2, Float2]
+
+
+_SKELETONS: dict[tuple[int, int, int, int, int, bool], _Skeleton] = {}
+_SKELETON_CACHE_SIZE = 64  # [-] entries; a walk uses a handful per phase
+
+
+def _skeleton(
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    cfg: PlannerConfig,
+    i: int,
+    k: int,
+    first_short: bool,
+) -> _Skeleton:
+    """Sections 2..m, pass points p_2..p_{m+1} and the terminal condition (cached).
+
+    Cached only for tuples of footsteps (immutable); the entry keeps references
+    to the walk and footsteps so their ids cannot be reused while cached.
+    """
+    key = (id(walk), id(footsteps), id(cfg), i, k, first_short)
+    cacheable = isinstance(footsteps, tuple)
+    if cacheable:
+        sk = _SKELETONS.get(key)
+        if sk is not None and sk.walk is walk and sk.footsteps is footsteps and sk.cfg is cfg:
+            return sk
+    gait = walk.config
+    phases = walk.phases
+    omega = gait.omega
+
+    # Sections after the first: the next phases up to the N-th single support
+    # ahead (eq. 17; m = 2N+1 from single support, 2N from double support).
+    end_phases: list[int] = [k]
+    tail: list[float] = []
+    if k != HOLD:
+        for q in range(k + 1, horizon_last_phase(walk, i) + 1):
+            tail.append(phases[q].duration)
+            end_phases.append(q)
+    # The fluctuation (eq. 24) sits on the first section long enough to carry it
+    # and on the last one; append hold sections until there are two such sections.
+    min_f = cfg.min_fluctuation_duration
+    n_fixed = 0
+    if first_short:
+        n_fixed = 1
+        while n_fixed - 1 < len(tail) and tail[n_fixed - 1] < min_f:
+            n_fixed += 1
+    while 1 + len(tail) - n_fixed < 2:
+        tail.append(gait.settle_duration)  # >= min_f (PlannerConfig.check)
+        end_phases.append(HOLD)
+
+    # Pass points p_2..p_{m+1} (eqs. 25-29) and their dependence on future footsteps.
+    specs = walk.end_specs
+    final_spec = specs[len(phases) - 1]
+    pos_xy: list[Float2] = []
+    rows: list[tuple[tuple[tuple[int, float], ...], Float2]] = []
+    p_hat_x: list[float] = []
+    p_hat_y: list[float] = []
+    for q in end_phases:
+        spec = final_spec if q == HOLD else specs[q]
+        ox, oy = spec.rotated_offset(footsteps)
+        px, py = ox, oy
+        future: list[tuple[int, float]] = []
+        for step, w in spec.weights:
+            pos = footsteps[step].position
+            px += w * pos[0]
+            py += w * pos[1]
+            if walk.is_future_step(step, i):
+                future.append((step, w))
+            else:
+                ox += w * pos[0]
+                oy += w * pos[1]
+        if not (math.isfinite(px) and math.isfinite(py)):
+            raise InvalidInputError("footsteps", [f.position for f in footsteps], "must be finite")
+        pos_xy.append((px, py))
+        rows.append((tuple(future), (ox, oy)))
+        p_hat_x += (px, 0.0)  # ZMP at rest at pass points
+        p_hat_y += (py, 0.0)
+
+    offsets = [0.0]
+    for d in tail[:-1]:
+        offsets.append(offsets[-1] + d)
+    tail_comp, tail_reduced = compose_durations(tuple(tail), omega)
+    ox, oy = cfg.terminal_com_offset
+    vx, vy = cfg.terminal_com_velocity
+    sk = _Skeleton(
+        walk=walk,
+        footsteps=footsteps,
+        cfg=cfg,
+        end_phases=end_phases,
+        n_fixed=n_fixed,
+        tail_durations=tuple(tail),
+        tail_offsets=tuple(offsets),
+        tail_comp=tail_comp,
+        tail_reduced=tail_reduced,
+        pos_xy=pos_xy,
+        vel_xy=[(0.0, 0.0)] * len(pos_xy),
+        rows=rows,
+        p_hat_x=p_hat_x,
+        p_hat_y=p_hat_y,
+        # COG at rest over the last pass point (ERRATA, terminal condition)
+        terminal=((pos_xy[-1][0] + ox, vx), (pos_xy[-1][1] + oy, vy)),
+    )
+    if cacheable:
+        if len(_SKELETONS) >= _SKELETON_CACHE_SIZE:
+            _SKELETONS.clear()
+        _SKELETONS[key] = sk
+    return sk
 
 
 # ------------------------------------------------------------- sequential planner
@@ -678,7 +835,7 @@ def simulate_walk(
     planner = SequentialPlanner(walk, cfg)
     tick = cfg.control_period
     t_end = walk.t_end
-    n_samples = int(math.floor(t_end / dt + 1e-9)) + 1
+    n_samples = math.floor(t_end / dt + 1e-9) + 1
     sample_t = [i * dt for i in range(n_samples)]
     if t_end - sample_t[-1] > 1e-9:
         sample_t.append(t_end)
@@ -735,6 +892,7 @@ def simulate_walk(
 
 __all__ = [
     "HOLD",
+    "NODE_NAME",
     "HorizonPlan",
     "PassPoints",
     "PhaseKind",
@@ -744,7 +902,10 @@ __all__ = [
     "Push",
     "ReplanFn",
     "SequentialPlanner",
+    "horizon_last_phase",
+    "load_planner_config",
     "nominal_replan",
     "plan_horizon",
+    "planner_config_from_params",
     "simulate_walk",
 ]

@@ -60,6 +60,7 @@ tick) so its polynomials never see epoch-sized times; the published stamps,
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import sys
 from collections.abc import Iterator, Mapping, Sequence
@@ -104,8 +105,6 @@ DIAGNOSTIC_NAME = f"{NODE_NAME}: planner"
 
 # Talos half-sitting (see the module docstring).
 HALF_SITTING_FOOT_Y = 0.085  # [m] lateral sole offset
-TALOS_SOLE_LENGTH = 0.21  # [m] (reactive_stepping.robot_model.SOLE_LENGTH)
-TALOS_SOLE_WIDTH = 0.13  # [m] (reactive_stepping.robot_model.SOLE_WIDTH)
 
 
 @dataclass(frozen=True)
@@ -167,14 +166,6 @@ class PlannerNodeConfig:
         1.0, unit="s", description="minimum interval between two repeated warnings",
         low=0.0, high=60.0,
     )
-    foot_length: float = param(
-        TALOS_SOLE_LENGTH, unit="m", description="sole length drawn in /planner/markers",
-        low=0.01, high=1.0,
-    )
-    foot_width: float = param(
-        TALOS_SOLE_WIDTH, unit="m", description="sole width drawn in /planner/markers",
-        low=0.01, high=1.0,
-    )
     initial: InitialStanceConfig = field(default_factory=InitialStanceConfig)
 
 
@@ -182,6 +173,9 @@ class PlannerNodeConfig:
 
 
 _IGNORED_KEYS = ("use_sim_time",)  # ROS's own parameters that may sit in the file
+# Sections of config/planner.yaml read by other tools (`reactive-stepping plan` reads
+# `planner:`); the node does not use them and says so instead of refusing to start.
+FOREIGN_SECTIONS = ("planner.",)
 
 
 def ros_args_files_and_overrides(argv: Sequence[str]) -> tuple[list[Path], dict[str, Any]]:
@@ -239,6 +233,13 @@ def load_planner_config(
     raw.update(overrides or {})
     for key in _IGNORED_KEYS:
         raw.pop(key, None)
+    foreign = sorted(k for k in raw if k.startswith(FOREIGN_SECTIONS))
+    if foreign:
+        rclpy.logging.get_logger(NODE_NAME).warning(
+            f"parameters not used by {NODE_NAME} (read by other tools): {', '.join(foreign)}"
+        )
+        for key in foreign:
+            del raw[key]
     node_keys = {s.name for s in param_specs(PlannerNodeConfig)}
     stepper_keys = {s.name for s in param_specs(StepperConfig)}
     clash = node_keys & stepper_keys
@@ -262,6 +263,25 @@ def _ros_value(value: Any) -> Any:
 
 
 # --------------------------------------------------------------------------- node
+
+
+class RosLogHandler(logging.Handler):
+    """Forwards the core's :mod:`logging` records (already rate-limited there) to rclpy's logger."""
+
+    def __init__(self, node: Node) -> None:
+        super().__init__()
+        self._logger = node.get_logger()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = f"{record.name}: {record.getMessage()}"
+        if record.levelno >= logging.ERROR:
+            self._logger.error(text)
+        elif record.levelno >= logging.WARNING:
+            self._logger.warning(text)
+        elif record.levelno >= logging.INFO:
+            self._logger.info(text)
+        else:
+            self._logger.debug(text)
 
 
 @dataclass
@@ -308,6 +328,10 @@ class PlannerNode(Node):
             self, stepper_config, on_change=self._on_stepper_config
         )
         self.config: PlannerNodeConfig = self._node_params.config
+        self._log_handler = RosLogHandler(self)
+        core_logger = logging.getLogger("reactive_stepping")
+        core_logger.addHandler(self._log_handler)
+        core_logger.setLevel(logging.INFO)
         self._stepper = ReactiveStepper(self._stepper_params.config)
         self._started = False
         self._t_start = 0.0  # [s] node time of the first tick, the planner's t = 0
@@ -337,6 +361,11 @@ class PlannerNode(Node):
             f"planning at {self.config.control_rate:g} Hz; "
             f"trunk errors older than {self.config.trunk_error_timeout:g} s are dropped"
         )
+
+    def destroy_node(self) -> None:
+        """Detach the logging bridge, then destroy the node."""
+        logging.getLogger("reactive_stepping").removeHandler(self._log_handler)
+        super().destroy_node()
 
     # -- parameters ----------------------------------------------------------------
 
@@ -458,9 +487,10 @@ class PlannerNode(Node):
             foot = reference.foot(swing)
             self._pub_swing.publish(messages.pose_stamped(foot.position, foot.yaw, t))
         if t - self._last_markers_t >= self.config.markers_period:
+            stepping = self._stepper.config.stepping
             self._pub_markers.publish(
                 messages.markers_from_reference(
-                    reference, self.config.foot_length, self.config.foot_width
+                    reference, stepping.foot_length, stepping.foot_width
                 )
             )
             self._last_markers_t = t
@@ -505,7 +535,7 @@ class PlannerNode(Node):
         if self._last_reference is not None:
             values["support"] = self._last_reference.support.value
             values["planned_footsteps"] = len(self._last_reference.footsteps)
-        fallbacks = int(stats.get("qp_fallbacks", 0))
+        fallbacks = int(stats.get("qp_fallbacks", 0)) + int(stats.get("planner_failures", 0))
         r = self._reported
         problems = []
         level = "ok"
@@ -513,7 +543,9 @@ class PlannerNode(Node):
             problems.append(f"{c.dropped_inputs - r.dropped_inputs} trunk errors dropped")
             level = "warn"
         if fallbacks > self._reported_fallbacks:
-            problems.append(f"{fallbacks - self._reported_fallbacks} QP fallbacks")
+            problems.append(
+                f"{fallbacks - self._reported_fallbacks} QP fallbacks or planner failures"
+            )
             level = "warn"
         errors = c.planner_errors + c.nonfinite_references_skipped
         if errors > r.planner_errors + r.nonfinite_references_skipped:

@@ -29,10 +29,10 @@ import importlib
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, cast
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -155,7 +155,9 @@ class Recorder:
             if self._wanted is not None and topic not in self._wanted:
                 continue
             if len(types) != 1:
-                self._warn_once(topic, f"topic {topic} has {len(types)} types {types}: not recorded")
+                self._warn_once(
+                    topic, f"topic {topic} has {len(types)} types {types}: not recorded"
+                )
                 continue
             infos: list[TopicEndpointInfo] = self._node.get_publishers_info_by_topic(topic)
             if not infos:
@@ -171,7 +173,9 @@ class Recorder:
         try:
             cls = message_class(type_name)
         except (ImportError, AttributeError, ValueError) as exc:
-            self._warn_once(topic, f"topic {topic}: type {type_name} not importable ({exc}): not recorded")
+            self._warn_once(
+                topic, f"topic {topic}: type {type_name} not importable ({exc}): not recorded"
+            )
             return
         offers = [info.qos_profile for info in infos]
         type_hash = str(infos[0].topic_type_hash) if infos else ""
@@ -180,9 +184,12 @@ class Recorder:
                 return
             try:
                 self._writer.add_topic(
-                    topic, type_name, [qos_profile_from_rclpy(q) for q in offers], type_hash=type_hash
+                    topic,
+                    type_name,
+                    [qos_profile_from_rclpy(q) for q in offers],
+                    type_hash=type_hash,
                 )
-            except Exception as exc:  # noqa: BLE001 - a missing .msg file must not stop the recording
+            except Exception as exc:
                 self._warn_once(topic, f"topic {topic}: cannot register {type_name}: {exc}")
                 return
             self._counts[topic] = 0
@@ -190,16 +197,20 @@ class Recorder:
         def on_message(data: bytes, info: dict[str, Any], topic: str = topic) -> None:
             self._on_message(topic, data, info)
 
+        # rclpy passes (data, message_info) to a two-argument callback; its stub knows one.
+        callback = cast(Callable[[bytes], None], on_message)
         sub = self._node.create_subscription(
-            cls, topic, on_message, request_qos_for_offers(offers, self._depth), raw=True
+            cls, topic, callback, request_qos_for_offers(offers, self._depth), raw=True
         )
         with self._lock:
             self._subscriptions[topic] = sub
-        self._node.get_logger().info(f"recording {topic} [{type_name}]")
+        self._node.get_logger().debug(f"recording {topic} [{type_name}]")
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
         log_time = self._node.get_clock().now().nanoseconds
-        publish_time = int(info.get("source_timestamp", log_time)) if isinstance(info, dict) else log_time
+        publish_time = (
+            int(info.get("source_timestamp", log_time)) if isinstance(info, dict) else log_time
+        )
         with self._lock:
             if self._closed:
                 return
@@ -219,7 +230,9 @@ class Recorder:
 
 
 def _parse_args(argv: Sequence[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog=NODE_NAME, description="record topics to MCAP (rosbag2 layout)")
+    parser = argparse.ArgumentParser(
+        prog=NODE_NAME, description="record topics to MCAP (rosbag2 layout)"
+    )
     parser.add_argument("-o", "--output", default=None, help="output MCAP file")
     parser.add_argument("topics", nargs="*", help="topics to record (default: all)")
     return parser.parse_args(list(argv))

@@ -1,7 +1,7 @@
 """Plots and a markdown summary from a recorded run (``reactive-stepping report``).
 
-Reads an MCAP file written by the recorder (rosbag2 layout, CDR) with the
-``mcap`` reader and the ``mcap_ros2`` decoder; no rclpy needed. The series
+Reads an MCAP file written by the recorder (rosbag2 layout, CDR) through
+:func:`reactive_stepping.mcap_io.iter_messages`; no rclpy needed. The series
 that are plotted are also saved to ``series.npz`` in the output folder, so what
 a figure shows can be checked against the recording.
 
@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import math
 from collections import defaultdict
-from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.mcap_io import iter_messages
 
 # Topic names (contracts of the nodes).
 TOPIC_REF_COM = "/reference/com"
@@ -58,19 +58,6 @@ def _yaw(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def iter_decoded(path: Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, Any, int]]:
-    """(topic, decoded message, log time [ns]) in log-time order."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _schema, channel, message, msg in reader.iter_decoded_messages(
-            topics=list(topics) if topics is not None else None, log_time_order=True
-        ):
-            yield channel.topic, msg, message.log_time
-
-
 @dataclass
 class RunSeries:
     """Time series extracted from one recording; arrays are (n, k) with t in column 0."""
@@ -95,7 +82,10 @@ def extract_series(path: str | Path) -> RunSeries:
         TOPIC_REF_COM: "ref_com", TOPIC_REF_ZMP: "ref_zmp",
         TOPIC_MEAS_COM: "meas_com", TOPIC_MEAS_ZMP: "meas_zmp",
     }
-    for topic, msg, log_ns in iter_decoded(path):
+    for rec in iter_messages(path):
+        topic, msg, log_ns = rec.topic, rec.decoded, rec.log_time_ns
+        if msg is None:
+            continue
         if topic in point_topics:
             p = msg.point
             rows[point_topics[topic]].append([_stamp(msg.header), p.x, p.y, p.z])
@@ -124,7 +114,8 @@ def extract_series(path: str | Path) -> RunSeries:
                         with contextlib.suppress(ValueError):
                             out.thresholds[kv.key] = float(kv.value)
     for key, r in rows.items():
-        out.arrays[key] = np.asarray(r, dtype=float)
+        arr = np.asarray(r, dtype=float)
+        out.arrays[key] = arr[np.argsort(arr[:, 0], kind="stable")]  # file order -> time order
     if "swing" in out.arrays and len(out.arrays["swing"]) > 2:
         s = out.arrays["swing"]
         vel = np.gradient(s[:, 1:4], s[:, 0], axis=0)
@@ -182,13 +173,14 @@ def write_report(
     # x–y plane.
     fig, ax = plt.subplots(figsize=(7, 6))
     planned, executed = first_footsteps(series), final_footsteps(series)
-    for key, (x, y, yaw) in executed.items():
+    for t_land, (x, y, yaw) in executed.items():
         poly = _foot_polygon(x, y, yaw)
         ax.plot(poly[:, 0], poly[:, 1], "k-", lw=1.2)
-        if key in planned and np.linalg.norm(planned[key][:2] - executed[key][:2]) > 1e-3:
-            pp = _foot_polygon(*planned[key])
+        first = planned.get(t_land)
+        if first is not None and np.linalg.norm(first[:2] - executed[t_land][:2]) > 1e-3:
+            pp = _foot_polygon(*first)
             ax.plot(pp[:, 0], pp[:, 1], "k:", lw=1.0)
-            ax.annotate("", xy=(x, y), xytext=(planned[key][0], planned[key][1]),
+            ax.annotate("", xy=(x, y), xytext=(first[0], first[1]),
                         arrowprops={"arrowstyle": "->", "color": "tab:red"})
     for key, style, name in (("ref_zmp", "tab:red", "ZMP ref"), ("meas_zmp", "tab:orange", "ZMP"),
                              ("ref_com", "tab:blue", "COG ref"), ("meas_com", "tab:cyan", "COG")):
@@ -276,7 +268,7 @@ def write_report(
     fig.savefig(out / "cycle_time.png", dpi=110)
     plt.close(fig)
 
-    np.savez(out / "series.npz", **series.arrays)
+    np.savez(out / "series.npz", **series.arrays)  # type: ignore[arg-type]
     summary = _summary_markdown(series, label, other, other_label)
     (out / "summary.md").write_text(summary)
     return {"figures": [str(out / f) for f in FIGURES], "series": str(out / "series.npz"),

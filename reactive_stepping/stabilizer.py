@@ -58,6 +58,7 @@ import pinocchio as pin
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.estimator import (
     GRAVITY,
+    SIDES,
     EstimatedState,
     EstimatorConfig,
     ImuSample,
@@ -68,7 +69,6 @@ from reactive_stepping.ik import IkConfig, IkTargets, WholeBodyIk
 from reactive_stepping.params import param
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.robot_model import BASE_NQ, SOLE_LENGTH, SOLE_WIDTH, RobotModel
-from reactive_stepping.types import Side
 
 LOG = logging.getLogger(__name__)
 
@@ -110,7 +110,7 @@ class StabilizerConfig:
         high=0.05,
     )
     com_admittance: float = param(
-        20.0,
+        0.0,
         unit="1/s^2",
         description="A_c: COM acceleration per metre of ZMP error",
         low=0.0,
@@ -123,7 +123,7 @@ class StabilizerConfig:
         0.04, unit="m", description="largest horizontal COM offset", low=0.0, high=0.2
     )
     foot_damping_gain: float = param(
-        0.002,
+        0.001,
         unit="rad/(N*m*s)",
         description="A_f: sole rotation rate per N m of ankle torque error",
         low=0.0,
@@ -251,7 +251,10 @@ def mean_yaw(a: float, b: float) -> float:
 
 
 class Stabilizer:
-    """Estimation + DCM/COM-admittance/foot-damping feedback + whole-body IK, once per tick."""
+    """Estimation + DCM/COM-admittance/foot-damping feedback + whole-body IK, once per tick.
+
+    Per-foot internals are indexed 0 (left), 1 (right), as :data:`SIDES`.
+    """
 
     def __init__(self, robot: RobotModel, config: StabilizerConfig | None = None) -> None:
         self.robot = robot
@@ -262,7 +265,7 @@ class Stabilizer:
         self._last_reference: Reference | None = None
         self._com_offset = np.zeros(2)  # [m] dc (horizontal)
         self._com_offset_rate = np.zeros(2)  # [m/s]
-        self._foot_rotation = {s: np.zeros(2) for s in Side}  # [rad] roll, pitch (world x, y)
+        self._foot_rotation = np.zeros((2, 2))  # [rad] per foot: roll, pitch (world x, y)
         self._last_log = -math.inf
         self.counters: dict[str, int] = {
             "ticks": 0,
@@ -275,6 +278,11 @@ class Stabilizer:
         self._polygon_key: tuple[float, ...] = ()
         self._polygon = np.zeros((0, 2))
 
+    @property
+    def initialized(self) -> bool:
+        """True once a reference and valid sensors have started the stabilizer."""
+        return self._initialized
+
     def reset(
         self,
         joint_q: np.ndarray,
@@ -283,25 +291,21 @@ class Stabilizer:
         right_wrench: WrenchSample,
         reference: Reference,
     ) -> None:
-        """Start from the robot's measured state, the feet at the reference's poses."""
-        self.estimator.reset(self._feet_from_reference(reference))
-        est = self.estimator.update(
-            reference.t, joint_q, imu, {Side.LEFT: left_wrench, Side.RIGHT: right_wrench}
-        )
+        """Start from the robot's measured state, the feet at the reference's poses.
+
+        Raises:
+            InvalidInputError: the sensor data cannot start the estimator.
+        """
+        feet = feet_from_reference(reference)
+        self.estimator.reset({side: feet[i] for i, side in enumerate(SIDES)})
+        est = self.estimator.update(reference.t, joint_q, imu, left_wrench, right_wrench)
         self.ik.reset(est.q)
         self._last_q_des = self.robot.clamp_joints(np.asarray(joint_q, dtype=float))
         self._last_reference = reference
         self._com_offset[:] = 0.0
         self._com_offset_rate[:] = 0.0
-        self._foot_rotation = {s: np.zeros(2) for s in Side}
+        self._foot_rotation[:] = 0.0
         self._initialized = True
-
-    @staticmethod
-    def _feet_from_reference(reference: Reference) -> dict[Side, pin.SE3]:
-        return {
-            s: pin.SE3(yaw_rotation(reference.foot(s).yaw), np.asarray(reference.foot(s).position))
-            for s in Side
-        }
 
     def _hold(
         self, status: str, t: float, est: EstimatedState | None, cycle_start: float
@@ -341,19 +345,18 @@ class Stabilizer:
             joint_q: Measured joint vector (n_joints,) [rad], model order.
             joint_dq: Measured joint velocities (n_joints,) [rad/s] (checked, not used yet).
             imu: Trunk IMU sample.
-            left_wrench: Left ankle F/T (ground on robot, ankle frame).
-            right_wrench: Right ankle F/T.
+            left_wrench: Left foot F/T (ground on robot, sensor frame).
+            right_wrench: Right foot F/T.
             reference: The latest planner reference, or None if none arrived.
 
         Returns:
             The joint command and measured quantities. ``diagnostics`` holds
             ``status`` (``ok`` or why the last command is held), the DCM error,
-            the commanded ZMP, the COM offset, IK residuals and counters.
+            the commanded ZMP, the COM offset, timings and counters.
         """
         start = time.perf_counter()
         cfg = self.config
         self.counters["ticks"] += 1
-        wrenches = {Side.LEFT: left_wrench, Side.RIGHT: right_wrench}
 
         if reference is not None and not reference.is_finite():
             self.counters["stale_reference"] += 1
@@ -369,11 +372,10 @@ class Stabilizer:
                 return self._hold(STATUS_BAD_SENSORS, t, None, start)
 
         try:
-            dq = np.asarray(joint_dq, dtype=float)
-            if not np.isfinite(dq).all():
-                raise InvalidInputError("joint_dq", dq, "not finite")
+            if not np.isfinite(np.asarray(joint_dq, dtype=float)).all():
+                raise InvalidInputError("joint_dq", joint_dq, "not finite")
             t_est = time.perf_counter()
-            est = self.estimator.update(t, joint_q, imu, wrenches)
+            est = self.estimator.update(t, joint_q, imu, left_wrench, right_wrench)
             t_est = time.perf_counter() - t_est
         except InvalidInputError as exc:
             self.counters["bad_sensors"] += 1
@@ -395,10 +397,10 @@ class Stabilizer:
         xi_ref = ref.com_position[:2] + ref.com_velocity[:2] / omega
         xi_meas = est.com[:2] + est.com_velocity[:2] / omega
         dcm_error = xi_meas - xi_ref
-        feet_ref = self._feet_from_reference(ref)
-        contacts = [s for s in Side if ref.foot(s).in_contact]
+        feet_ref = feet_from_reference(ref)
+        contacts = [i for i, f in enumerate((ref.left_foot, ref.right_foot)) if f.in_contact]
         if not contacts:
-            contacts = list(Side)
+            contacts = [0, 1]
         zmp_cmd_raw = ref.zmp[:2] + (1.0 + cfg.dcm_gain / omega) * dcm_error
         if len(contacts) == 1:
             zmp_cmd = clamp_to_sole(zmp_cmd_raw, feet_ref[contacts[0]], cfg.zmp_margin)
@@ -421,13 +423,11 @@ class Stabilizer:
             self._com_offset_rate[:] = 0.0
 
         # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
-        self._foot_damping(est, ref, feet_ref, contacts, zmp_cmd, dt)
+        self._foot_damping(est, feet_ref, contacts, zmp_cmd, dt)
 
-        # Torso attitude: reference upright at the feet's mean yaw, corrected by the measured tilt.
-        yaw = mean_yaw(ref.left_foot.yaw, ref.right_foot.yaw)
-        torso_ref = yaw_rotation(yaw)
-        torso_meas = est.torso_rotation
-        tilt = pin.log3(torso_ref @ torso_meas.T)
+        # Torso attitude: upright at the feet's mean yaw, corrected by the measured tilt.
+        torso_ref = yaw_rotation(mean_yaw(ref.left_foot.yaw, ref.right_foot.yaw))
+        tilt = pin.log3(torso_ref @ est.torso_rotation.T)
         tilt[2] = 0.0
         correction = np.clip(
             cfg.torso_gain * tilt, -cfg.torso_correction_max, cfg.torso_correction_max
@@ -438,9 +438,9 @@ class Stabilizer:
         com_target = np.array(ref.com_position, dtype=float)
         com_target[:2] += self._com_offset
         foot_targets = {}
-        for s in Side:
-            rot = np.array([self._foot_rotation[s][0], self._foot_rotation[s][1], 0.0])
-            foot_targets[s] = pin.SE3(pin.exp3(rot) @ feet_ref[s].rotation, feet_ref[s].translation)
+        for i, side in enumerate(SIDES):
+            rot = pin.exp3(np.array([self._foot_rotation[i, 0], self._foot_rotation[i, 1], 0.0]))
+            foot_targets[side] = pin.SE3(rot @ feet_ref[i].rotation, feet_ref[i].translation)
         targets = IkTargets(com_target, foot_targets, torso_target)
         failures_before = self.ik.solver.failures
         t_ik = time.perf_counter()
@@ -461,7 +461,7 @@ class Stabilizer:
             "dcm_error_y": float(dcm_error[1]),
             "zmp_cmd_x": float(zmp_cmd[0]),
             "zmp_cmd_y": float(zmp_cmd[1]),
-            "zmp_cmd_clamped": float(np.linalg.norm(zmp_cmd - zmp_cmd_raw) > 1e-9),
+            "zmp_cmd_clamped": float(abs(zmp_cmd - zmp_cmd_raw).max() > 1e-9),
             "com_offset_x": float(self._com_offset[0]),
             "com_offset_y": float(self._com_offset[1]),
             "ik_iterations": float(result.iterations),
@@ -470,17 +470,13 @@ class Stabilizer:
             "ik_s": t_ik,
             **self.counters,
         }
-        return StabilizerOutput(
-            q_des.copy(), trunk_error, est.com.copy(), est.zmp.copy(), diagnostics
-        )
+        return StabilizerOutput(q_des, trunk_error, est.com.copy(), est.zmp.copy(), diagnostics)
 
-    def _support_polygon(self, feet: dict[Side, pin.SE3]) -> np.ndarray:
+    def _support_polygon(self, feet: list[pin.SE3]) -> np.ndarray:
         """Convex hull of both shrunk soles, cached while the feet do not move."""
-        key = tuple(
-            float(v) for s in Side for v in (*feet[s].translation[:2], feet[s].rotation[0, 1])
-        )
+        key = tuple(float(v) for f in feet for v in (*f.translation[:2], f.rotation[0, 1]))
         if key != self._polygon_key:
-            corners = np.vstack([sole_corners(feet[s], self.config.zmp_margin) for s in Side])
+            corners = np.vstack([sole_corners(f, self.config.zmp_margin) for f in feet])
             self._polygon = convex_hull(corners)
             self._polygon_key = key
         return self._polygon
@@ -488,39 +484,45 @@ class Stabilizer:
     def _foot_damping(
         self,
         est: EstimatedState,
-        ref: Reference,
-        feet_ref: dict[Side, pin.SE3],
-        contacts: list[Side],
+        feet_ref: list[pin.SE3],
+        contacts: list[int],
         zmp_cmd: np.ndarray,
         dt: float,
     ) -> None:
+        """Sole roll/pitch admittance on the ankle-torque error (Kajita 2010)."""
         cfg = self.config
-        total_fz = sum(max(est.normal_force[s], 0.0) for s in contacts)
-        # Force ratio: a foot whose sole is nearer the commanded ZMP carries more (Kajita 2010).
-        dist = {}
-        cops = {}
-        for s in contacts:
-            cops[s] = clamp_to_sole(zmp_cmd, feet_ref[s], 0.0)
-            dist[s] = float(np.linalg.norm(zmp_cmd - cops[s]))
-        for s in Side:
-            rot = self._foot_rotation[s]
-            if s not in contacts or not est.contact[s] or total_fz <= 0.0:
-                rot -= dt * rot / cfg.foot_damping_time_constant
+        loaded = [i for i in contacts if est.contact[i]]
+        total_fz = float(sum(max(float(est.normal_force[i]), 0.0) for i in loaded))
+        rot = self._foot_rotation
+        leak = dt / cfg.foot_damping_time_constant
+        if total_fz <= 0.0 or not loaded:
+            rot -= leak * rot
+            return
+        # Desired CoP of each loaded sole: its point nearest the commanded ZMP; the force
+        # ratio favours the sole nearer the commanded ZMP.
+        cops = {i: clamp_to_sole(zmp_cmd, feet_ref[i], 0.0) for i in loaded}
+        dist = {i: float(np.hypot(*(zmp_cmd - cops[i]))) for i in loaded}
+        for i in range(2):
+            if i not in loaded:
+                rot[i] -= leak * rot[i]
                 continue
-            if len(contacts) == 2:
-                other = s.other
-                denom = dist[s] + dist[other]
-                ratio = 0.5 if denom < 1e-9 else dist[other] / denom
+            if len(loaded) == 2:
+                denom = dist[0] + dist[1]
+                ratio = 0.5 if denom < 1e-9 else dist[1 - i] / denom
             else:
                 ratio = 1.0
-            fz_des = ratio * total_fz
-            point = est.foot_wrench_point[s]
-            lever = np.array([cops[s][0], cops[s][1], est.foot_to_world[s].translation[2]]) - point
-            f_des = np.array([est.foot_force[s][0], est.foot_force[s][1], fz_des])
+            point = est.foot_wrench_point[i]
+            lever = np.array([cops[i][0], cops[i][1], est.sole_position[i, 2]]) - point
+            f_des = np.array([est.foot_force[i, 0], est.foot_force[i, 1], ratio * total_fz])
             tau_des = cross3(lever, f_des)[:2]
-            tau_meas = est.foot_torque[s][:2]
-            rate = (
-                cfg.foot_damping_gain * (tau_meas - tau_des) - rot / cfg.foot_damping_time_constant
-            )
-            rot += dt * rate
-            np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)
+            tau_meas = est.foot_torque[i, :2]
+            rot[i] += dt * cfg.foot_damping_gain * (tau_meas - tau_des) - leak * rot[i]
+        np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)
+
+
+def feet_from_reference(reference: Reference) -> list[pin.SE3]:
+    """Sole poses [left, right] of a reference (yaw-only attitudes)."""
+    return [
+        pin.SE3(yaw_rotation(f.yaw), np.asarray(f.position, dtype=float))
+        for f in (reference.left_foot, reference.right_foot)
+    ]

@@ -41,6 +41,7 @@ Never NaN: when a tick fails, the last valid plan continues (counted in
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import logging
 import math
 import time
@@ -65,7 +66,7 @@ from reactive_stepping.footstep_qp import (
     solve_footstep_qp,
 )
 from reactive_stepping.gait import GaitConfig, PhaseKind, Walk, schedule
-from reactive_stepping.lipm import Float2, chain_sections
+from reactive_stepping.lipm import Float2
 from reactive_stepping.params import param, validate_config
 from reactive_stepping.planner import HorizonPlan, PlannerConfig, SequentialPlanner, plan_horizon
 from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
@@ -78,6 +79,7 @@ MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its f
 ZMP_SAMPLES = (0.25, 0.5, 0.75)  # fractions of the current section where the ZMP is kept in the foot
 CAPTURE_SIDE_EPS = 1e-6  # [m] below this lateral capture offset the default first swing is used
 WARNING_PERIOD = 1.0  # [s] rate limit of planner-failure warnings
+CHANGE_TOLERANCE = 1e-12  # [m] smaller footstep updates are rounding, not modifications
 
 
 @dataclass(frozen=True)
@@ -217,7 +219,8 @@ def reactive_plan(
     solver: FootstepSolverState,
     *,
     swing_box: tuple[np.ndarray, np.ndarray] | None = None,
-    stance_sole: tuple[np.ndarray, float, float, float] | None = None,
+    sole_half_extents: tuple[float, float] | None = None,
+    current_p4: Float2 | None = None,
 ) -> tuple[HorizonPlan, tuple[Footstep, ...], FootstepSolution | None]:
     """One reactive re-plan: eq. (24) plan for the structure, then the footstep QP.
 
@@ -227,17 +230,29 @@ def reactive_plan(
         qp_cfg: Weights and limits.
         solver: Warm-start memory.
         swing_box: Landing box of the current swing foot (eq. 42), world [m].
-        stance_sole: (center (2,), yaw, half_length, half_width) [m, rad] of the support
-            region the current single-support section's ZMP must stay in, or None.
+        sole_half_extents: (half length, half width) [m] of the region of the stance
+            sole the ZMP must stay in while the first section is (or ends with) a
+            single support; None: only the amplitude bounds.
+        current_p4: (x, y) P4 being executed (see ``plan_horizon``): leading sections
+            too short to carry fluctuation keep it; they are fixed in the QP too.
 
     Returns:
         (plan, footsteps with the QP's placements, solution or None when no
         footstep is free).
     """
-    base = plan_horizon(walk, footsteps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg, check=False)
+    base = plan_horizon(
+        walk, footsteps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg,
+        current_p4=current_p4, check=False,
+    )
     pp = base.pass_points
     free = pp.free_steps
     if not free:
+        return base, tuple(footsteps), None
+    if _analytic_plan_feasible(base, walk, footsteps, t, qp_cfg, sole_half_extents):
+        # s_ref = (u_ref, eq. 24 fluctuation) satisfies (30) by construction; inside every
+        # bound it is the optimum of (31) (eq. 32's correction term vanishes): no QP.
+        solver.closed_form_solves += 1
+        solver.last_status = "closed_form"
         return base, tuple(footsteps), None
     comp = base.composition
     K = pp.K
@@ -254,8 +269,14 @@ def reactive_plan(
     term_off = pp.offset[-1] + np.array([ox, oy])
     durations = np.asarray(base.durations)
     zmp_rows = None
-    if stance_sole is not None and not base.merged:
-        zmp_rows = _stance_zmp_rows(base, stance_sole)
+    q0 = base.end_phases[0]
+    if sole_half_extents is not None and q0 >= 0 and walk.phases[q0].kind is PhaseKind.SINGLE:
+        phase = walk.phases[q0]
+        stance = footsteps[phase.step - 1]  # landed: the section's end points are fixed
+        tau0 = max(phase.t_start - t, 0.0)  # a merged double-support remainder comes first
+        zmp_rows = _stance_zmp_rows(
+            base, (np.array(stance.position[:2]), stance.yaw, *sole_half_extents), tau0
+        )
     f_ref = np.column_stack([base.p4_x, base.p4_y]) * (durations**4 / 16.0)[:, None]
     limits = np.empty((len(durations), 2))
     for j, q in enumerate(base.end_phases):
@@ -264,6 +285,8 @@ def reactive_plan(
             (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y) if single
             else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
         )
+    if zmp_rows is not None:
+        limits[0] = math.inf  # the ZMP rows bound the whole ZMP, not only the fluctuation
     qp = build_footstep_qp(
         A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat, durations=durations,
         com_state=com_state, K=K, pass_offset=pp.offset, pass_velocity=pp.velocity,
@@ -272,7 +295,7 @@ def reactive_plan(
         footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
         previous_yaw=prev.yaw, nominal_separation=walk.config.step_width, config=qp_cfg,
         swing_box=swing_box if col.get(free[0]) == 0 else None, first_section_zmp=zmp_rows,
-        fluctuation_ref=f_ref, fluctuation_limits=limits,
+        fluctuation_ref=f_ref, fluctuation_limits=limits, n_fixed=base.n_fixed,
     )
     sol = solve_footstep_qp(qp, solver)
     new_steps = list(footsteps)
@@ -290,22 +313,92 @@ def reactive_plan(
     p4_y = [float(v) for v in sol.p4[:, 1]]
     end = sol.footsteps.T @ K[-1] + term_off
     tv = planner_cfg.terminal_com_velocity
-    plan = HorizonPlan(
-        t0=base.t0, com_height=base.com_height, durations=base.durations, omegas=base.omegas,
-        starts=base.starts, end_phases=base.end_phases, merged=base.merged,
-        x=chain_sections(base.durations, base.omegas, com_x, p_hat_x, p4_x),
-        y=chain_sections(base.durations, base.omegas, com_y, p_hat_y, p4_y),
-        p4_x=p4_x, p4_y=p4_y, p_hat_x=p_hat_x, p_hat_y=p_hat_y,
+    plan = _with_solution(
+        base, p4_x=p4_x, p4_y=p4_y, p_hat_x=p_hat_x, p_hat_y=p_hat_y,
         com_end_x=(float(end[0]), tv[0]), com_end_y=(float(end[1]), tv[1]),
-        composition=comp, pass_points=pp,
     )
     return plan, tuple(new_steps), sol
 
 
+def _analytic_plan_feasible(
+    base: HorizonPlan,
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    t: float,
+    qp_cfg: FootstepQPConfig,
+    sole_half_extents: tuple[float, float] | None,
+) -> bool:
+    """Whether the analytic plan (eq. 24 with the current footsteps) respects the QP's
+    fluctuation, stance-ZMP and reach bounds (the same bounds as :func:`reactive_plan`)."""
+    tol = 1e-9  # [m]
+    phases = walk.phases
+    q0 = base.end_phases[0]
+    first_single = q0 >= 0 and phases[q0].kind is PhaseKind.SINGLE
+    for j, (q, d) in enumerate(zip(base.end_phases, base.durations, strict=True)):
+        if j == 0 and first_single and sole_half_extents is not None:
+            continue  # checked on the ZMP itself below
+        if j < base.n_fixed:
+            continue
+        single = q >= 0 and phases[q].kind is PhaseKind.SINGLE
+        lx = qp_cfg.max_fluctuation_x if single else qp_cfg.max_fluctuation_double_x
+        ly = qp_cfg.max_fluctuation_y if single else qp_cfg.max_fluctuation_double_y
+        scale = d * d * d * d / 16.0
+        if abs(base.p4_x[j]) * scale > lx + tol or abs(base.p4_y[j]) * scale > ly + tol:
+            return False
+    if first_single and sole_half_extents is not None:
+        phase = phases[q0]
+        stance = footsteps[phase.step - 1]
+        tau0 = max(phase.t_start - t, 0.0)
+        d = base.durations[0]
+        c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+        sx, sy = base.section_x(0), base.section_y(0)
+        for a in ZMP_SAMPLES:
+            tau = tau0 + a * (d - tau0)
+            dx = sx.zmp_position(tau) - stance.position[0]
+            dy = sy.zmp_position(tau) - stance.position[1]
+            if abs(c * dx + s * dy) > sole_half_extents[0] + tol:
+                return False
+            if abs(-s * dx + c * dy) > sole_half_extents[1] + tol:
+                return False
+    width = walk.config.step_width
+    lat_lo = max(width - qp_cfg.reach_inward, qp_cfg.min_foot_separation)
+    lat_hi = max(width + qp_cfg.reach_outward, lat_lo)
+    for k in base.pass_points.free_steps:
+        prev = footsteps[k - 1]
+        cur = footsteps[k]
+        dx = cur.position[0] - prev.position[0]
+        dy = cur.position[1] - prev.position[1]
+        c, s = math.cos(prev.yaw), math.sin(prev.yaw)
+        fwd = c * dx + s * dy
+        lat = cur.side.lateral_sign * (-s * dx + c * dy)
+        if not (-qp_cfg.reach_backward - tol <= fwd <= qp_cfg.reach_forward + tol):
+            return False
+        if not (lat_lo - tol <= lat <= lat_hi + tol):
+            return False
+    return True
+
+
+_PLAN_FIELDS = tuple(p for p in inspect.signature(HorizonPlan.__init__).parameters if p != "self")
+
+
+def _with_solution(base: HorizonPlan, **overrides: object) -> HorizonPlan:
+    """``base`` with the QP's pass points and P4 (same sections, composition, timing)."""
+    kwargs = {}
+    for name in _PLAN_FIELDS:
+        if name in overrides:
+            kwargs[name] = overrides[name]
+        elif hasattr(base, name):
+            kwargs[name] = getattr(base, name)
+        else:  # stored privately (e.g. the reduced section matrices)
+            kwargs[name] = getattr(base, f"_{name}")
+    return HorizonPlan(**kwargs)  # type: ignore[arg-type]
+
+
 def _stance_zmp_rows(
-    base: HorizonPlan, stance_sole: tuple[np.ndarray, float, float, float]
+    base: HorizonPlan, stance_sole: tuple[np.ndarray, float, float, float], tau0: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rows keeping the first section's ZMP inside the stance sole at sample times.
+    """Rows keeping the first section's ZMP inside the stance sole at sample times
+    of its single-support part ``[tau0, dT]``.
 
     ZMP(tau) = H(tau) + f b(tau) with H the fluctuation-free Hermite part (fixed
     end points of a single support on a landed foot) and b = 16 tau^2 (dT - tau)^2 / dT^4.
@@ -317,8 +410,9 @@ def _stance_zmp_rows(
     rows: list[np.ndarray] = []
     lo: list[float] = []
     hi: list[float] = []
-    for frac in ZMP_SAMPLES:
-        tau = frac * d
+    for a in ZMP_SAMPLES:
+        tau = tau0 + a * (d - tau0)
+        frac = tau / d
         h = np.array([
             _hermite((px[0], px[1]), (px[2], px[3]), d, tau),
             _hermite((py[0], py[1]), (py[2], py[3]), d, tau),
@@ -330,6 +424,17 @@ def _stance_zmp_rows(
             lo.append(-half - off)
             hi.append(half - off)
     return np.array(rows), np.array(lo), np.array(hi)
+
+
+def _is_finite(ref: Reference) -> bool:
+    """Cheap finiteness check of a reference (NaN and inf propagate through a sum)."""
+    total = (
+        ref.com_position.sum() + ref.com_velocity.sum() + ref.com_acceleration.sum()
+        + ref.zmp.sum() + ref.zmp_velocity.sum() + ref.t + ref.phase_elapsed
+    )
+    for f in (ref.left_foot, ref.right_foot):
+        total += f.position.sum() + f.velocity.sum() + f.acceleration.sum() + f.yaw + f.yaw_rate
+    return math.isfinite(float(total))
 
 
 class ReactiveStepper:
@@ -515,7 +620,8 @@ class ReactiveStepper:
         n = len(self._steps) - 1
         phases = schedule(self._gait_walk, n, self._walk_t0)
         assert self._initial_swing is not None
-        self._walk = Walk(self._gait_walk, phases, self._footsteps_tuple(phases), self._initial_swing)
+        self._fs = list(self._footsteps_tuple(phases))
+        self._walk = Walk(self._gait_walk, phases, tuple(self._fs), self._initial_swing)
 
     def _footsteps_tuple(self, phases: Sequence[object] | None = None) -> tuple[Footstep, ...]:
         assert self._walk is not None or phases is not None
@@ -529,8 +635,7 @@ class ReactiveStepper:
     def _future_footsteps(self, count: int) -> list[Footstep]:
         if self._walk is None:
             return []
-        fs = self._walk.footsteps
-        return list(fs[self._landed + 1 : self._landed + 1 + count])
+        return self._fs[self._landed + 1 : self._landed + 1 + count]
 
     def _extend_for_disturbance(self, t: float) -> None:
         """While disturbed, keep N steps ahead by appending in-place steps."""
@@ -600,6 +705,8 @@ class ReactiveStepper:
             step.yaw = self._swing.target_yaw
         self._feet[step.side] = (step.position.copy(), step.yaw)
         t_land = walk.phases[2 * k - 1].t_end
+        p = step.position
+        self._fs[k] = Footstep(k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw)
         self._executed.append(
             Footstep(k, step.side, t_land, tuple(float(v) for v in step.position), step.yaw)  # type: ignore[arg-type]
         )
@@ -639,7 +746,7 @@ class ReactiveStepper:
             self._stats.planner_failures += 1
             self._warn(f"planning failed at t = {t:.4f} s ({exc}); last plan kept")
             ref = self._reference_from_last(t)
-        if not ref.is_finite():
+        if not _is_finite(ref):
             self._stats.planner_failures += 1
             self._warn(f"non-finite reference at t = {t:.4f} s; last plan kept")
             ref = self._reference_from_last(t)
@@ -653,6 +760,13 @@ class ReactiveStepper:
         if now - self._last_warning >= WARNING_PERIOD:
             self._last_warning = now
             log.warning(text)
+
+    def _sole_half_extents(self) -> tuple[float, float]:
+        st = self._cfg.stepping
+        return (0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin)
+
+    def _current_p4(self, t: float) -> Float2 | None:
+        return None if self._plan is None else self._plan.current_p4(t)
 
     def _commanded(self, t: float) -> tuple[Float2, Float2, Float2, Float2]:
         if self._plan is None:
@@ -714,27 +828,21 @@ class ReactiveStepper:
         walk = self._walk
         assert walk is not None
         cfg = self._cfg
-        footsteps = walk.footsteps
+        footsteps = self._fs
         if cfg.stepping.fixed_footsteps:
-            return plan_horizon(walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg, check=False)
+            return plan_horizon(
+                walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg,
+                current_p4=self._current_p4(t), check=False,
+            )
         i = walk.phase_index_at(t)
         phase = walk.phases[i]
         swing_box = None
-        stance_sole = None
-        if phase.kind is PhaseKind.SINGLE:
-            if self._swing is not None:
-                swing_box = self._swing.reachable_box(t)
-            stance_side = phase.support.stance
-            assert stance_side is not None
-            pos, yaw = self._feet[stance_side]
-            st = cfg.stepping
-            stance_sole = (
-                pos[:2].copy(), yaw,
-                0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin,
-            )
+        if phase.kind is PhaseKind.SINGLE and self._swing is not None:
+            swing_box = self._swing.reachable_box(t)
         plan, new_steps, _sol = reactive_plan(
             walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg, cfg.footstep,
-            self._solver, swing_box=swing_box, stance_sole=stance_sole,
+            self._solver, swing_box=swing_box, sole_half_extents=self._sole_half_extents(),
+            current_p4=self._current_p4(t),
         )
         self._apply_footsteps(t, plan, new_steps)
         return plan
@@ -744,8 +852,15 @@ class ReactiveStepper:
         free = plan.pass_points.free_steps
         if not free:
             return
+        changed = False
         for k in free:
-            self._steps[k].position[:2] = new_steps[k].position[:2]
+            new = new_steps[k].position
+            pos = self._steps[k].position
+            if abs(new[0] - pos[0]) > CHANGE_TOLERANCE or abs(new[1] - pos[1]) > CHANGE_TOLERANCE:
+                pos[0], pos[1] = new[0], new[1]
+                changed = True
+        if not changed:
+            return
         last = free[-1]
         for k in range(last + 1, len(self._steps)):
             prev = self._steps[k - 1]
@@ -757,9 +872,13 @@ class ReactiveStepper:
             # The swing may freeze an axis near landing: plan with where it will land.
             step.position[:2] = self._swing.target_position[:2]
         assert self._walk is not None
-        self._walk = Walk(
-            self._walk.config, self._walk.phases, self._footsteps_tuple(), self._walk.initial_swing_foot
-        )
+        phases = self._walk.phases
+        for k in range(free[0], len(self._steps)):
+            st = self._steps[k]
+            p = st.position
+            self._fs[k] = Footstep(
+                k, st.side, phases[2 * k - 1].t_end, (float(p[0]), float(p[1]), float(p[2])), st.yaw
+            )
 
     # --------------------------------------------------------------- reference
     def _reference(self, t: float) -> Reference:
@@ -828,20 +947,11 @@ def make_reactive_replan(config: StepperConfig | None = None):  # type: ignore[n
             (dx, dvx), (dy, dvy) = com_offset
             cx = (cx[0] + dx, cx[1] + dvx)  # eq. (37)/(38)
             cy = (cy[0] + dy, cy[1] + dvy)
-        walk = planner.walk
-        i = walk.phase_index_at(t)
-        phase = walk.phases[i]
-        stance_sole = None
-        if phase.kind is PhaseKind.SINGLE:
-            f = planner.footsteps[phase.step - 1]
-            st = cfg.stepping
-            stance_sole = (
-                np.array(f.position[:2]), f.yaw,
-                0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin,
-            )
+        st = cfg.stepping
+        half = (0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin)
         plan, steps, _ = reactive_plan(
-            walk, planner.footsteps, t, cx, cy, zx, zy, planner.cfg, cfg.footstep, solver,
-            stance_sole=stance_sole,
+            planner.walk, planner.footsteps, t, cx, cy, zx, zy, planner.cfg, cfg.footstep,
+            solver, sole_half_extents=half, current_p4=planner.current_p4(t),
         )
         planner.footsteps = steps
         planner.plan = plan

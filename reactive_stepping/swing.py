@@ -69,6 +69,7 @@ __all__ = [
     "SwingSample",
     "SwingTrajectory",
     "cruise_velocity",
+    "horizontal_window",
     "reachable_interval",
     "solve_profile_414",
     "wrap_angle",
@@ -392,6 +393,19 @@ def solve_profile_414(
     )
 
 
+def horizontal_window(t_start: float, duration: float, cfg: SwingConfig) -> tuple[float, float]:
+    """[T1, T4] [s] of the x, y, yaw profiles of a swing: inside the lift-off/touch-down margins.
+
+    For a swing not yet started, the landing box reachable at ``v_max`` is
+    ``start ± v_max (T_eff)`` with ``T_eff = (T4 - T1) (1 - (accel + decel) / 2)``,
+    i.e. ``reachable_interval(AxisState(start), T4 - T1, v_max, ...)``.
+    """
+    return (
+        t_start + cfg.liftoff_margin * duration,
+        t_start + (1.0 - cfg.touchdown_margin) * duration,
+    )
+
+
 class SwingSample(NamedTuple):
     """Swing-foot state at one instant, world frame (unpacks as a 6-tuple)."""
 
@@ -511,11 +525,7 @@ class SwingTrajectory:
     def _horizontal_window(
         t_start: float, duration: float, cfg: SwingConfig
     ) -> tuple[float, float]:
-        """[T1, T4] [s] of the nominal x, y, yaw profiles (inside the margins)."""
-        return (
-            t_start + cfg.liftoff_margin * duration,
-            t_start + (1.0 - cfg.touchdown_margin) * duration,
-        )
+        return horizontal_window(t_start, duration, cfg)
 
     @property
     def duration(self) -> float:
@@ -605,6 +615,28 @@ class SwingTrajectory:
         return reachable_interval(
             state, remaining, v_max, self.config.accel_fraction, self.config.decel_fraction
         )
+
+    def required_cruise_speed(self, t_now: float, target_position: Vec3Like) -> np.ndarray:
+        """|cruise velocity| per world x, y [m/s] that ``retarget(t_now, target)`` would use.
+
+        The eq. (42) figure of a modification: compare with ``config.v_max``. An axis
+        that is frozen reports 0 when the target is its current one and ``inf`` otherwise.
+        """
+        pf = _vec3("target_position", target_position)
+        cfg = self.config
+        out = np.empty(2)
+        for axis in (_X, _Y):
+            origin = self._axis_remaining(axis, t_now)
+            if origin is None:
+                moved = abs(pf[axis] - self.target_position[axis]) > cfg.retarget_tolerance
+                out[axis] = math.inf if moved else 0.0
+                continue
+            state, remaining = origin
+            v_c = cruise_velocity(
+                state, AxisState(pf[axis]), remaining, cfg.accel_fraction, cfg.decel_fraction
+            )
+            out[axis] = abs(v_c)
+        return out
 
     # ---------------------------------------------------------- modification
     def retarget(

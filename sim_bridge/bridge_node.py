@@ -152,19 +152,39 @@ class BridgeConfig:
     scenario: str = param(
         "", description="scenario name or YAML file (push, sim overrides, duration)", dynamic=False
     )
-    controller: str = param("posture", description="controller name written to the summary", dynamic=False)
-    transport: str = param("ros", description="transport name written to the summary", dynamic=False)
-    summary_path: str = param("", description="summary.json written at the end (empty: none)", dynamic=False)
-    video_path: str = param(
-        "", description="run.mp4 rendered from the recorded frames after the run (empty: none)", dynamic=False
+    controller: str = param(
+        "posture", description="controller name written to the summary", dynamic=False
     )
-    autostart: bool = param(True, description="tick at once (false: wait for /sim/start)", dynamic=False)
-    exit_when_done: bool = param(True, description="exit once the duration is simulated", dynamic=False)
+    transport: str = param(
+        "ros", description="transport name written to the summary", dynamic=False
+    )
+    summary_path: str = param(
+        "", description="summary.json written at the end (empty: none)", dynamic=False
+    )
+    video_path: str = param(
+        "",
+        description="run.mp4 rendered from the recorded frames after the run (empty: none)",
+        dynamic=False,
+    )
+    autostart: bool = param(
+        True, description="tick at once (false: wait for /sim/start)", dynamic=False
+    )
+    exit_when_done: bool = param(
+        True, description="exit once the duration is simulated", dynamic=False
+    )
     diagnostics_period: float = param(
-        1.0, unit="s", description="simulated time between /diagnostics messages", low=0.01, high=3600.0
+        1.0,
+        unit="s",
+        description="simulated time between /diagnostics messages",
+        low=0.01,
+        high=3600.0,
     )
     warn_throttle: float = param(
-        1.0, unit="s", description="minimum wall time between repeated warnings", low=0.0, high=3600.0
+        1.0,
+        unit="s",
+        description="minimum wall time between repeated warnings",
+        low=0.0,
+        high=3600.0,
     )
     qos_depth: int = param(
         100, description="history depth of the sensor publishers", low=1, high=100000, dynamic=False
@@ -212,7 +232,9 @@ class CommandCounters:
 class CheckedCommand:
     """Result of :func:`check_command`: indices and values to apply, or a refusal reason."""
 
-    reason: str  # "" when accepted; else the counter suffix (empty, size, unknown_joint, non_finite)
+    reason: (
+        str  # "" when accepted; else the counter suffix (empty, size, unknown_joint, non_finite)
+    )
     detail: str = ""
     indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     positions: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [rad], clamped
@@ -281,7 +303,11 @@ def event_status(event: SimEvent, extra: dict[str, Any] | None = None) -> Diagno
         values.append(KeyValue(key=str(key), value=_format_value(value)))
     level = DiagnosticStatus.ERROR if event.kind == "fall" else DiagnosticStatus.OK
     return DiagnosticStatus(
-        level=level, name=EVENT_STATUS_NAME, message=event.kind, hardware_id=HARDWARE_ID, values=values
+        level=level,
+        name=EVENT_STATUS_NAME,
+        message=event.kind,
+        hardware_id=HARDWARE_ID,
+        values=values,
     )
 
 
@@ -291,7 +317,9 @@ def _format_value(value: Any) -> str:
     if isinstance(value, np.ndarray):
         return json.dumps([float(v) for v in value.ravel()])
     if isinstance(value, (list, tuple)):
-        return json.dumps([float(v) if isinstance(v, (int, float, np.floating)) else str(v) for v in value])
+        return json.dumps(
+            [float(v) if isinstance(v, (int, float, np.floating)) else str(v) for v in value]
+        )
     return str(value)
 
 
@@ -306,8 +334,12 @@ class SimBridgeNode(Node):
         base = config if config is not None else _default_config()
         self._params = ConfigParameters(self, base, on_change=self._on_config)
         self.cfg: BridgeConfig = self._params.config
-        self.scenario: Scenario | None = load_scenario(self.cfg.scenario) if self.cfg.scenario else None
-        sim_cfg = self.scenario.sim_config(self.cfg.sim) if self.scenario is not None else self.cfg.sim
+        self.scenario: Scenario | None = (
+            load_scenario(self.cfg.scenario) if self.cfg.scenario else None
+        )
+        sim_cfg = (
+            self.scenario.sim_config(self.cfg.sim) if self.scenario is not None else self.cfg.sim
+        )
         from sim_bridge.sim import TalosSim  # MuJoCo is imported only by the node that simulates
 
         self.sim = TalosSim(sim_cfg, self.scenario.push if self.scenario is not None else None)
@@ -333,7 +365,9 @@ class SimBridgeNode(Node):
         self._pending_reset = False
         self._started = self.cfg.autostart
         self._stop = False
-        self._published: dict[str, int] = {t: 0 for t in (*TICK_TOPICS, TOPIC_EVENTS, TOPIC_DIAGNOSTICS)}
+        self._published: dict[str, int] = {
+            t: 0 for t in (*TICK_TOPICS, TOPIC_EVENTS, TOPIC_DIAGNOSTICS)
+        }
         self._warned_at: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
         self._wall_elapsed = 0.0
@@ -353,14 +387,18 @@ class SimBridgeNode(Node):
         self._pub_clock = self.create_publisher(Clock, TOPIC_CLOCK, sensor_qos)
         self._pub_joints = self.create_publisher(JointState, TOPIC_JOINT_STATES, sensor_qos)
         self._pub_imu = self.create_publisher(Imu, TOPIC_IMU, sensor_qos)
-        self._pub_wrench = tuple(self.create_publisher(WrenchStamped, t, sensor_qos) for t in TOPIC_WRENCHES)
+        self._pub_wrench = tuple(
+            self.create_publisher(WrenchStamped, t, sensor_qos) for t in TOPIC_WRENCHES
+        )
         self._pub_truth = self.create_publisher(Odometry, TOPIC_GROUND_TRUTH, sensor_qos)
         self._pub_events = self.create_publisher(DiagnosticArray, TOPIC_EVENTS, latched)
         self._pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
         command_qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE
         )
-        self._sub_cmd = self.create_subscription(JointState, TOPIC_COMMANDS, self._on_command, command_qos)
+        self._sub_cmd = self.create_subscription(
+            JointState, TOPIC_COMMANDS, self._on_command, command_qos
+        )
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/push", self._on_push)
         self.create_service(Trigger, "/sim/start", self._on_start)
@@ -368,8 +406,10 @@ class SimBridgeNode(Node):
         self._executor.add_node(self)
         self.obs: Observation = self.sim.reset()
         self.get_logger().info(
-            f"{len(self.joint_names)} joints, {self.cfg.mode}, control period {self.control_period * 1e3:.1f} ms, "
-            f"duration {self.duration:.3f} s ({self.n_ticks} ticks), scenario {self.cfg.scenario or '-'}"
+            f"{len(self.joint_names)} joints, {self.cfg.mode}, "
+            f"control period {self.control_period * 1e3:.1f} ms, "
+            f"duration {self.duration:.3f} s ({self.n_ticks} ticks), "
+            f"scenario {self.cfg.scenario or '-'}"
         )
 
     # ----------------------------------------------------------------- callbacks
@@ -378,7 +418,11 @@ class SimBridgeNode(Node):
         self.cfg = cfg
 
     def _warn(self, key: str, text: str) -> None:
-        """Warn at most once per ``warn_throttle`` per kind of problem (rclpy throttles per call site)."""
+        """Warn at most once per ``warn_throttle`` per kind of problem.
+
+        (rclpy's ``throttle_duration_sec`` throttles per call site, which would
+        let one kind of refusal hide another.)
+        """
         now = time.monotonic()
         last = self._warned_at.get(key)
         if last is not None and now - last < self.cfg.warn_throttle:
@@ -386,7 +430,9 @@ class SimBridgeNode(Node):
             return
         self._warned_at[key] = now
         more = self._suppressed.pop(key, 0)
-        self.get_logger().warning(text + (f" (+{more} similar since the last warning)" if more else ""))
+        self.get_logger().warning(
+            text + (f" (+{more} similar since the last warning)" if more else "")
+        )
 
     def _tick_ns(self, tick: int | None = None) -> int:
         return (self._tick if tick is None else tick) * self._period_ns
@@ -396,17 +442,32 @@ class SimBridgeNode(Node):
         stamp = ns_of(msg.header.stamp)
         if self.cfg.mode == "lockstep" and stamp != 0 and stamp < self._tick_ns():
             self.counters.refused_stale += 1
-            self._warn("stale", f"/joint_commands refused: stale stamp {stamp / NS_PER_S:.3f} s < {self._tick_ns() / NS_PER_S:.3f} s")
+            self._warn(
+                "stale",
+                f"/joint_commands refused: stale stamp {stamp / NS_PER_S:.3f} s"
+                f" < {self._tick_ns() / NS_PER_S:.3f} s",
+            )
             return
-        checked = check_command(list(msg.name), list(msg.position), self._joint_index, self._lower, self._upper)
+        checked = check_command(
+            list(msg.name), list(msg.position), self._joint_index, self._lower, self._upper
+        )
         if checked.reason:
-            setattr(self.counters, f"refused_{checked.reason}", getattr(self.counters, f"refused_{checked.reason}") + 1)
-            self._warn(checked.reason, f"/joint_commands refused ({checked.reason}): {checked.detail}")
+            setattr(
+                self.counters,
+                f"refused_{checked.reason}",
+                getattr(self.counters, f"refused_{checked.reason}") + 1,
+            )
+            self._warn(
+                checked.reason, f"/joint_commands refused ({checked.reason}): {checked.detail}"
+            )
             return
         if checked.n_clamped:
             self.counters.clamped += 1
             self.counters.clamped_values += checked.n_clamped
-            self._warn("clamped", f"/joint_commands: {checked.n_clamped} positions clamped to the joint limits")
+            self._warn(
+                "clamped",
+                f"/joint_commands: {checked.n_clamped} positions clamped to the joint limits",
+            )
         self._q_cmd[checked.indices] = checked.positions
         self.counters.applied += 1
         self._last_cmd_wall = time.monotonic()
@@ -416,7 +477,8 @@ class SimBridgeNode(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._pending_reset = True
         response.success = True
-        response.message = f"reset before tick {self._tick + 1} (t = {self._tick_ns(self._tick + 1) / NS_PER_S:.3f} s)"
+        t_next = self._tick_ns(self._tick + 1) / NS_PER_S
+        response.message = f"reset before tick {self._tick + 1} (t = {t_next:.3f} s)"
         return response
 
     def _on_push(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -459,7 +521,9 @@ class SimBridgeNode(Node):
         ax, ay, az = (float(c) for c in obs.imu.acc)
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = ax, ay, az
         self._pub_imu.publish(imu)
-        for pub, frame, wrench in zip(self._pub_wrench, SOLE_FRAMES, (obs.left_wrench, obs.right_wrench)):
+        for pub, frame, wrench in zip(
+            self._pub_wrench, SOLE_FRAMES, (obs.left_wrench, obs.right_wrench), strict=True
+        ):
             ws = WrenchStamped()
             ws.header.stamp = stamp
             ws.header.frame_id = frame
@@ -487,7 +551,9 @@ class SimBridgeNode(Node):
         for topic in TICK_TOPICS:
             self._published[topic] += 1
 
-    def _publish_events(self, events: Sequence[SimEvent], extra: dict[str, Any] | None = None) -> None:
+    def _publish_events(
+        self, events: Sequence[SimEvent], extra: dict[str, Any] | None = None
+    ) -> None:
         if not events:
             return
         arr = DiagnosticArray()
@@ -502,7 +568,11 @@ class SimBridgeNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = stamp_of(self._tick_ns())
         counters = self.counters.as_dict()
-        level = DiagnosticStatus.OK if counters["refused"] == 0 and counters["timeouts"] == 0 else DiagnosticStatus.WARN
+        level = (
+            DiagnosticStatus.OK
+            if counters["refused"] == 0 and counters["timeouts"] == 0
+            else DiagnosticStatus.WARN
+        )
         values = [KeyValue(key=k, value=str(v)) for k, v in counters.items()]
         values.append(KeyValue(key="tick", value=str(self._tick)))
         values.append(KeyValue(key="real_time_factor", value=f"{self.real_time_factor():.4f}"))
@@ -542,7 +612,11 @@ class SimBridgeNode(Node):
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 self.counters.timeouts += 1
-                self._warn("timeout", f"no /joint_commands for t = {self._tick_ns() / NS_PER_S:.3f} s: holding the last command")
+                self._warn(
+                    "timeout",
+                    f"no /joint_commands for t = {self._tick_ns() / NS_PER_S:.3f} s:"
+                    " holding the last command",
+                )
                 return
             self._spin_for(remaining)
 
@@ -556,7 +630,9 @@ class SimBridgeNode(Node):
         if time.monotonic() - self._last_cmd_wall > self.cfg.command_timeout:
             self.counters.timeouts += 1
             self._last_cmd_wall = time.monotonic()
-            self._warn("timeout", "no /joint_commands within command_timeout: holding the last command")
+            self._warn(
+                "timeout", "no /joint_commands within command_timeout: holding the last command"
+            )
 
     def run(self) -> dict[str, Any] | None:
         """Tick until the duration is simulated (or a stop request); returns the summary."""
@@ -570,13 +646,17 @@ class SimBridgeNode(Node):
         obs = self.obs
         while not self._stop and (self.n_ticks == 0 or self._tick < self.n_ticks):
             self._publish_tick(obs)
-            self._publish_events([_shift(e, self._tick_ns() / NS_PER_S - obs.t) for e in obs.events])
+            self._publish_events(
+                [_shift(e, self._tick_ns() / NS_PER_S - obs.t) for e in obs.events]
+            )
             if self._tick % diag_every == 0:
                 self._publish_diagnostics()
             if self.cfg.mode == "lockstep":
                 self._await_command()
             else:
-                self._await_wall(wall_start + (self._tick + 1) * self.control_period / self.cfg.real_time_factor)
+                self._await_wall(
+                    wall_start + (self._tick + 1) * self.control_period / self.cfg.real_time_factor
+                )
             if self._pending_reset:
                 self._pending_reset = False
                 self._q_cmd = self._q_nominal.copy()

@@ -28,6 +28,7 @@ so the bridge waits for each tick's command).
 
 from __future__ import annotations
 
+import importlib
 import json
 import logging
 import os
@@ -96,6 +97,7 @@ class ControllerPlan:
 
     nodes: tuple[NodeSpec, ...] = ()
     record_topics: tuple[str, ...] = ()  # published by the nodes; recorded before tick 0
+    subscribes: tuple[str, ...] = ("/joint_states",)  # the nodes listen here before tick 0
     hold_without_controller: bool = True  # bridge: don't wait for commands nobody sends
     bridge_params: Mapping[str, Any] = field(default_factory=dict)
 
@@ -108,12 +110,39 @@ def _posture_plan(ctx: RunContext) -> ControllerPlan:
     return ControllerPlan()
 
 
-CONTROLLERS: dict[str, ControllerPlanFactory] = {"posture": _posture_plan}
+def _posture_node_plan(ctx: RunContext) -> ControllerPlan:
+    """``posture_node``: the same posture from a controller process, answering every tick."""
+    return ControllerPlan(
+        nodes=(NodeSpec(sys.executable, ("-m", "sim_bridge.posture_node"), name="posture_node"),),
+        hold_without_controller=False,
+    )
 
 
-def register_controller(name: str, factory: ControllerPlanFactory) -> None:
+# name -> factory, or "module:attribute" of one (imported only when that controller runs).
+CONTROLLERS: dict[str, ControllerPlanFactory | str] = {
+    "posture": _posture_plan,
+    "posture_node": _posture_node_plan,
+}
+CONTROLLER_SETTLE = 0.5  # [s] wall: after discovery, before tick 0, when controller nodes run
+
+
+def register_controller(name: str, factory: ControllerPlanFactory | str) -> None:
     """Add a controller for ``--transport ros`` (e.g. ``full``: planner_node + stabilizer_node)."""
     CONTROLLERS[name] = factory
+
+
+def controller_plan_factory(name: str) -> ControllerPlanFactory:
+    """The plan factory registered as ``name``."""
+    entry = CONTROLLERS.get(name)
+    if entry is None:
+        raise ConfigError(
+            "controller", name, f"unknown for --transport ros (known: {sorted(CONTROLLERS)})"
+        )
+    if isinstance(entry, str):
+        module_name, _, attr = entry.partition(":")
+        factory: ControllerPlanFactory = getattr(importlib.import_module(module_name), attr)
+        return factory
+    return entry
 
 
 # --------------------------------------------------------------------------- environment
@@ -142,7 +171,11 @@ def _executable(name: str) -> str:
 
 def scenario_document(scenario: Scenario) -> dict[str, Any]:
     """The YAML document of a scenario (inverse of ``scenario_from_mapping``)."""
-    doc: dict[str, Any] = {"name": scenario.name, "duration": scenario.duration, "controller": scenario.controller}
+    doc: dict[str, Any] = {
+        "name": scenario.name,
+        "duration": scenario.duration,
+        "controller": scenario.controller,
+    }
     if scenario.description:
         doc["description"] = scenario.description
     if scenario.push is not None:
@@ -162,7 +195,9 @@ class _Process:
         self.cmd = list(cmd)
         self.log_path = log_path
         self._log = log_path.open("wb")
-        self.proc = subprocess.Popen(self.cmd, env=dict(env), stdout=self._log, stderr=subprocess.STDOUT)
+        self.proc = subprocess.Popen(
+            self.cmd, env=dict(env), stdout=self._log, stderr=subprocess.STDOUT
+        )
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -185,7 +220,9 @@ class _Process:
         return "\n".join(lines[-n:])
 
 
-def _wait_until(predicate: Callable[[], bool], timeout: float, alive: Sequence[_Process] = ()) -> bool:
+def _wait_until(
+    predicate: Callable[[], bool], timeout: float, alive: Sequence[_Process] = ()
+) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if predicate():
@@ -231,9 +268,7 @@ def run_ros(
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     sc = sc.with_duration(duration)
-    factory = CONTROLLERS.get(controller)
-    if factory is None:
-        raise ConfigError("controller", controller, f"unknown for --transport ros (known: {sorted(CONTROLLERS)})")
+    factory = controller_plan_factory(controller)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     scenario_file = out_dir / "scenario.yaml"
@@ -255,7 +290,9 @@ def run_ros(
         **dict(bridge_params or {}),
     }
     params_file = out_dir / "sim_bridge_params.yaml"
-    params_file.write_text(yaml.safe_dump({NODE_NAME: {"ros__parameters": params}}, sort_keys=False))
+    params_file.write_text(
+        yaml.safe_dump({NODE_NAME: {"ros__parameters": params}}, sort_keys=False)
+    )
     summary_path = out_dir / SUMMARY_NAME
     if summary_path.exists():
         summary_path.unlink()
@@ -267,12 +304,16 @@ def run_ros(
     LOG.info("ros run of %s in domain %s -> %s", sc.name, run_env["ROS_DOMAIN_ID"], out_dir)
 
     processes: list[_Process] = []
-    session = _RecorderSession(out_dir / MCAP_NAME, int(run_env["ROS_DOMAIN_ID"]), sc.name, controller)
+    session = _RecorderSession(
+        out_dir / MCAP_NAME, int(run_env["ROS_DOMAIN_ID"]), sc.name, controller
+    )
     try:
         for spec in plan.nodes:
             name = spec.name or spec.executable
             processes.append(
-                _Process([_executable(spec.executable), *spec.args], run_env, out_dir / f"{name}.log")
+                _Process(
+                    [_executable(spec.executable), *spec.args], run_env, out_dir / f"{name}.log"
+                )
             )
         bridge = _Process(
             [
@@ -288,28 +329,45 @@ def run_ros(
         )
         processes.append(bridge)
         expected = (*BRIDGE_TOPICS, *plan.record_topics)
+        listens = plan.subscribes if plan.nodes else ()
         needs_controller = bool(plan.nodes) and not params["hold_without_controller"]
         ready = _wait_until(
-            lambda: session.ready(expected, needs_controller) and session.start_service_ready(),
+            lambda: (
+                session.ready(expected, listens, needs_controller) and session.start_service_ready()
+            ),
             STARTUP_TIMEOUT,
             processes,
         )
         if not ready:
             raise ReactiveSteppingError(
-                f"ROS run not ready after {STARTUP_TIMEOUT:.0f} s: recording {session.recorder.subscribed_topics}, "
-                f"expected {list(expected)}"
+                f"ROS run not ready after {STARTUP_TIMEOUT:.0f} s: recording "
+                f"{session.recorder.subscribed_topics}, expected {list(expected)}"
             )
+        if plan.nodes:
+            time.sleep(CONTROLLER_SETTLE)  # the bridge's own matching may trail ours
         session.start()
         budget = sc.duration / MIN_REAL_TIME_FACTOR + (VIDEO_BUDGET if video else 0.0)
         if not _wait_until(lambda: session.done is not None, budget, processes):
-            raise ReactiveSteppingError(f"the bridge did not finish {sc.duration} s within {budget:.0f} s")
+            raise ReactiveSteppingError(
+                f"the bridge did not finish {sc.duration} s within {budget:.0f} s"
+            )
         assert session.done is not None
-        published = {k[len("published.") :]: int(v) for k, v in session.done.items() if k.startswith("published.")}
+        published = {
+            k[len("published.") :]: int(v)
+            for k, v in session.done.items()
+            if k.startswith("published.")
+        }
         if not _wait_until(lambda: session.has_all(published), DRAIN_TIMEOUT):
-            LOG.warning("recorder missed messages: published %s, recorded %s", published, session.recorder.counts())
+            LOG.warning(
+                "recorder missed messages: published %s, recorded %s",
+                published,
+                session.recorder.counts(),
+            )
         bridge.proc.wait(budget)
         if bridge.proc.returncode != 0:
-            raise ReactiveSteppingError(f"sim_bridge_node exited with {bridge.proc.returncode}:\n{bridge.tail()}")
+            raise ReactiveSteppingError(
+                f"sim_bridge_node exited with {bridge.proc.returncode}:\n{bridge.tail()}"
+            )
     finally:
         for p in reversed(processes):
             p.stop()
@@ -345,13 +403,16 @@ class _RecorderSession:
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
         )
         writer = Ros2McapWriter(
-            mcap_path, custom_data={"scenario": scenario, "controller": controller, "transport": "ros"}
+            mcap_path,
+            custom_data={"scenario": scenario, "controller": controller, "transport": "ros"},
         )
         self.recorder = Recorder(self.node, writer)
         self.done: dict[str, str] | None = None
         self.events: list[tuple[str, dict[str, str]]] = []
         latched = QoSProfile(
-            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
         self.node.create_subscription(DiagnosticArray, "/sim/events", self._on_events, latched)
         self._start_client = self.node.create_client(Trigger, "/sim/start")
@@ -365,7 +426,7 @@ class _RecorderSession:
         try:
             while self.context.ok():
                 self._executor.spin_once(timeout_sec=0.05)
-        except Exception as exc:  # noqa: BLE001 - shutdown races end the thread quietly
+        except Exception as exc:
             if self.context.ok():
                 LOG.error("recorder thread stopped: %s", exc)
 
@@ -376,13 +437,17 @@ class _RecorderSession:
             if status.message == DONE_EVENT:
                 self.done = values
 
-    def ready(self, topics: Sequence[str], needs_controller: bool) -> bool:
-        """Every expected topic recorded with a matched publisher (and a controller connected)."""
+    def ready(self, topics: Sequence[str], listens: Sequence[str], needs_controller: bool) -> bool:
+        """Every expected topic recorded with a matched publisher, the controller connected.
+
+        ``listens``: topics the controller nodes subscribe (one subscriber more
+        than the recorder); ``needs_controller``: a /joint_commands publisher.
+        """
         if any(self.recorder.matched_publishers(t) == 0 for t in topics):
             return False
-        if needs_controller and self.node.count_publishers("/joint_commands") == 0:
+        if any(self.node.count_subscribers(t) < 2 for t in listens):
             return False
-        return True
+        return not needs_controller or self.node.count_publishers("/joint_commands") > 0
 
     def start_service_ready(self) -> bool:
         return bool(self._start_client.service_is_ready())

@@ -19,7 +19,10 @@ API (stable; used unchanged by ``sim_bridge.bridge_node`` and the in-process run
   :class:`~reactive_stepping.errors.InvalidInputError`, nothing applied);
   entries outside the joint limits are clamped and counted in
   ``sim.clamped_commands``. The servos then apply
-  ``tau = kp (q_des - q) - kv dq`` per joint group.
+  ``tau = kp (q_des - q) - kv dq`` per joint group. ``obs.q, obs.dq`` are
+  the exact encoder values, ``obs.tau`` the servo torques (no noise, no delay).
+* At reset the robot stands in half-sitting with its soles on the floor; an
+  idle rig hangs at its release angle beside the robot (drawn in the video).
 * :class:`~sim_bridge.observation.Observation` documents frames and signs of
   every sensor (IMU at the base_link origin, sole-frame wrenches = ground
   reaction on the foot). ``obs.events`` lists what happened during the step
@@ -59,7 +62,6 @@ from sim_bridge.observation import (
     SimEvent,
     SimInfo,
     Wrench,
-    tilt_from_quat,
 )
 from sim_bridge.pendulum import pivot_inertia, quarter_swing_time, release_angle
 
@@ -156,12 +158,15 @@ class TalosSim:
         self._active_push: PushRecord | None = None
         self._fallen = False
         self._next_frame_t = 0.0
-        self._com_prev: np.ndarray | None = None
         n = len(self.talos.joint_names)
         self._sole_geom_mask = np.zeros(self.model.ngeom, dtype=bool)
         self._sole_geom_mask[list(self.talos.sole_geoms)] = True
         self._pendulum_body = int(self.model.geom_bodyid[self.talos.bob_geom])
         self._force6 = np.zeros(6)
+        self._not_sole_robot_geom = self.talos.robot_geom_mask & ~self._sole_geom_mask
+        self._cos_fall_tilt = math.cos(math.radians(self.cfg.fall.tilt_deg))
+        self._fall_height = self.cfg.fall.height_ratio * self.talos.nominal_base_height  # [m]
+        self._min_cos_tilt = 1.0
         self.info = SimInfo(
             joint_names=self.talos.joint_names,
             lower=self.talos.lower.copy(),
@@ -226,6 +231,7 @@ class TalosSim:
         self.clamped_commands = 0
         self._events = [SimEvent(0.0, EVENT_RESET)]
         self._fallen = False
+        self._min_cos_tilt = 1.0
         self._next_frame_t = 0.0
         self._held = True
         self._active_push = None
@@ -234,7 +240,6 @@ class TalosSim:
         mujoco.mj_forward(self.model, self.data)
         self._aim(p.azimuth_deg, p.height)
         mujoco.mj_forward(self.model, self.data)
-        self._com_prev = None
         self._record_frame(force=True)
         return self._observe()
 
@@ -253,12 +258,19 @@ class TalosSim:
         return self._observe()
 
     def fire_push(self) -> float:
-        """Release the pendulum at the next physics step; returns the predicted impact time [s]."""
+        """Release the pendulum at the next physics step; returns the predicted impact time [s].
+
+        The bob is re-aimed at the robot's current pose; raises
+        :class:`~reactive_stepping.errors.ModelError` (nothing fired) when the aim
+        at the configured height misses the robot (e.g. it is lying on the floor).
+        """
+        self._aim(self._push_cfg.azimuth_deg, self._push_cfg.height)
+        self._held = True
         self._release_at = self.t
         return self.t + self._t_swing
 
     def close(self) -> None:
-        """Release MuJoCo buffers (the object is unusable afterwards)."""
+        """Drop the recorded frames (MuJoCo's buffers go with the object)."""
         self.log.frames.clear()
 
     # ------------------------------------------------------------------ internals
@@ -309,7 +321,10 @@ class TalosSim:
     def _release(self) -> None:
         p = self._push_cfg
         mujoco.mj_kinematics(self.model, self.data)
-        self._aim(p.azimuth_deg, p.height)
+        try:
+            self._aim(p.azimuth_deg, p.height)
+        except ModelError as exc:  # e.g. fallen before a scheduled release: keep the last aim
+            LOG.warning("pendulum released from its previous place: %s", exc)
         self._held = False
         self._release_at = None
         t = self.t
@@ -340,32 +355,39 @@ class TalosSim:
         self._after_step(t_before, bob_speed)
 
     def _after_step(self, t_before: float, bob_speed: float) -> None:
+        """Tilt, fall criteria and the bob's blow, after each physics step (hot path)."""
         d, tm = self.data, self.talos
-        quat = d.qpos[3:7]
-        tilt = math.degrees(tilt_from_quat(quat))
-        if tilt > self.log.max_tilt_deg:
-            self.log.max_tilt_deg = tilt
+        qpos = d.qpos
+        qx, qy = float(qpos[4]), float(qpos[5])
+        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # z_body . z_world
+        if cos_tilt < self._min_cos_tilt:
+            self._min_cos_tilt = cos_tilt
+            self.log.max_tilt_deg = math.degrees(math.acos(max(-1.0, cos_tilt)))
         reason: str | None = None
-        if tilt > self.cfg.fall.tilt_deg:
-            reason = f"tilt {tilt:.1f} deg"
-        elif d.qpos[2] < self.cfg.fall.height_ratio * tm.nominal_base_height:
-            reason = f"base height {d.qpos[2]:.3f} m"
+        if not self._fallen:
+            if cos_tilt < self._cos_fall_tilt:
+                reason = f"tilt {math.degrees(math.acos(max(-1.0, cos_tilt))):.1f} deg"
+            elif qpos[2] < self._fall_height:
+                reason = f"base height {qpos[2]:.3f} m"
         ncon = d.ncon
-        if ncon:
-            g1 = d.contact.geom1[:ncon]
-            g2 = d.contact.geom2[:ncon]
-            on_floor = (g1 == tm.floor_geom) | (g2 == tm.floor_geom)
-            if on_floor.any():
-                other = np.where(g1 == tm.floor_geom, g2, g1)[on_floor]
-                bad = tm.robot_geom_mask[other] & ~self._sole_geom_mask[other]
-                if reason is None and bad.any():
-                    name = self.model.geom(int(other[np.flatnonzero(bad)[0]])).name
-                    body = self.model.body(int(self.model.geom_bodyid[int(other[bad][0])])).name
+        if ncon and ((reason is None and not self._fallen) or self._active_push is not None):
+            geom = d.contact.geom[:ncon]
+            if reason is None and not self._fallen:
+                floor_rows = np.flatnonzero(geom[:, 0] == tm.floor_geom)
+                other = geom[floor_rows, 1]
+                floor_rows2 = np.flatnonzero(geom[:, 1] == tm.floor_geom)
+                other = np.concatenate((other, geom[floor_rows2, 0]))
+                bad = other[self._not_sole_robot_geom[other]]
+                if bad.size:
+                    g = int(bad[0])
+                    name = self.model.geom(g).name
+                    body = self.model.body(int(self.model.geom_bodyid[g])).name
                     reason = f"{name or body} touches the floor"
-            with_bob = (g1 == tm.bob_geom) | (g2 == tm.bob_geom)
-            if with_bob.any() and self._active_push is not None:
-                self._accumulate_push(np.flatnonzero(with_bob), t_before, bob_speed)
-        if reason is not None and not self._fallen:
+            if self._active_push is not None:
+                with_bob = np.flatnonzero((geom[:, 0] == tm.bob_geom) | (geom[:, 1] == tm.bob_geom))
+                if with_bob.size:
+                    self._accumulate_push(with_bob, t_before, bob_speed)
+        if reason is not None:
             self._fallen = True
             self.log.fall_time = t_before + self.cfg.timestep
             self.log.fall_reason = reason
@@ -404,16 +426,22 @@ class TalosSim:
         """Total floor contact force on each sole [N], world frame."""
         d, tm = self.data, self.talos
         forces = (np.zeros(3), np.zeros(3))
-        for i in range(d.ncon):
-            c = d.contact[i]
-            pair = (int(c.geom1), int(c.geom2))
-            if tm.floor_geom not in pair:
-                continue
-            for side, sole in enumerate(tm.sole_geoms):
-                if sole in pair:
-                    mujoco.mj_contactForce(self.model, d, i, self._force6)
-                    f = c.frame.reshape(3, 3).T @ self._force6[:3]
-                    forces[side][:] += f if pair[1] == sole else -f
+        ncon = d.ncon
+        if not ncon:
+            return forces
+        geom = d.contact.geom[:ncon]
+        frames = d.contact.frame[:ncon]
+        floor_first = geom[:, 0] == tm.floor_geom
+        floor_second = geom[:, 1] == tm.floor_geom
+        for side, sole in enumerate(tm.sole_geoms):
+            # geom1 pushes geom2 along +normal: sign +1 when the sole is geom2.
+            for rows, sign in (
+                (np.flatnonzero(floor_first & (geom[:, 1] == sole)), 1.0),
+                (np.flatnonzero(floor_second & (geom[:, 0] == sole)), -1.0),
+            ):
+                for i in rows:
+                    mujoco.mj_contactForce(self.model, d, int(i), self._force6)
+                    forces[side][:] += sign * (frames[i].reshape(3, 3).T @ self._force6[:3])
         return forces
 
     def _observe(self) -> Observation:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
-from typing import Any
 
 import numpy as np
 import pytest
@@ -13,8 +12,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -44,13 +44,18 @@ class Probe:
         self.on_joint_state: Callable[[JointState], None] | None = None
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.sub_js = self.node.create_subscription(JointState, "/joint_states", self._on_js, qos)
-        self.sub_clock = self.node.create_subscription(
-            Clock, "/clock", lambda m: self.clock.append(m.clock.sec * NS + m.clock.nanosec), qos
-        )
+        self.sub_clock = self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-        latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self.node.create_subscription(DiagnosticArray, "/sim/events", self._on_events, latched)
-        self.pub_cmd = None
+        self.pub_cmd: Publisher | None = None
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.clock.append(msg.clock.sec * NS + msg.clock.nanosec)
 
     def _on_js(self, msg: JointState) -> None:
         self.joint_states.append(msg)
@@ -67,7 +72,7 @@ class Probe:
         for status in msg.status:
             self.events.append((status.message, {kv.key: kv.value for kv in status.values}))
 
-    def command_publisher(self) -> Any:
+    def command_publisher(self) -> Publisher:
         self.pub_cmd = self.node.create_publisher(JointState, "/joint_commands", 100)
         return self.pub_cmd
 
@@ -110,12 +115,15 @@ def _bridge(start_node, *params: str):  # type: ignore[no-untyped-def]
 
 def _connected(probe: Probe, bridge) -> None:  # type: ignore[no-untyped-def]
     ok = probe.spin_until(
-        lambda: probe.sub_js.get_publisher_count() > 0 and probe.sub_clock.get_publisher_count() > 0,
+        lambda: (
+            probe.sub_js.get_publisher_count() > 0 and probe.sub_clock.get_publisher_count() > 0
+        ),
         DISCOVERY_TIMEOUT,
     )
     assert ok, bridge.log()
-    if probe.pub_cmd is not None:
-        assert probe.spin_until(lambda: probe.pub_cmd.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
+    pub = probe.pub_cmd
+    if pub is not None:
+        assert probe.spin_until(lambda: pub.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
 
 
 def test_check_command_refuses_and_clamps() -> None:
@@ -134,11 +142,15 @@ def test_check_command_refuses_and_clamps() -> None:
 def test_lockstep_rates_follow_the_configured_control_period(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
     period = 0.01  # [s] configured here instead of the default 5 ms
     duration = 0.5  # [s]
-    bridge = _bridge(start_node, "autostart:=false", f"duration:={duration}", f"sim.control_period:={period}")
+    bridge = _bridge(
+        start_node, "autostart:=false", f"duration:={duration}", f"sim.control_period:={period}"
+    )
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
     n = round(duration / period)
-    assert probe.spin_until(lambda: len(probe.joint_states) >= n and len(probe.clock) >= n, 30.0), bridge.log()
+    assert probe.spin_until(lambda: len(probe.joint_states) >= n and len(probe.clock) >= n, 30.0), (
+        bridge.log()
+    )
     probe.spin_until(lambda: False, 0.3)  # nothing more may come
     stamps = [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
     assert len(stamps) == n  # exactly duration x rate
@@ -150,7 +162,13 @@ def test_lockstep_rates_follow_the_configured_control_period(probe: Probe, start
 
 def test_realtime_mode_publishes_at_the_configured_wall_rate(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
     rtf = 0.5  # 200 Hz simulated -> 100 Hz wall
-    bridge = _bridge(start_node, "mode:=realtime", f"real_time_factor:={rtf}", "autostart:=false", "duration:=1.5")
+    bridge = _bridge(
+        start_node,
+        "mode:=realtime",
+        f"real_time_factor:={rtf}",
+        "autostart:=false",
+        "duration:=1.5",
+    )
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
     assert probe.spin_until(lambda: len(probe.joint_states) >= 20, 10.0), bridge.log()
@@ -160,7 +178,9 @@ def test_realtime_mode_publishes_at_the_configured_wall_rate(probe: Probe, start
     assert rate == pytest.approx(rtf / CONTROL_PERIOD, rel=0.15)
 
 
-def test_nan_and_unknown_joint_are_refused_and_counted_posture_held(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+def test_nan_and_unknown_joint_are_refused_and_counted_posture_held(
+    probe: Probe, start_node
+) -> None:  # type: ignore[no-untyped-def]
     pub = probe.command_publisher()
     bridge = _bridge(start_node, "command_timeout:=0.02", "diagnostics_period:=0.05")
     _connected(probe, bridge)
@@ -207,7 +227,9 @@ def test_silence_holds_the_last_valid_command(probe: Probe, start_node) -> None:
     # Then silence: every tick times out, the last valid command is held.
     n = len(probe.joint_states)
     sim_time = 1.0  # [s]
-    assert probe.spin_until(lambda: len(probe.joint_states) >= n + round(sim_time / CONTROL_PERIOD), 60.0)
+    assert probe.spin_until(
+        lambda: len(probe.joint_states) >= n + round(sim_time / CONTROL_PERIOD), 60.0
+    )
     last = probe.joint_states[-1]
     assert last.position[i] == pytest.approx(target, abs=0.02)
     others = [k for k in range(len(names)) if k != i]
@@ -230,16 +252,31 @@ def _lockstep_run(probe: Probe, start_node, duration: float) -> list[bytes]:  # 
         pub.publish(cmd)
 
     probe.on_joint_state = answer
-    bridge = _bridge(start_node, "autostart:=false", f"duration:={duration}", "hold_without_controller:=false")
+    bridge = _bridge(
+        start_node, "autostart:=false", f"duration:={duration}", "hold_without_controller:=false"
+    )
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
     n = round(duration / CONTROL_PERIOD)
-    assert probe.spin_until(lambda: bool(probe.events) and probe.events[-1][0] == "done", 60.0), bridge.log()
+    assert probe.spin_until(lambda: bool(probe.events) and probe.events[-1][0] == "done", 60.0), (
+        bridge.log()
+    )
     assert probe.spin_until(lambda: len(probe.raw) >= n, 5.0)
     assert bridge.stop() == 0
     d = probe.diagnostics[-1]
     assert int(d["timeouts"]) == 0 and int(d["applied"]) == n  # every tick answered
     return list(probe.raw)
+
+
+def _bits(msg: JointState) -> tuple:
+    return (
+        msg.header.stamp.sec,
+        msg.header.stamp.nanosec,
+        tuple(msg.name),
+        np.asarray(msg.position).tobytes(),
+        np.asarray(msg.velocity).tobytes(),
+        np.asarray(msg.effort).tobytes(),
+    )
 
 
 def test_lockstep_runs_are_deterministic(ros_env: dict[str, str], start_node) -> None:  # type: ignore[no-untyped-def]
@@ -251,10 +288,10 @@ def test_lockstep_runs_are_deterministic(ros_env: dict[str, str], start_node) ->
         finally:
             probe.close()
     assert len(runs[0]) == round(0.4 / CONTROL_PERIOD)
-    assert runs[0] == runs[1]
+    # Compare decoded values bit for bit (the CDR bytes carry uninitialized alignment padding).
+    decoded = [[_bits(deserialize_message(raw, JointState)) for raw in run] for run in runs]
+    assert decoded[0] == decoded[1]
     # and the controller did act on the state: the elbow moved away from half-sitting
-    from rclpy.serialization import deserialize_message
-
     first = deserialize_message(runs[0][0], JointState)
     last = deserialize_message(runs[0][-1], JointState)
     i = list(first.name).index(ARM_JOINT)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -162,7 +163,7 @@ def test_p4_reaches_terminal_condition(method: P4Method) -> None:
         state = integrate(integ, np.array([tr.duration]))[:, -1]
     assert state == pytest.approx(np.array(x_end), abs=1e-9)
     # ZMP position and velocity continuous at every boundary, and at the pass points
-    for j, (a, b) in enumerate(zip(trajs[:-1], trajs[1:], strict=True)):
+    for j, (a, b) in enumerate(itertools.pairwise(trajs)):
         assert a.zmp_state(a.duration) == pytest.approx(b.zmp_state(0.0), abs=1e-10)
         assert a.com_state(a.duration) == pytest.approx(b.com_start, abs=1e-12)
         assert b.P[0] == pytest.approx(p_hat[2 * (j + 1)], abs=1e-12)
@@ -175,7 +176,7 @@ def test_hyperbolic_tails_branches_agree() -> None:
         assert np.allclose(series, direct, rtol=1e-9, atol=0)
     # leading terms for small x
     x = 1e-3
-    _, _, cm1, cm2, cm4, sm1, sm3 = hyperbolic_tails(x)
+    _, _, _, cm2, cm4, _, sm3 = hyperbolic_tails(x)
     assert cm4 == pytest.approx(x**6 / 720, rel=1e-6)
     assert sm3 == pytest.approx(x**5 / 120, rel=1e-6)
     assert cm2 == pytest.approx(x**4 / 24, rel=1e-6)

@@ -18,7 +18,7 @@ import rclpy
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Message
+from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.context import Context
@@ -76,7 +76,12 @@ def test_message_definition_has_every_dependency_once_in_rosbag2_layout() -> Non
     assert all(n.startswith("MSG: ") for n in names)
     deps = [n[len("MSG: ") :] for n in names]
     assert sorted(deps) == sorted(
-        {"std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Quaternion", "geometry_msgs/Vector3"}
+        {
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Quaternion",
+            "geometry_msgs/Vector3",
+        }
     )
     assert len(deps) == len(set(deps))
     # The top-level definition comes first, without a delimiter: the Imu fields.
@@ -86,7 +91,12 @@ def test_message_definition_has_every_dependency_once_in_rosbag2_layout() -> Non
 
 def test_qos_yaml_roundtrip_and_legacy_integers() -> None:
     profiles = [
-        QosProfile(depth=7, reliability="best_effort", durability="transient_local", deadline_ns=1_500_000_000),
+        QosProfile(
+            depth=7,
+            reliability="best_effort",
+            durability="transient_local",
+            deadline_ns=1_500_000_000,
+        ),
         QosProfile(history="keep_all", depth=0),
     ]
     text = qos_profiles_to_yaml(profiles)
@@ -110,7 +120,9 @@ def test_writer_reads_back_with_mcap_reader_and_ros2_decoder(tmp_path: Path) -> 
         writer.add_topic("/chatter", "std_msgs/msg/String", [QosProfile()])
         for i, msg in enumerate(sent):
             writer.write("/joint_states", serialize_message(msg), log_time_ns=1_000_000 * i)
-            writer.write("/chatter", serialize_message(String(data=f"m{i}")), log_time_ns=1_000_000 * i + 1)
+            writer.write(
+                "/chatter", serialize_message(String(data=f"m{i}")), log_time_ns=1_000_000 * i + 1
+            )
 
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -124,7 +136,9 @@ def test_writer_reads_back_with_mcap_reader_and_ros2_decoder(tmp_path: Path) -> 
         assert "MSG: std_msgs/Header" in schemas["sensor_msgs/msg/JointState"].data.decode()
         channels = {c.topic: c for c in summary.channels.values()}
         assert all(c.message_encoding == "cdr" for c in channels.values())
-        assert parse_qos_profiles(channels["/joint_states"].metadata["offered_qos_profiles"]) == [qos]
+        assert parse_qos_profiles(channels["/joint_states"].metadata["offered_qos_profiles"]) == [
+            qos
+        ]
         assert summary.statistics is not None
         assert summary.statistics.message_count == 2 * len(sent)
         assert summary.statistics.chunk_count > 1  # small chunks
@@ -136,7 +150,9 @@ def test_writer_reads_back_with_mcap_reader_and_ros2_decoder(tmp_path: Path) -> 
     bag = yaml.safe_load(rosbag2[0].metadata["serialized_metadata"])
     assert bag["version"] == 9 and bag["storage_identifier"] == "mcap"
     assert bag["message_count"] == 2 * len(sent)
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in bag["topics_with_message_count"]}
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in bag["topics_with_message_count"]
+    }
     assert counts == {"/joint_states": len(sent), "/chatter": len(sent)}
     # Our own reading helpers agree with the mcap reader.
     ours = [m.decoded.data for m in iter_messages(path, topics=["/chatter"])]
@@ -151,10 +167,14 @@ def _recorded(path: Path) -> dict[str, list]:
 
 
 def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_sigint(
-    ros_node: tuple[Node, SingleThreadedExecutor], start_node, tmp_path: Path  # type: ignore[no-untyped-def]
+    ros_node: tuple[Node, SingleThreadedExecutor],
+    start_node,
+    tmp_path: Path,  # type: ignore[no-untyped-def]
 ) -> None:
     node, executor = ros_node
-    latched = QoSProfile(depth=3, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = QoSProfile(
+        depth=3, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
     pub_js = node.create_publisher(JointState, "/joint_states", 50)
     pub_str = node.create_publisher(String, "/status", latched)
     out = tmp_path / "rec.mcap"
@@ -185,7 +205,9 @@ def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_sigint(
 
 
 def test_recorder_killed_with_sigkill_leaves_readable_complete_chunks(
-    ros_node: tuple[Node, SingleThreadedExecutor], start_node, tmp_path: Path  # type: ignore[no-untyped-def]
+    ros_node: tuple[Node, SingleThreadedExecutor],
+    start_node,
+    tmp_path: Path,  # type: ignore[no-untyped-def]
 ) -> None:
     node, executor = ros_node
     pub = node.create_publisher(JointState, "/joint_states", 100)
@@ -193,7 +215,9 @@ def test_recorder_killed_with_sigkill_leaves_readable_complete_chunks(
     chunk = 4096  # [bytes]
     rec = start_node("recorder_node", "-o", str(out), "--ros-args", "-p", f"chunk_size:={chunk}")
     assert _wait(
-        lambda: pub.get_subscription_count() > 0, DISCOVERY_TIMEOUT, lambda: executor.spin_once(timeout_sec=0.01)
+        lambda: pub.get_subscription_count() > 0,
+        DISCOVERY_TIMEOUT,
+        lambda: executor.spin_once(timeout_sec=0.01),
     ), rec.log()
     n = 600
     for i in range(n):
@@ -213,13 +237,14 @@ def test_recorder_killed_with_sigkill_leaves_readable_complete_chunks(
     # mcap's own stream reader reads the complete chunks, then hits the truncated tail.
     positions: list[float] = []
     factory = DecoderFactory()
-    schemas, channels = {}, {}
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
     truncated = False
     try:
         for record in StreamReader(io.BytesIO(raw)).records:
-            if type(record).__name__ == "Schema":
+            if isinstance(record, Schema):
                 schemas[record.id] = record
-            elif type(record).__name__ == "Channel":
+            elif isinstance(record, Channel):
                 channels[record.id] = record
             elif isinstance(record, Message):
                 ch = channels[record.channel_id]

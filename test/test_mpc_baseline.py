@@ -167,7 +167,9 @@ def test_closed_loop_walk_keeps_zmp_in_the_feet_and_tracks_velocity() -> None:
     # reference 0.25 m/s forward for 5 s, then 0.3 m/s: averaged over whole steps
     assert v[16:48, 0].mean() == pytest.approx(0.25, rel=0.05)
     assert v[64:96, 0].mean() == pytest.approx(0.30, rel=0.05)
-    assert v[66:98, 1].mean() > 0.01  # leftward reference is followed (bounded by step width)
+    # leftward reference: the COM drifts left (Herdt's cost keeps the stance at its minimum
+    # width, which bounds the drift), while it does not drift when the reference is 0
+    assert v[66:98, 1].mean() > 0.004 and abs(v[16:48, 1].mean()) < 0.002
     assert abs(v[112:144, 0].mean()) < 0.03  # stepping in place
     # footsteps alternate sides and stay within the reach windows (no leg crossing)
     for (side_a, foot_a), (side_b, foot_b) in itertools.pairwise(feet):

@@ -110,3 +110,9 @@ def test_wrong_type_in_yaml_names_the_key(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_config(_Outer, f, "node")
     assert info.value.key == "inner.gain"
+
+
+def test_replace_keeps_nested_non_default_values() -> None:
+    cfg = config_from_mapping(_Outer, {"inner": {"gain": 7.0}})
+    new = replace_config(cfg, {"rate": 300.0})
+    assert new.inner.gain == 7.0 and new.rate == 300.0

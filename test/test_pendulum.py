@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from reactive_stepping.errors import InvalidInputError, ModelError
-from reactive_stepping.params import replace_config
-from sim_bridge.config import PendulumConfig, SimConfig, load_scenario
+from sim_bridge.config import FallConfig, PendulumConfig, SimConfig, load_scenario
 from sim_bridge.observation import EVENT_IMPACT, EVENT_RELEASE, tilt_from_quat
 from sim_bridge.pendulum import pivot_inertia, quarter_swing_time, release_angle
 from sim_bridge.runner import simulate
@@ -121,9 +122,8 @@ def test_fall_detected_by_a_body_touching_the_floor() -> None:
     """With tilt and height criteria disabled, the fall is caught by floor contact, later."""
     scenario = load_scenario("paper_push_front")
     by_tilt = simulate(scenario, stop_after_fall=0.0).summary
-    only_contact = {"fall": {"tilt_deg": 90.0, "height_ratio": 0.0}}
-    sim = TalosSim(scenario.sim_config(SimConfig()), push=scenario.push)
-    sim.cfg = replace_config(sim.cfg, only_contact)
+    only_contact = FallConfig(tilt_deg=90.0, height_ratio=0.0)
+    sim = TalosSim(dataclasses.replace(SimConfig(), fall=only_contact), push=scenario.push)
     obs = sim.reset()
     while not obs.fallen and obs.t < scenario.duration:
         obs = sim.step(sim.q_nominal)
@@ -132,3 +132,13 @@ def test_fall_detected_by_a_body_touching_the_floor() -> None:
     assert "sole" not in sim.log.fall_reason
     assert obs.fall_time is not None and obs.fall_time > by_tilt["fall_time"]
     assert math.degrees(tilt_from_quat(obs.ground_truth.base_quat)) > 45.0  # it is lying down
+
+
+def test_fire_push_refused_when_it_cannot_hit() -> None:
+    sim = TalosSim(SimConfig(), push=PendulumConfig(enabled=False))
+    sim.reset()
+    sim.data.qpos[2] -= 0.8  # [m] the robot sunk: nothing at the aimed height
+    mujoco.mj_forward(sim.model, sim.data)
+    with pytest.raises(ModelError, match="misses the robot"):
+        sim.fire_push()
+    assert not sim.log.pushes

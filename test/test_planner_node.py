@@ -31,7 +31,13 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from reactive_stepping import messages as rmsg
-from reactive_stepping.planner_node import DIAGNOSTIC_NAME, EXIT_CONFIG_ERROR
+from reactive_stepping.errors import ConfigError
+from reactive_stepping.planner_node import (
+    DIAGNOSTIC_NAME,
+    EXIT_CONFIG_ERROR,
+    load_planner_config,
+    ros_args_files_and_overrides,
+)
 from reactive_stepping.reference import TrunkError
 
 pytestmark = pytest.mark.ros
@@ -246,11 +252,14 @@ def test_planner_node_over_topics(
         return any(_landings(p) != before for t, p in rx.footsteps if t >= t_push)
 
     probe.spin_until(moved, 3.0, "footsteps moved by a push beyond the dead zone")
-    probe.spin_for(0.2)
-    after = _landings(rx.footsteps[-1][1])
-    assert after, "a push beyond the dead zone must plan steps"
-    initial_x = max(x for _, x, _, _ in before) if before else 0.0  # [m] standing feet at x = 0
-    assert max(x for _, x, _, _ in after) > initial_x + 0.01, after
+    initial_x = max((x for _, x, _, _ in before), default=0.0)  # [m] standing feet at x = 0
+    forward = 0.01  # [m] a forward push must move a landing at least this far forward
+
+    def moved_forward() -> bool:
+        latest = _landings(rx.footsteps[-1][1])
+        return any(x > initial_x + forward for _, x, _, _ in latest)
+
+    probe.spin_until(moved_forward, 2.0, "a landing moved forward by the forward push")
 
     # 4. Non-finite and stale trunk errors are dropped and counted; references keep coming.
     n_nan = 5
@@ -318,3 +327,26 @@ def test_bad_parameter_file_stops_the_node_naming_the_key(
     out = proc.stdout + proc.stderr
     assert proc.returncode == EXIT_CONFIG_ERROR, out
     assert key in out, out
+
+
+def test_command_line_parameters_are_validated_before_rclpy(tmp_path: Path) -> None:
+    first = tmp_path / "a.yaml"
+    first.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n"
+                     "planner_node:\n  ros__parameters:\n    footstep: {q1: 3, q2: 4.5}\n")
+    second = tmp_path / "b.yaml"
+    second.write_text("planner_node:\n  ros__parameters:\n    footstep: {q2: 7.0}\n")
+    argv = ["planner_node", "--ros-args", "--params-file", str(first), "--params-file",
+            str(second), "-p", "footstep.q1:=5", "-p", "planner_node:trunk_error_timeout:=0.2"]
+    files, overrides = ros_args_files_and_overrides(argv)
+    assert files == [first, second]
+    assert overrides == {"footstep.q1": 5, "trunk_error_timeout": 0.2}
+    node_cfg, stepper_cfg, typed = load_planner_config(files, overrides)
+    # Later files, then -p, win; integers become doubles; use_sim_time is left to rclpy.
+    assert stepper_cfg.footstep.q1 == 5.0 and isinstance(typed["footstep.q1"], float)
+    assert stepper_cfg.footstep.q2 == 7.0
+    assert node_cfg.trunk_error_timeout == 0.2
+    assert "use_sim_time" not in typed
+    with pytest.raises(ConfigError, match=r"footstep\.q1"):
+        load_planner_config(files, {"footstep.q1": -1.0})
+    with pytest.raises(ConfigError, match=r"initial\.left_foot_position"):
+        load_planner_config(files, {"initial.left_foot_position": [0.0, -0.2, 0.0]})

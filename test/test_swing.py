@@ -15,6 +15,7 @@ from reactive_stepping.swing import (
     SwingConfig,
     SwingTrajectory,
     cruise_velocity,
+    horizontal_window,
     reachable_interval,
     solve_profile_414,
 )
@@ -300,6 +301,7 @@ def test_reachable_interval_is_exact_from_a_moving_state() -> None:
                 target[axis] = bound[axis]
                 new = traj.retarget(t_now, target)
                 assert new.horizontal[axis].cruise_velocity == pytest.approx(sign * v_max, rel=1e-9)
+                assert traj.required_cruise_speed(t_now, target)[axis] == pytest.approx(v_max)
                 target[axis] = bound[axis] + sign * 1e-3
                 beyond = traj.retarget(t_now, target)
                 assert abs(beyond.horizontal[axis].cruise_velocity) > v_max
@@ -313,6 +315,14 @@ def test_reachable_interval_is_exact_from_a_moving_state() -> None:
     lo, hi = traj.reachable_box(t_frozen)
     np.testing.assert_allclose(lo, traj.target_position[:2])
     np.testing.assert_allclose(hi, traj.target_position[:2])
+    assert np.all(traj.required_cruise_speed(t_frozen, traj.target_position) == 0.0)
+    assert np.all(np.isinf(traj.required_cruise_speed(t_frozen, (0.6, 0.2, 0.0))))
+    # before lift-off: the nominal window from rest
+    h1, h4 = horizontal_window(traj.t_start, traj.duration, cfg)
+    lo, hi = traj.reachable_box(traj.t_start, v_max)
+    t_eff = (h4 - h1) * (1.0 - (cfg.accel_fraction + cfg.decel_fraction) / 2.0)
+    np.testing.assert_allclose(hi - lo, 2.0 * v_max * t_eff)
+    np.testing.assert_allclose((hi + lo) / 2.0, traj.start_position[:2])
     yaw_lo, yaw_hi = traj.reachable_yaw(0.2)
     assert yaw_lo < 0.0 < yaw_hi
 

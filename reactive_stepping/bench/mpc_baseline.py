@@ -36,7 +36,7 @@ speed ratio to mean anything):
 
 :func:`run` times ``n`` full MPC updates (vector update + solve + control
 extraction) along a closed-loop walk of the LIPM with varying reference
-velocities and occasional pushes.
+velocities.
 """
 
 from __future__ import annotations
@@ -58,8 +58,8 @@ LOG = logging.getLogger(__name__)
 N_FOOTSTEPS = 2  # future footholds in the horizon (16 samples, 8 per step)
 N_AXES = 2  # x and y
 STATE_DIM = 3  # position, velocity, acceleration
-PUSH_PERIOD = 37  # [samples] a small push every 3.7 s of the benchmark walk
-PUSH_VELOCITY = 0.03  # [m/s] largest COM velocity change per axis of those pushes
+MAX_ITER = 1000  # proxsuite iterations before an update is declared failed (cold: ~20)
+FALLEN_DISTANCE = 1.0  # [m] COM this far from the support foot: the walk has fallen
 
 
 @dataclass(frozen=True)
@@ -237,6 +237,7 @@ class HerdtMpc:
         qp.settings.eps_abs = c.eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.verbose = False
+        qp.settings.max_iter = MAX_ITER
         return _PhaseQP(
             qp=qp,
             H=H,
@@ -386,15 +387,20 @@ def velocity_reference(t: float) -> np.ndarray:
     if phase < 5.0:
         return np.array([0.25, 0.0])  # [m/s] forward
     if phase < 10.0:
-        return np.array([0.3, 0.1])  # forward and to the left
+        return np.array([0.3, 0.05])  # forward and to the left
     return np.array([0.0, 0.0])  # stepping in place
 
 
 def run(n: int) -> dict[str, dict[str, float]]:
-    """Time ``n`` MPC updates along a closed-loop walk; ``{"mpc_baseline_us": percentiles}``."""
+    """Time ``n`` MPC updates along a closed-loop walk; ``{"mpc_baseline_us": percentiles}``.
+
+    The walk follows :func:`velocity_reference` (speed changes every 5 s keep the
+    active sets moving). Herdt's MPC has no capturability constraint, so it is
+    not recursively feasible near its step limits; this walk stays inside them,
+    and should it ever fall or fail, it restarts (logged) and timing goes on.
+    """
     mpc = HerdtMpc()
     walk = Walk(mpc)
-    rng = np.random.default_rng(0)
     T = mpc.cfg.sample_period
     warmup = 2 * 2 * mpc.cfg.samples_per_step  # every (side, phase) QP solved twice
     samples = np.empty(n)
@@ -402,16 +408,18 @@ def run(n: int) -> dict[str, dict[str, float]]:
         vref = velocity_reference(k * T)
         t0 = time.perf_counter()
         try:
-            sol = walk.solve(vref)
+            sol: np.ndarray | None = walk.solve(vref)
         except SolverError:
-            LOG.warning("MPC baseline: QP failed at sample %d; restarting the walk", k)
-            walk = Walk(mpc)
-            sol = walk.solve(vref)
+            sol = None  # a failed update is timed too
         dt = time.perf_counter() - t0
         if k >= warmup:
             samples[k - warmup] = dt
-        push = None
-        if k % PUSH_PERIOD == PUSH_PERIOD - 1:
-            push = rng.uniform(-PUSH_VELOCITY, PUSH_VELOCITY, size=N_AXES)
-        walk.advance(sol, push)
+        if sol is None:
+            LOG.warning("MPC baseline: QP failed at sample %d; restarting the walk", k)
+            walk = Walk(mpc)
+            continue
+        walk.advance(sol)
+        if np.max(np.abs(walk.state.com[0] - walk.state.support_foot)) > FALLEN_DISTANCE:
+            LOG.warning("MPC baseline: the walk fell at sample %d; restarting", k)
+            walk = Walk(mpc)
     return {"mpc_baseline_us": percentiles_us(samples)}

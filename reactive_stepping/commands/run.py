@@ -35,7 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario", required=True, help="scenario name (config/scenarios) or YAML file"
     )
-    parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT)
+    parser.add_argument(
+        "--transport",
+        choices=TRANSPORTS,
+        default=DEFAULT_TRANSPORT,
+        help=f"ros: bridge process, topics, MCAP; inproc: one process ({DEFAULT_TRANSPORT})",
+    )
     parser.add_argument(
         "--controller", default=None, help="controller name (default: the scenario's), e.g. posture"
     )

@@ -1,0 +1,35 @@
+# Parameters of stabilizer_node (reactive_stepping.stabilizer.StabilizerConfig).
+# Method and equations: reactive_stepping/stabilizer.py (DCM feedback, Englsberger 2015;
+# COM admittance, Caron 2019; foot damping, Kajita 2010; whole-body IK).
+# The in-process `full` controller reads the same section.
+stabilizer_node:
+  ros__parameters:
+    control_period: 0.005  # period of update() calls [s]
+    reference_timeout: 0.1  # reference older than this is stale: hold the last command [s]
+    dcm_gain: 2.0  # k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi [1/s]
+    zmp_margin: 0.02  # support polygon shrink for the commanded ZMP [m]
+    com_admittance: 0.0  # A_c: COM acceleration per metre of ZMP error [1/s^2]
+    com_offset_time_constant: 0.5  # T_c: return time of the COM offset [s]
+    com_offset_max: 0.04  # largest horizontal COM offset [m]
+    foot_damping_gain: 0.001  # A_f: sole rotation rate per N m of ankle torque error [rad/(N*m*s)]
+    foot_damping_time_constant: 0.3  # T_f: return time of the sole rotation [s]
+    foot_rotation_max: 0.1  # largest sole roll/pitch correction [rad]
+    torso_gain: 0.3  # k_t: trunk attitude correction per rad of measured tilt
+    torso_correction_max: 0.15  # largest trunk attitude correction [rad]
+    estimator:
+      contact_force_on: 80.0  # vertical force above which a foot becomes a contact [N]
+      contact_force_off: 40.0  # vertical force below which a contact is released [N]
+      com_velocity_cutoff: 20.0  # cutoff of the COM velocity low-pass filter [Hz]
+      imu_frame: base_link  # frame whose attitude the IMU reports
+      wrench_frame: sole  # frame of the foot F/T wrenches (sole or ankle link)
+      zmp_min_force: 20.0  # total vertical force below which the ZMP is undefined [N]
+    ik:
+      com_weight: 100.0  # weight of the COM task [1/m^2]
+      foot_position_weight: 1000.0  # weight of each sole's position task [1/m^2]
+      foot_orientation_weight: 100.0  # weight of each sole's orientation task [1/rad^2]
+      torso_weight: 10.0  # weight of the torso attitude task [1/rad^2]
+      posture_weight: 0.01  # weight of the half-sitting regularizer [1/rad^2]
+      damping: 1.0e-06  # Levenberg-Marquardt damping lambda on dv
+      iterations: 1  # IK iterations per control tick (warm start: the previous tick's solution)
+      joint_step_max: 0.1  # largest joint change of one iteration [rad]
+      limit_margin: 0.001  # distance kept from the joint limits [rad]

@@ -1,0 +1,151 @@
+"""The ``full`` controller for in-process runs: reactive stepper + stabilizer, one loop.
+
+Per control period (the same core objects the ROS nodes run, without topics):
+
+1. the observation's sensors (joint encoders, IMU, sole F/T — never ground
+   truth) are converted to :mod:`reactive_stepping.estimator` conventions;
+2. the :class:`~reactive_stepping.stepper.ReactiveStepper` re-plans from the
+   previous tick's trunk error (desired − measured, eqs. 37–38) and gives the
+   :class:`~reactive_stepping.reference.Reference` of this tick;
+3. the :class:`~reactive_stepping.stabilizer.Stabilizer` estimates the state,
+   closes the balance loop and solves the whole-body IK -> joint command.
+
+Scenario ``gait`` section (all optional; absent -> stand)::
+
+    gait:
+      n_steps: 20          # landings; 0 = stand (on-demand steps still react to pushes)
+      step_length: 0.0     # [m] forward distance between successive feet
+      distance: 2.0        # [m] alternative to n_steps: walk this far with step_length
+      stepper: {...}       # StepperConfig overrides, dotted or nested (e.g. gait.single_support_duration)
+      stabilizer: {...}    # StabilizerConfig overrides on top of config/stabilizer.yaml
+
+Ground truth is read only for the evaluation figures of :meth:`summary_extra`
+(``com_tracking_rms``: RMS of reference minus true COM, horizontal;
+``distance_travelled``: base displacement along x; ``steps_taken``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from reactive_stepping.errors import ConfigError
+from reactive_stepping.estimator import ImuSample, WrenchSample
+from reactive_stepping.params import config_from_mapping, load_config, replace_config
+from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.resources import config_path
+from reactive_stepping.robot_model import RobotModel, load_talos
+from reactive_stepping.stabilizer import Stabilizer, StabilizerConfig
+from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.types import Side
+from sim_bridge.observation import Observation, SimInfo
+
+LOG = logging.getLogger(__name__)
+
+STABILIZER_NODE = "stabilizer_node"
+GAIT_KEYS = ("n_steps", "step_length", "distance", "stepper", "stabilizer")
+
+
+def load_stabilizer_config(overrides: Mapping[str, Any] | None = None) -> StabilizerConfig:
+    """``config/stabilizer.yaml`` (section ``stabilizer_node``) with optional overrides."""
+    cfg = load_config(StabilizerConfig, config_path("stabilizer.yaml"), STABILIZER_NODE)
+    return replace_config(cfg, overrides) if overrides else cfg
+
+
+def walk_from_gait(gait: Mapping[str, Any] | None) -> WalkCommand | None:
+    """The walk a scenario's ``gait`` section asks for (None: stand)."""
+    if not gait:
+        return None
+    for key in gait:
+        if key not in GAIT_KEYS:
+            raise ConfigError(f"gait.{key}", gait[key], f"unknown key (known: {list(GAIT_KEYS)})")
+    step_length = float(gait.get("step_length", 0.0))
+    if not math.isfinite(step_length) or abs(step_length) > 0.6:
+        raise ConfigError("gait.step_length", step_length, "must be finite, |value| <= 0.6 [m]")
+    if "distance" in gait:
+        return WalkCommand.to_distance(float(gait["distance"]), step_length)
+    n_steps = gait.get("n_steps", 0)
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 0:
+        raise ConfigError("gait.n_steps", n_steps, "expected an integer >= 0")
+    return WalkCommand(n_steps, step_length) if n_steps > 0 else None
+
+
+class FullController:
+    """ReactiveStepper + Stabilizer behind the in-process ``Controller`` protocol."""
+
+    def __init__(self, scenario: Any = None) -> None:
+        gait: Mapping[str, Any] = dict(getattr(scenario, "gait", None) or {})
+        self.walk = walk_from_gait(gait)
+        self.robot: RobotModel = load_talos()
+        self.stabilizer = Stabilizer(self.robot, load_stabilizer_config(gait.get("stabilizer")))
+        stepper_cfg = StepperConfig()
+        if gait.get("stepper"):
+            stepper_cfg = config_from_mapping(StepperConfig, gait["stepper"])
+        self.stepper = ReactiveStepper(stepper_cfg)
+        self._to_model: np.ndarray | None = None  # sim order -> model order
+        self._to_sim: np.ndarray | None = None  # model order -> sim order
+        self._trunk_error: TrunkError | None = None
+        self._start_x = 0.0
+        self._last_x = 0.0
+        self._errors_sq: list[float] = []
+        self.last_reference: Reference | None = None
+        self.feedback_trunk_error = True
+
+    def reset(self, obs: Observation, info: SimInfo) -> None:
+        """Map the joint order, start the stepper at the half-sitting stance."""
+        robot = self.robot
+        self._to_sim = np.array([robot.joint_index(n) for n in info.joint_names], dtype=int)
+        to_model = np.empty(robot.n_joints, dtype=int)
+        to_model[self._to_sim] = np.arange(len(info.joint_names))
+        if len(info.joint_names) != robot.n_joints:
+            raise ConfigError("joint_names", len(info.joint_names), f"expected {robot.n_joints}")
+        self._to_model = to_model
+        # The world frame of the controller: half-sitting with the base above the origin
+        # (the pose the robot starts in), so the initial soles are known.
+        data = robot.model.createData()
+        q0 = robot.q_half_sitting
+        pin.framesForwardKinematics(robot.model, data, q0)
+        com = pin.centerOfMass(robot.model, data, q0)
+        feet = {s: data.oMf[robot.sole_frame_id[s]].translation.copy() for s in Side}
+        self.stepper.reset(obs.t, com, (feet[Side.LEFT], 0.0), (feet[Side.RIGHT], 0.0), self.walk)
+        self._trunk_error = None
+        self._start_x = float(obs.ground_truth.base_pos[0])
+        self._last_x = self._start_x
+        self._errors_sq = []
+
+    def step(self, obs: Observation) -> np.ndarray:
+        """Joint command [rad] in the simulator's joint order."""
+        if self._to_model is None or self._to_sim is None:
+            raise ConfigError("controller", "full", "step() before reset()")
+        ref = self.stepper.update(obs.t, self._trunk_error if self.feedback_trunk_error else None)
+        self.last_reference = ref
+        q = obs.q[self._to_model]
+        dq = obs.dq[self._to_model]
+        w, x, y, z = obs.imu.quat
+        imu = ImuSample(np.array([x, y, z, w]), obs.imu.gyro, obs.imu.acc)
+        left = WrenchSample(obs.left_wrench.force, obs.left_wrench.torque)
+        right = WrenchSample(obs.right_wrench.force, obs.right_wrench.torque)
+        out = self.stabilizer.update(obs.t, q, dq, imu, left, right, ref)
+        self._trunk_error = out.trunk_error
+        # Evaluation only (never fed back): tracking of the reference by the true COM.
+        err = ref.com_position[:2] - obs.ground_truth.com[:2]
+        self._errors_sq.append(float(err @ err))
+        self._last_x = float(obs.ground_truth.base_pos[0])
+        return out.q_des[self._to_sim]
+
+    def summary_extra(self) -> dict[str, Any]:
+        """Evaluation figures for ``summary.json``."""
+        rms = math.sqrt(sum(self._errors_sq) / len(self._errors_sq)) if self._errors_sq else 0.0
+        return {
+            "com_tracking_rms": rms,
+            "distance_travelled": self._last_x - self._start_x,
+            "steps_taken": max(len(self.stepper.executed_footsteps) - 2, 0),
+            "stabilizer": {
+                k: v for k, v in self.stabilizer.counters.items() if isinstance(v, (int, float))
+            },
+        }

@@ -1,0 +1,129 @@
+"""State estimator against MuJoCo ground truth (the estimator only sees joints, IMU, F/T)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from sim_helpers import run_closed_loop, sensors, standing_reference
+from walking_fixture import WalkingReference
+
+from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.estimator import (
+    ImuSample,
+    StateEstimator,
+    WrenchSample,
+    foot_index,
+    zmp_from_wrenches,
+)
+from reactive_stepping.robot_model import RobotModel, load_talos
+from reactive_stepping.stabilizer import Stabilizer
+from reactive_stepping.types import Side
+from sim_bridge.sim import TalosSim
+
+GRAVITY = 9.81  # [m/s^2]
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return load_talos()
+
+
+def initial_feet(robot: RobotModel) -> dict[Side, pin.SE3]:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q_half_sitting)
+    return {s: data.oMf[robot.sole_frame_id[s]].copy() for s in Side}
+
+
+def test_zmp_of_point_forces_is_their_pressure_centre() -> None:
+    # Two vertical point forces on the ground, expressed at sensor points 0.1 m above them.
+    p1, p2 = np.array([0.1, 0.2, 0.0]), np.array([-0.3, -0.1, 0.0])
+    f1, f2 = np.array([0.0, 0.0, 300.0]), np.array([0.0, 0.0, 100.0])
+    sensor = np.array([0.0, 0.0, 0.1])
+    points = np.array([p1 + sensor, p2 + sensor])
+    forces = np.array([f1, f2])
+    # Torque about the sensor point of a force applied at p: (p - sensor) x f.
+    torques = np.array([np.cross(-sensor, f1), np.cross(-sensor, f2)])
+    zmp, fz = zmp_from_wrenches(points, forces, torques, ground_z=0.0)
+    np.testing.assert_allclose(zmp[:2], (300 * p1[:2] + 100 * p2[:2]) / 400, atol=1e-12)
+    assert fz == pytest.approx(400.0)
+    # A horizontal force at ground level does not move the ZMP; one applied above it does.
+    shear = np.array([50.0, 0.0, 0.0])
+    zmp2, _ = zmp_from_wrenches(points, forces + [shear, 0 * shear],
+                                torques + [np.cross(-sensor, shear), 0 * shear], 0.0)
+    np.testing.assert_allclose(zmp2[:2], zmp[:2], atol=1e-12)
+
+
+def test_standing_estimate_matches_ground_truth(robot: RobotModel) -> None:
+    sim = TalosSim()
+    obs = sim.reset()
+    est = StateEstimator(robot)
+    est.reset(initial_feet(robot))
+    worst_base = worst_com = worst_tilt = 0.0
+    for _ in range(400):  # 2 s, servos holding half-sitting
+        q, _, imu, left, right = sensors(robot, sim, obs)
+        state = est.update(obs.t, q, imu, left, right)
+        gt = obs.ground_truth
+        worst_base = max(worst_base, float(np.linalg.norm(state.base_position - gt.base_pos)))
+        worst_com = max(worst_com, float(np.linalg.norm(state.com - gt.com)))
+        w, x, y, z = gt.base_quat
+        rot_true = pin.Quaternion(w, x, y, z).matrix()
+        worst_tilt = max(worst_tilt, float(np.linalg.norm(pin.log3(state.base_rotation @ rot_true.T))))
+        obs = sim.step(sim.q_nominal)
+    assert worst_base < 0.01  # [m] issue 5: < 1 cm standing
+    assert worst_com < 0.01  # [m]
+    assert worst_tilt < math.radians(0.1)
+    # Both feet loaded, the vertical forces carry the robot's weight.
+    assert state.contact.all()
+    assert state.normal_force.sum() == pytest.approx(robot.mass * GRAVITY, rel=0.02)
+    # At rest the measured ZMP is under the COM.
+    np.testing.assert_allclose(state.zmp[:2], state.com[:2], atol=0.005)
+
+
+def test_walking_base_error_and_zmp_vs_contact_force_centre(robot: RobotModel) -> None:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q_half_sitting)
+    left = data.oMf[robot.sole_frame_id[Side.LEFT]].translation
+    com_z = pin.centerOfMass(robot.model, data, robot.q_half_sitting)[2]
+    walk = WalkingReference(4, 0.2, (float(left[0]), 0.0), float(com_z))
+    log, sim = run_closed_loop(robot, Stabilizer(robot), walk, walk.t_end)
+    assert not log.fell
+    base_err = np.linalg.norm(np.array(log.base_error), axis=1)
+    assert base_err.max() < 0.03  # [m] issue 5: < 3 cm walking
+    assert sim.data.qpos[0] > 0.55  # it did walk (3 x 0.2 m forward, the last step closes)
+    zmp_err = np.linalg.norm(np.array(log.zmp_error), axis=1)
+    assert len(zmp_err) > 0.9 * len(log.t)
+    assert np.percentile(zmp_err, 99) < 0.005  # [m] F/T ZMP = contact pressure centre
+    assert zmp_err.max() < 0.01
+
+
+def test_standing_stabilizer_zmp_matches_contact_centre(robot: RobotModel) -> None:
+    log, _ = run_closed_loop(robot, Stabilizer(robot), lambda t: standing_reference(robot, t), 1.0)
+    zmp_err = np.linalg.norm(np.array(log.zmp_error), axis=1)
+    assert zmp_err.max() < 0.003
+
+
+def test_invalid_inputs_are_refused_and_change_nothing(robot: RobotModel) -> None:
+    est = StateEstimator(robot)
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
+    weight = np.array([0.0, 0.0, robot.mass * GRAVITY / 2])
+    w = WrenchSample(weight, np.zeros(3))
+    with pytest.raises(InvalidInputError):
+        est.update(0.0, q, imu, w, w)  # no reset yet
+    est.reset(initial_feet(robot))
+    first = est.update(0.0, q, imu, w, w)
+    bad_q = q.copy()
+    bad_q[3] = math.nan
+    for args in (
+        (bad_q, imu, w, w),
+        (q, ImuSample(np.array([math.nan, 0.0, 0.0, 1.0])), w, w),
+        (q, imu, WrenchSample(np.array([0.0, math.inf, 1.0]), np.zeros(3)), w),
+        (q[:-1], imu, w, w),
+    ):
+        with pytest.raises(InvalidInputError):
+            est.update(0.005, *args)
+    assert est.last is first
+    assert first.contact[foot_index(Side.LEFT)] and first.contact[foot_index(Side.RIGHT)]

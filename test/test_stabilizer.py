@@ -1,0 +1,187 @@
+"""Stabilizer in closed loop with the MuJoCo Talos: stand, step in place, walk; bad inputs."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from sim_helpers import run_closed_loop, sensors, standing_reference, to_sim_order
+from walking_fixture import WalkingReference, steps_landed
+
+from reactive_stepping.params import replace_config
+from reactive_stepping.robot_model import RobotModel, load_talos
+from reactive_stepping.stabilizer import (
+    STATUS_BAD_REFERENCE,
+    STATUS_BAD_SENSORS,
+    STATUS_NO_REFERENCE,
+    STATUS_OK,
+    STATUS_STALE_REFERENCE,
+    Stabilizer,
+    StabilizerConfig,
+    clamp_to_polygon,
+    convex_hull,
+)
+from reactive_stepping.types import Side
+from sim_bridge.config import Scenario
+from sim_bridge.full_controller import FullController
+from sim_bridge.sim import TalosSim
+
+COM_RMS_LIMIT = 0.02  # [m] issue 5 acceptance
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return load_talos()
+
+
+def walk_reference(robot: RobotModel, n_steps: int, step_length: float) -> WalkingReference:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q_half_sitting)
+    left = data.oMf[robot.sole_frame_id[Side.LEFT]].translation
+    com_z = pin.centerOfMass(robot.model, data, robot.q_half_sitting)[2]
+    return WalkingReference(n_steps, step_length, (float(left[0]), 0.0), float(com_z))
+
+
+def assert_commands_valid(robot: RobotModel, q_des: list[np.ndarray]) -> None:
+    q = np.array(q_des)
+    assert np.isfinite(q).all()
+    assert np.all(q >= robot.joint_lower - 1e-12) and np.all(q <= robot.joint_upper + 1e-12)
+
+
+def test_full_controller_stands_10_s(robot: RobotModel) -> None:
+    sim = TalosSim()
+    ctrl = FullController(scenario=Scenario(name="stand", duration=10.0))
+    obs = sim.reset()
+    ctrl.reset(obs, sim.info)
+    commands = []
+    while obs.t < 10.0 - 1e-9:
+        q = ctrl.step(obs)
+        commands.append(q)
+        obs = sim.step(q)
+        assert not obs.fallen
+    extra = ctrl.summary_extra()
+    assert extra["com_tracking_rms"] < COM_RMS_LIMIT
+    assert extra["steps_taken"] == 0
+    assert abs(extra["distance_travelled"]) < 0.02
+    q = np.array(commands)
+    assert np.isfinite(q).all() and np.all(q >= sim.lower) and np.all(q <= sim.upper)
+    assert sim.clamped_commands == 0
+    assert sim.log.max_tilt_deg < 2.0
+    assert ctrl.stabilizer.counters["held"] == 0
+
+
+def test_steps_in_place(robot: RobotModel) -> None:
+    walk = walk_reference(robot, 6, 0.0)
+    log, sim = run_closed_loop(robot, Stabilizer(robot), walk, walk.t_end)
+    assert not log.fell
+    assert steps_landed(walk, log.t[-1]) == 6
+    assert log.rms_com_error() < COM_RMS_LIMIT
+    assert_commands_valid(robot, log.q_des)
+    assert sim.log.max_tilt_deg < 6.0
+    assert np.linalg.norm(sim.data.qpos[:2]) < 0.05  # stayed in place
+
+
+def test_walks_forward_and_ends_near_target(robot: RobotModel) -> None:
+    walk = walk_reference(robot, 5, 0.2)  # 4 x 0.2 m, the 5th step closes the feet
+    log, sim = run_closed_loop(robot, Stabilizer(robot), walk, walk.t_end)
+    assert not log.fell
+    assert log.rms_com_error() < COM_RMS_LIMIT
+    assert_commands_valid(robot, log.q_des)
+    target_x = walk.walk.footsteps[-1].position[0]
+    assert abs(sim.data.qpos[0] - target_x) < 0.10  # [m] issue 5: within 10 cm of the target
+
+
+@pytest.mark.slow
+def test_feedback_keeps_up_a_walk_that_open_loop_ik_falls_from(robot: RobotModel) -> None:
+    """11 steps of 0.2 m: kinematic IK alone falls; with the balance feedback it walks 2 m."""
+    walk = walk_reference(robot, 11, 0.2)
+    open_loop = replace_config(
+        StabilizerConfig(),
+        {"dcm_gain": 0.0, "com_admittance": 0.0, "foot_damping_gain": 0.0, "torso_gain": 0.0},
+    )
+    log_ol, _ = run_closed_loop(robot, Stabilizer(robot, open_loop), walk, walk.t_end)
+    assert log_ol.fell
+    walk = walk_reference(robot, 11, 0.2)
+    log, sim = run_closed_loop(robot, Stabilizer(robot), walk, walk.t_end)
+    assert not log.fell
+    assert log.rms_com_error() < COM_RMS_LIMIT
+    assert sim.data.qpos[0] > 1.9  # [m]
+
+
+def test_trunk_error_is_desired_minus_measured(robot: RobotModel) -> None:
+    sim = TalosSim()
+    obs = sim.reset()
+    stab = Stabilizer(robot)
+    ref = standing_reference(robot)
+    out = stab.update(obs.t, *sensors(robot, sim, obs), ref)
+    shifted = dataclasses.replace(ref, com_position=ref.com_position + np.array([0.01, -0.02, 0.0]))
+    out2 = stab.update(obs.t, *sensors(robot, sim, obs), shifted)
+    np.testing.assert_allclose(
+        out2.trunk_error.position - out.trunk_error.position, [0.01, -0.02, 0.0], atol=1e-9
+    )
+    np.testing.assert_allclose(
+        out.trunk_error.position, ref.com_position - out.com_measured, atol=1e-12
+    )
+
+
+def test_bad_inputs_hold_the_last_command_and_are_counted(robot: RobotModel) -> None:
+    sim = TalosSim()
+    obs = sim.reset()
+    stab = Stabilizer(robot)
+    args = sensors(robot, sim, obs)
+    out = stab.update(obs.t, *args, None)
+    assert out.diagnostics["status"] == STATUS_NO_REFERENCE
+    assert np.isfinite(out.q_des).all()
+    ref = standing_reference(robot)
+    for _ in range(20):
+        ref.t = obs.t
+        out = stab.update(obs.t, *sensors(robot, sim, obs), ref)
+        assert out.diagnostics["status"] == STATUS_OK
+        obs = sim.step(to_sim_order(robot, sim, out.q_des))
+    last = out.q_des.copy()
+    q, dq, imu, left, right = sensors(robot, sim, obs)
+    t = obs.t
+    ref.t = t
+
+    nan_imu = dataclasses.replace(imu, orientation=np.array([math.nan, 0.0, 0.0, 1.0]))
+    held = stab.update(t, q, dq, nan_imu, left, right, ref)
+    assert held.diagnostics["status"] == STATUS_BAD_SENSORS
+    np.testing.assert_array_equal(held.q_des, last)
+
+    nan_q = q.copy()
+    nan_q[0] = math.nan
+    held = stab.update(t, nan_q, dq, imu, left, right, ref)
+    assert held.diagnostics["status"] == STATUS_BAD_SENSORS
+    np.testing.assert_array_equal(held.q_des, last)
+
+    nan_wrench = dataclasses.replace(left, force=np.array([0.0, 0.0, math.inf]))
+    held = stab.update(t, q, dq, imu, nan_wrench, right, ref)
+    assert held.diagnostics["status"] == STATUS_BAD_SENSORS
+    assert stab.counters["bad_sensors"] == 3
+
+    stale = dataclasses.replace(ref, t=t - 1.0)
+    held = stab.update(t, q, dq, imu, left, right, stale)
+    assert held.diagnostics["status"] == STATUS_STALE_REFERENCE
+    np.testing.assert_array_equal(held.q_des, last)
+
+    bad_ref = dataclasses.replace(ref, com_position=np.array([math.nan, 0.0, 0.9]))
+    held = stab.update(t, q, dq, imu, left, right, bad_ref)
+    assert held.diagnostics["status"] == STATUS_BAD_REFERENCE
+    np.testing.assert_array_equal(held.q_des, last)
+    assert stab.counters["stale_reference"] == 2
+    assert stab.counters["held"] == 6  # the first no-reference tick + five refusals
+
+    recovered = stab.update(t, q, dq, imu, left, right, ref)
+    assert recovered.diagnostics["status"] == STATUS_OK
+    assert np.isfinite(recovered.q_des).all()
+
+
+def test_command_zmp_is_clamped_to_the_support_polygon() -> None:
+    square = convex_hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], dtype=float))
+    assert len(square) == 4
+    np.testing.assert_allclose(clamp_to_polygon(np.array([0.3, 0.4]), square), [0.3, 0.4])
+    np.testing.assert_allclose(clamp_to_polygon(np.array([2.0, 0.5]), square), [1.0, 0.5])
+    np.testing.assert_allclose(clamp_to_polygon(np.array([-1.0, -2.0]), square), [0.0, 0.0])
