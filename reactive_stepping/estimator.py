@@ -306,9 +306,11 @@ class StateEstimator:
         weight_sum = 0.0
         base_position = np.zeros(3)
         for i in stance:
-            w = max(float(normal[i]), 1.0)
-            base_position += w * (self._anchor[i] - sole_offset[i])  # type: ignore[operator]
-            weight_sum += w
+            anchor = self._anchor[i]
+            assert anchor is not None
+            weight = max(float(normal[i]), 1.0)  # [N]
+            base_position += weight * (anchor - sole_offset[i])
+            weight_sum += weight
         base_position /= weight_sum
         soles_world = sole_offset + base_position
         # Latch anchors of feet that touched down; free those that lifted off

@@ -180,7 +180,6 @@ class SectionMatrices:
         return _reduced(self.duration, self.omega)
 
 
-@lru_cache(maxsize=256)
 def _raw(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2, Float4, Float2]:
     """(A11, A12, B11, B12, B21, B22) of eq. (13), ERRATA-corrected, as floats."""
     c, s, cm1, cm2, cm4, sm1, sm3 = hyperbolic_tails(w * d)
@@ -201,9 +200,11 @@ def _raw(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2, Float4, Fl
     return a11, a12, b11, b12, b21, b22
 
 
-@lru_cache(maxsize=256)
-def _reduced(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2]:
-    """(Abar, B1bar, B2bar, Cbar) of eq. (16), ERRATA signs, as floats."""
+def reduced_section(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2]:
+    """(Abar, B1bar, B2bar, Cbar) of eq. (16), ERRATA signs, as floats (not validated).
+
+    The hot-path form of :func:`section_matrices` (row-major 2x2 tuples).
+    """
     a11, a12, b11, b12, _b21, b22 = _raw(d, w)
     # B21^-1 = [[3/dT^2, -1/dT], [-2/dT^3, 1/dT^2]]  (det B21 = dT^4)
     i11 = 3.0 / (d * d)
@@ -220,6 +221,9 @@ def _reduced(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2]:
     # Cbar = B12 - B11 B21^-1 B22                                     eq. (16), ERRATA
     cbar = (b12[0] - (e11 * b22[0] + e12 * b22[1]), b12[1] - (e21 * b22[0] + e22 * b22[1]))
     return a11, b1, (e11, e12, e21, e22), cbar
+
+
+_reduced = lru_cache(maxsize=256)(reduced_section)  # repeated full phases
 
 
 def _m(t: Float4) -> np.ndarray:

@@ -48,11 +48,11 @@ from reactive_stepping.lipm import (
     Float4,
     P4Method,
     SectionTrajectory,
-    _reduced,
     chain_states,
     compose_durations,
     hyperbolic_tails,
     prepend_section,
+    reduced_section,
     solve_p4,
 )
 from reactive_stepping.params import config_from_mapping, load_node_params, param
@@ -156,17 +156,35 @@ class PassPoints:
         offset: (m+1, 2) v_bar [m] (rotated sole offsets, eqs. 25–26).
     """
 
-    __slots__ = ("__dict__", "_rows", "pos_xy", "vel_xy")
+    __slots__ = ("__dict__", "_first_pos", "_first_vel", "_tail_pos", "_tail_rows", "_tail_vel")
 
     def __init__(
         self,
-        pos_xy: list[Float2],
-        vel_xy: list[Float2],
-        rows: list[tuple[tuple[tuple[int, float], ...], Float2]],
+        first_pos: Float2,
+        first_vel: Float2,
+        tail_pos: list[Float2],
+        tail_vel: list[Float2],
+        tail_rows: list[tuple[tuple[tuple[int, float], ...], Float2]],
     ) -> None:
-        self.pos_xy = pos_xy
-        self.vel_xy = vel_xy
-        self._rows = rows  # (future weights, offset) per pass point
+        self._first_pos = first_pos  # the current ZMP, p_1 (fixed)
+        self._first_vel = first_vel
+        self._tail_pos = tail_pos  # p_2 .. p_{m+1}
+        self._tail_vel = tail_vel
+        self._tail_rows = tail_rows  # (future weights, offset) per pass point
+
+    @cached_property
+    def pos_xy(self) -> list[Float2]:
+        """(x, y) per pass point [m]."""
+        return [self._first_pos, *self._tail_pos]
+
+    @cached_property
+    def vel_xy(self) -> list[Float2]:
+        """(xdot, ydot) per pass point [m/s]."""
+        return [self._first_vel, *self._tail_vel]
+
+    @cached_property
+    def _rows(self) -> list[tuple[tuple[tuple[int, float], ...], Float2]]:
+        return [((), self._first_pos), *self._tail_rows]
 
     @cached_property
     def free_steps(self) -> tuple[int, ...]:
@@ -528,9 +546,7 @@ def plan_horizon(
     p_hat_x = [zmp_x[0], zmp_x[1], *sk.p_hat_x]
     p_hat_y = [zmp_y[0], zmp_y[1], *sk.p_hat_y]
     pass_points = PassPoints(
-        [(zmp_x[0], zmp_y[0]), *sk.pos_xy],
-        [(zmp_x[1], zmp_y[1]), *sk.vel_xy],
-        [((), (zmp_x[0], zmp_y[0])), *sk.rows],
+        (zmp_x[0], zmp_y[0]), (zmp_x[1], zmp_y[1]), sk.pos_xy, sk.vel_xy, sk.rows
     )
     if terminal is None:
         end_x, end_y = sk.terminal
@@ -539,19 +555,37 @@ def plan_horizon(
         end_y = _check_state("terminal[1]", terminal[1])
 
     # eqs. (17)-(22): the sections after the first are cached in the skeleton
-    first_reduced = _reduced(first, omega)
+    first_reduced = reduced_section(first, omega)  # changes every tick: not cached
     comp = prepend_section(first_reduced, sk.tail_comp)
     reduced = (first_reduced, *sk.tail_reduced)
     method = cfg.method
-    p4_x = solve_p4(comp, comp.residual(end_x, com_x, p_hat_x), method, fixed=fixed_x)  # (24)
-    p4_y = solve_p4(comp, comp.residual(end_y, com_y, p_hat_y), method, fixed=fixed_y)
+    # X(T_{m+1}) - A_hat X(T_1) - B_hat p_hat, with the pass points p_3.. summed once
+    # per skeleton (their blocks of B_hat do not depend on the first section).
+    a = comp.a_hat
+    b0, b1 = comp.b_blocks[0], comp.b_blocks[1]
+    p2x, v2x, p2y, v2y = p_hat_x[2], p_hat_x[3], p_hat_y[2], p_hat_y[3]
+    sx, sy = sk.tail_sum_x, sk.tail_sum_y
+    res_x = (
+        end_x[0] - a[0] * com_x[0] - a[1] * com_x[1] - b0[0] * zmp_x[0] - b0[1] * zmp_x[1]
+        - b1[0] * p2x - b1[1] * v2x - sx[0],
+        end_x[1] - a[2] * com_x[0] - a[3] * com_x[1] - b0[2] * zmp_x[0] - b0[3] * zmp_x[1]
+        - b1[2] * p2x - b1[3] * v2x - sx[1],
+    )
+    res_y = (
+        end_y[0] - a[0] * com_y[0] - a[1] * com_y[1] - b0[0] * zmp_y[0] - b0[1] * zmp_y[1]
+        - b1[0] * p2y - b1[1] * v2y - sy[0],
+        end_y[1] - a[2] * com_y[0] - a[3] * com_y[1] - b0[2] * zmp_y[0] - b0[3] * zmp_y[1]
+        - b1[2] * p2y - b1[3] * v2y - sy[1],
+    )
+    p4_x = solve_p4(comp, res_x, method, fixed=fixed_x)  # eq. (24) / (23)
+    p4_y = solve_p4(comp, res_y, method, fixed=fixed_y)
     t2 = t + first
     return HorizonPlan(
         t0=t,
         com_height=gait.com_height,
         omega=omega,
         durations=[first, *sk.tail_durations],
-        starts=[t, *(t2 + o for o in sk.tail_offsets)],
+        starts=[t] + [t2 + o for o in sk.tail_offsets],
         end_phases=sk.end_phases,
         merged=merged,
         n_fixed=n_fixed,
@@ -587,6 +621,8 @@ class _Skeleton:
     rows: list[tuple[tuple[tuple[int, float], ...], Float2]]
     p_hat_x: list[float]
     p_hat_y: list[float]
+    tail_sum_x: Float2
+    tail_sum_y: Float2
     terminal: tuple[Float2, Float2]
 
 
@@ -686,6 +722,8 @@ def _skeleton(
         rows=rows,
         p_hat_x=p_hat_x,
         p_hat_y=p_hat_y,
+        tail_sum_x=_block_sum(tail_comp.b_blocks, p_hat_x),
+        tail_sum_y=_block_sum(tail_comp.b_blocks, p_hat_y),
         # COG at rest over the last pass point (ERRATA, terminal condition)
         terminal=((pos_xy[-1][0] + ox, vx), (pos_xy[-1][1] + oy, vy)),
     )
@@ -694,6 +732,18 @@ def _skeleton(
             _SKELETONS.clear()
         _SKELETONS[key] = sk
     return sk
+
+
+def _block_sum(blocks: list[Float4], p_hat: list[float]) -> Float2:
+    """sum_{k >= 1} blocks[k] (p_hat[2k], p_hat[2k+1]): B_hat p_hat without its first block."""
+    s0 = s1 = 0.0
+    for k in range(1, len(blocks)):
+        b = blocks[k]
+        p = p_hat[2 * k]
+        v = p_hat[2 * k + 1]
+        s0 += b[0] * p + b[1] * v
+        s1 += b[2] * p + b[3] * v
+    return (s0, s1)
 
 
 # ------------------------------------------------------------- sequential planner

@@ -62,6 +62,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import signal
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -79,6 +80,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -574,7 +576,10 @@ def main(args: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         logger.fatal(f"invalid configuration, not starting: {exc}")
         return EXIT_CONFIG_ERROR
-    rclpy.init(args=argv)
+    # SIGINT raises KeyboardInterrupt here (not inside rcl), so a tick in progress
+    # finishes publishing before the node is destroyed and the context shut down.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even if inherited as ignored
     node: PlannerNode | None = None
     try:
         node = PlannerNode(node_cfg, stepper_cfg, typed)

@@ -358,7 +358,7 @@ class Stabilizer:
         cfg = self.config
         self.counters["ticks"] += 1
 
-        if reference is not None and not reference.is_finite():
+        if reference is not None and not reference_is_finite(reference):
             self.counters["stale_reference"] += 1
             return self._hold(STATUS_BAD_REFERENCE, t, self.estimator.last, start)
         if reference is None and self._last_reference is None:
@@ -518,6 +518,23 @@ class Stabilizer:
             tau_meas = est.foot_torque[i, :2]
             rot[i] += dt * cfg.foot_damping_gain * (tau_meas - tau_des) - leak * rot[i]
         np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)
+
+
+def reference_is_finite(ref: Reference) -> bool:
+    """Whether every number of ``ref`` that the stabilizer reads is finite (one numpy pass)."""
+    left, right = ref.left_foot, ref.right_foot
+    values = np.concatenate(
+        (
+            ref.com_position,
+            ref.com_velocity,
+            ref.com_acceleration,
+            ref.zmp,
+            left.position,
+            right.position,
+            (ref.t, left.yaw, right.yaw),
+        )
+    )
+    return bool(np.isfinite(values).all())
 
 
 def feet_from_reference(reference: Reference) -> list[pin.SE3]:

@@ -244,6 +244,9 @@ def reachable_interval(
         x_coast = x + v ta/2 + a ta^2/12,   T_eff = ta/2 + tc + td/2,
 
     so ``|V| <= v_max`` is ``x_coast - v_max T_eff <= xf <= x_coast + v_max T_eff``.
+    From rest with equal periods this is eq. (42). From a moving state the speed
+    during the new acceleration period can exceed ``|V|`` (it starts at the
+    current speed); :meth:`Profile414.peak_speed` gives the exact peak if needed.
 
     Args:
         state: Current position [m], velocity [m/s], acceleration [m/s^2] of the axis.

@@ -82,6 +82,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -725,11 +727,15 @@ def _default_config() -> BridgeConfig:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``sim_bridge_node``."""
     args = list(sys.argv if argv is None else argv)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:  # e.g. a malformed --params-file
+        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        return 2
     node: SimBridgeNode | None = None
     try:
         node = SimBridgeNode()
-    except (ConfigError, ReactiveSteppingError, FileNotFoundError) as exc:
+    except (ConfigError, ReactiveSteppingError, FileNotFoundError, ParameterException) as exc:
         print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

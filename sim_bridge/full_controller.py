@@ -16,7 +16,7 @@ Scenario ``gait`` section (all optional; absent -> stand)::
       n_steps: 20          # landings; 0 = stand (on-demand steps still react to pushes)
       step_length: 0.0     # [m] forward distance between successive feet
       distance: 2.0        # [m] alternative to n_steps: walk this far with step_length
-      stepper: {...}       # StepperConfig overrides, dotted or nested (e.g. gait.single_support_duration)
+      stepper: {...}       # StepperConfig overrides, nested or dotted (gait.step_width, ...)
       stabilizer: {...}    # StabilizerConfig overrides on top of config/stabilizer.yaml
 
 Ground truth is read only for the evaluation figures of :meth:`summary_extra`

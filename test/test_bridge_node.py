@@ -296,3 +296,37 @@ def test_lockstep_runs_are_deterministic(ros_env: dict[str, str], start_node) ->
     last = deserialize_message(runs[0][-1], JointState)
     i = list(first.name).index(ARM_JOINT)
     assert abs(last.position[i] - first.position[i]) > 0.01
+
+
+def test_push_and_reset_services(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    bridge = _bridge(start_node, "diagnostics_period:=0.05", "autostart:=false")
+    _connected(probe, bridge)
+    assert probe.call("/sim/start").success
+    assert probe.spin_until(lambda: len(probe.joint_states) > 2, 10.0), bridge.log()
+    assert probe.joint_states[0].header.stamp.sec == probe.joint_states[0].header.stamp.nanosec == 0
+    q0 = np.array(probe.joint_states[0].position)  # half-sitting at t = 0
+    reply = probe.call("/sim/push")
+    assert reply.success and "released" in reply.message
+
+    def kinds() -> list[str]:
+        return [kind for kind, _ in probe.events]
+
+    # The bob swings in and strikes the robot: release then impact, on the bridge's clock.
+    assert probe.spin_until(lambda: "impact" in kinds(), 30.0), (kinds(), bridge.log())
+    assert kinds().index("push") < kinds().index("release") < kinds().index("impact")
+    impact = dict(probe.events[kinds().index("impact")][1])
+    assert float(impact["speed"]) > 1.0  # [m/s] a real strike, not a touch
+    t_impact = float(impact["t"])
+    assert probe.call("/sim/reset").success
+    assert probe.spin_until(lambda: kinds().count("reset") >= 2, 10.0), kinds()
+    reset_t = float(probe.events[len(kinds()) - 1 - kinds()[::-1].index("reset")][1]["t"])
+    assert reset_t > t_impact  # the clock keeps running across a reset
+    n = len(probe.joint_states)
+    assert probe.spin_until(lambda: len(probe.joint_states) > n + 2, 10.0)
+    stamps = [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
+    assert np.all(np.diff(stamps) > 0)
+    # After the reset the robot is back in half-sitting.
+    after = [
+        m for m in probe.joint_states if m.header.stamp.sec + m.header.stamp.nanosec / NS >= reset_t
+    ]
+    assert np.max(np.abs(np.array(after[0].position) - q0)) < 1e-9

@@ -49,11 +49,14 @@ def test_zmp_of_point_forces_is_their_pressure_centre() -> None:
     zmp, fz = zmp_from_wrenches(points, forces, torques, ground_z=0.0)
     np.testing.assert_allclose(zmp[:2], (300 * p1[:2] + 100 * p2[:2]) / 400, atol=1e-12)
     assert fz == pytest.approx(400.0)
-    # A horizontal force at ground level does not move the ZMP; one applied above it does.
-    shear = np.array([50.0, 0.0, 0.0])
-    zmp2, _ = zmp_from_wrenches(points, forces + [shear, 0 * shear],
-                                torques + [np.cross(-sensor, shear), 0 * shear], 0.0)
+    # A horizontal force applied at ground level does not move the ZMP ...
+    shear = np.array([[50.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    at_ground = np.array([np.cross(-sensor, shear[0]), np.zeros(3)])
+    zmp2, _ = zmp_from_wrenches(points, forces + shear, torques + at_ground, 0.0)
     np.testing.assert_allclose(zmp2[:2], zmp[:2], atol=1e-12)
+    # ... applied at the sensor, 0.1 m up, it shifts it by h f_x / f_z.
+    zmp3, _ = zmp_from_wrenches(points, forces + shear, torques, 0.0)
+    assert zmp3[0] - zmp[0] == pytest.approx(0.1 * 50.0 / 400.0)
 
 
 def test_standing_estimate_matches_ground_truth(robot: RobotModel) -> None:
@@ -70,7 +73,8 @@ def test_standing_estimate_matches_ground_truth(robot: RobotModel) -> None:
         worst_com = max(worst_com, float(np.linalg.norm(state.com - gt.com)))
         w, x, y, z = gt.base_quat
         rot_true = pin.Quaternion(w, x, y, z).matrix()
-        worst_tilt = max(worst_tilt, float(np.linalg.norm(pin.log3(state.base_rotation @ rot_true.T))))
+        tilt_error = pin.log3(state.base_rotation @ rot_true.T)
+        worst_tilt = max(worst_tilt, float(np.linalg.norm(tilt_error)))
         obs = sim.step(sim.q_nominal)
     assert worst_base < 0.01  # [m] issue 5: < 1 cm standing
     assert worst_com < 0.01  # [m]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -104,7 +106,7 @@ def test_error_decreases_every_iteration_and_converges(robot: RobotModel) -> Non
             ik.iterate(targets)
             costs.append(weighted_cost(ik.problem, ik.q, targets))
         floor = 1e-10  # solver tolerance (eps_abs 1e-9 on dv) bounds the attainable cost
-        for before, after in zip(costs, costs[1:], strict=False):
+        for before, after in itertools.pairwise(costs):
             assert after < before or max(before, after) < floor, f"trial {trial}: {costs}"
         assert costs[3] < 1e-4 * costs[0], f"trial {trial}: not Gauss-Newton fast: {costs}"
         assert costs[-1] < floor

@@ -73,7 +73,7 @@ def test_qp_cost_and_constraints_are_herdts_problem(mpc: HerdtMpc) -> None:
                 total += 0.5 * cfg.weight_jerk * jerk @ jerk
                 total += 0.5 * cfg.weight_velocity * np.sum((vel - vref[axis]) ** 2)
                 total += 0.5 * cfg.weight_zmp * np.sum((zmp - UL @ steps) ** 2)
-                total += 0.5 * 1e-9 * steps @ steps  # the tiny regularisation of the QP
+                total += 0.5 * mpc_baseline.STEP_REGULARIZATION * steps @ steps
             return total
 
         s0, s1 = rng.normal(size=(2, mpc.n))

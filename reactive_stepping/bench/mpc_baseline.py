@@ -58,6 +58,7 @@ LOG = logging.getLogger(__name__)
 N_FOOTSTEPS = 2  # future footholds in the horizon (16 samples, 8 per step)
 N_AXES = 2  # x and y
 STATE_DIM = 3  # position, velocity, acceleration
+STEP_REGULARIZATION = 1e-9  # [1/m^2] keeps H > 0 when d_2 is seen by one sample only
 MAX_ITER = 1000  # proxsuite iterations before an update is declared failed (cold: ~20)
 FALLEN_DISTANCE = 1.0  # [m] COM this far from the support foot: the walk has fallen
 
@@ -210,7 +211,7 @@ class HerdtMpc:
         alpha, beta, gamma = c.weight_jerk, c.weight_velocity, c.weight_zmp
         Hjj = alpha * np.eye(N) + beta * self._Pvu.T @ self._Pvu + gamma * self._Pzu.T @ self._Pzu
         Hjd = -gamma * self._Pzu.T @ UL
-        Hdd = gamma * UL.T @ UL + 1e-9 * np.eye(N_FOOTSTEPS)  # d_2 may be unseen at phase 0
+        Hdd = gamma * UL.T @ UL + STEP_REGULARIZATION * np.eye(N_FOOTSTEPS)
         H_axis = np.block([[Hjj, Hjd], [Hjd.T, Hdd]])
         C_axis = np.block(
             [
