@@ -19,3 +19,34 @@ planner_node:
       zmp_offset_final: [0.02, 0.0, 0.0]    # [m] v_f in the sole frame (eq. 26)
       first_swing: left
       gravity: 9.81                         # [m/s^2]
+    footstep:
+      q1: 1.0                               # [1/m^2] Q1: weight on moving a footstep away from its reference (eq. 31)
+      q2: 20.0                              # [1/m^2] Q2: weight on the ZMP fluctuation amplitude of each section (eq. 31)
+      reach_forward: 0.4                    # [m] largest forward step, in the previous foothold's frame
+      reach_backward: 0.3                   # [m] largest backward step, in the previous foothold's frame
+      reach_outward: 0.2                    # [m] largest lateral distance added to the nominal foot separation
+      reach_inward: 0.1                     # [m] largest lateral distance removed from the nominal foot separation
+      min_foot_separation: 0.14             # [m] no leg crossing: smallest lateral distance between the feet (stance frame)
+      max_fluctuation_x: 0.085              # [m] admissible ZMP fluctuation amplitude in x, single-support sections
+      max_fluctuation_y: 0.05               # [m] admissible ZMP fluctuation amplitude in y, single-support sections
+      max_fluctuation_double_x: 0.1         # [m] admissible ZMP fluctuation amplitude in x, double-support sections
+      max_fluctuation_double_y: 0.1         # [m] admissible ZMP fluctuation amplitude in y, double-support sections
+      eps_abs: 1.0e-9                       # proxsuite absolute tolerance
+      max_iter: 200                         # proxsuite iteration limit
+      q3: 20.0                              # [1/m^2] weight on shifting a single-support ZMP pass point inside its sole
+      shift_pass_point: true                # let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) move inside their sole
+      footstep_cost: relative               # Q1 on each foothold's deviation (absolute) or on each step's displacement deviation from the previous foothold (relative)
+      terminal: capture_point               # terminal condition of a moved plan before the end of the walk: COG at rest over the last pass point, or only its capture point there
+    compensation:
+      position_threshold: 0.02              # [m] dead zone of the trunk position error before it moves the plan (eq. 38)
+      velocity_threshold: 0.05              # [m/s] dead zone of the trunk velocity error before it moves the plan (eq. 38)
+      enabled: true                         # reflect trunk errors into the plan at all
+    stepping:
+      fixed_footsteps: false                # keep foot placements, use only eq. (24) fluctuation (paper Fig. 7)
+      on_demand: true                       # while standing, a compensation beyond the dead zone starts stepping
+      quiet_steps: 2                        # landings without compensation before returning to standing
+      min_section_duration: 0.01            # [s] a remainder of the current phase shorter than this merges into the next
+      foot_length: 0.21                     # [m] sole length (ZMP support region)
+      foot_width: 0.13                      # [m] sole width (ZMP support region)
+      zmp_margin: 0.01                      # [m] the planned single-support ZMP is kept this far inside the sole edges
+      on_demand_double_support: 0.1         # [s] double support before the first on-demand step

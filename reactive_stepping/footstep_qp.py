@@ -41,6 +41,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +58,7 @@ FLUCTUATION_PEAK = 1.0 / 16.0  # max of tau^2 (tau - dT)^2 / dT^4 over a section
 BOUND_TOL = 1e-9  # [m] slack when checking whether a closed-form solution respects a bound
 INF = math.inf
 WARNING_PERIOD = 1.0  # [s] at most one QP-failure warning per period
+INFEASIBILITY_EPS = 1e-9  # [-] proxsuite primal/dual infeasibility thresholds
 
 
 @dataclass(frozen=True)
@@ -113,6 +115,24 @@ class FootstepQPConfig:
     max_iter: int = param(
         200, low=1, high=100000, description="proxsuite iteration limit",
     )
+    q3: float = param(
+        20.0, unit="1/m^2", low=1e-6, high=1e6,
+        description="weight on shifting a single-support ZMP pass point inside its sole",
+    )
+    shift_pass_point: bool = param(
+        True, description="let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) "
+        "move inside their sole",
+    )
+    footstep_cost: str = param(
+        "relative", choices=("absolute", "relative"),
+        description="Q1 on each foothold's deviation (absolute) or on each step's "
+        "displacement deviation from the previous foothold (relative)",
+    )
+    terminal: str = param(
+        "capture_point", choices=("rest", "capture_point"),
+        description="terminal condition of a moved plan before the end of the walk: COG at "
+        "rest over the last pass point, or only its capture point there",
+    )
 
     def check(self) -> None:
         """Cross-field rules."""
@@ -146,9 +166,12 @@ class FootstepQP:
         n_u: Decision footsteps per plane.
         m: Sections (fluctuation variables per plane).
         scale: (m,) f = P4 * scale (fluctuation amplitude per unit P4) [s^4].
-        M: (2, n_u + m) eq. (34), shared by both planes.
-        N: (2, 2) eq. (35), one column per plane.
-        Q: (n_u + m,) diagonal of eq. (36).
+        M: (r, n_u + m) eq. (34), shared by both planes (r = 2, or 1 with a
+            capture-point terminal condition).
+        N: (r, 2) eq. (35), one column per plane.
+        Q: (n_u + m, n_u + m) eq. (36) for one plane: Q1 on the footsteps (see
+            ``FootstepQPConfig.footstep_cost``), Q2 diagonal on the fluctuation.
+        Q_inv: its inverse.
         s_ref: (n,) eq. (33) stacked.
     """
 
@@ -158,6 +181,7 @@ class FootstepQP:
     M: np.ndarray
     N: np.ndarray
     Q: np.ndarray
+    Q_inv: np.ndarray
     s_ref: np.ndarray
     H: np.ndarray
     g: np.ndarray
@@ -171,26 +195,37 @@ class FootstepQP:
     footsteps: tuple[DecisionFootstep, ...] = ()
     previous_foothold: np.ndarray = field(default_factory=lambda: np.zeros(2))
     previous_yaw: float = 0.0
+    n_o: int = 0
+    shift_index: int = -1
+
+    @property
+    def k(self) -> int:
+        """Decision variables per plane: n_u footsteps, m fluctuations, n_o pass-point shifts."""
+        return self.n_u + self.m + self.n_o
 
     @property
     def n(self) -> int:
         """Number of decision variables (both planes)."""
-        return N_PLANES * (self.n_u + self.m)
+        return N_PLANES * self.k
 
     def plane_slice(self, plane: int) -> slice:
         """Slice of plane 0 (x) or 1 (y) in s."""
-        k = self.n_u + self.m
-        return slice(plane * k, (plane + 1) * k)
+        return slice(plane * self.k, (plane + 1) * self.k)
 
     def footsteps_of(self, s: np.ndarray) -> np.ndarray:
         """(n_u, 2) foot placements [m] contained in s."""
-        k = self.n_u + self.m
+        k = self.k
         return np.stack([s[: self.n_u], s[k : k + self.n_u]], axis=1)
 
     def fluctuation_of(self, s: np.ndarray) -> np.ndarray:
         """(m, 2) ZMP fluctuation amplitudes [m] contained in s."""
-        k = self.n_u + self.m
-        return np.stack([s[self.n_u : k], s[k + self.n_u :]], axis=1)
+        k, a, b = self.k, self.n_u, self.n_u + self.m
+        return np.stack([s[a:b], s[k + a : k + b]], axis=1)
+
+    def shift_of(self, s: np.ndarray) -> np.ndarray:
+        """(n_o, 2) shifts [m] of pass point ``shift_index`` inside its sole."""
+        k, b = self.k, self.n_u + self.m
+        return np.stack([s[b:k], s[k + b :]], axis=1)
 
     def violation(self, s: np.ndarray) -> float:
         """Largest violation of the inequality bounds by s [m] (0 when feasible)."""
@@ -215,6 +250,7 @@ class FootstepSolution:
             "fallback" (QP failed: clamped closed form).
         iterations: proxsuite iterations (0 when not called).
         equality_residual: max |M s - N| [m, m/s].
+        shift: (n_o, 2) shift of the end-of-support ZMP pass point inside the sole [m].
     """
 
     s: np.ndarray
@@ -224,6 +260,7 @@ class FootstepSolution:
     status: str
     iterations: int = 0
     equality_residual: float = 0.0
+    shift: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 class FootstepSolverState:
@@ -259,9 +296,13 @@ class FootstepSolverState:
                 l_box=qp.lb, u_box=qp.ub, update_preconditioner=True,
             )
             return self._qp
-        solver = proxqp.dense.QP(dims[0], dims[1], dims[2], True, proxqp.dense.HessianType.Diagonal)
+        solver = proxqp.dense.QP(dims[0], dims[1], dims[2], True, proxqp.dense.HessianType.Dense)
         solver.settings.eps_abs = self.config.eps_abs
         solver.settings.eps_rel = 0.0
+        # The equality rows carry e^(omega T) factors: the default infeasibility threshold
+        # (1e-4) declares feasible problems infeasible after a few iterations.
+        solver.settings.eps_primal_inf = INFEASIBILITY_EPS
+        solver.settings.eps_dual_inf = INFEASIBILITY_EPS
         solver.settings.max_iter = self.config.max_iter
         solver.settings.verbose = False
         solver.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
@@ -307,6 +348,16 @@ class FootstepSolverState:
         return np.array(self._qp.results.y), np.array(self._qp.results.z)
 
 
+def _DtD(n: int) -> np.ndarray:
+    """D^T D of the first-difference matrix D (D u = [u_1, u_2 - u_1, ...])."""
+    out = 2.0 * np.eye(n)
+    out[-1, -1] = 1.0
+    i = np.arange(n - 1)
+    out[i, i + 1] = -1.0
+    out[i + 1, i] = -1.0
+    return out
+
+
 def _check_finite(name: str, value: np.ndarray) -> None:
     if not np.all(np.isfinite(value)):
         raise InvalidInputError(name, value, "must be finite")
@@ -335,6 +386,10 @@ def build_footstep_qp(
     fluctuation_ref: np.ndarray | None = None,
     fluctuation_limits: np.ndarray | None = None,
     n_fixed: int = 0,
+    capture_omega: float | None = None,
+    pass_shift: tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    shifts: Sequence[int] = (),
+    extra_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> FootstepQP:
     """Assemble eqs. (29)–(36) and the bounds of (31) for both planes.
 
@@ -374,6 +429,19 @@ def build_footstep_qp(
             plane (default: ``config.max_fluctuation_x/y`` everywhere).
         n_fixed: Leading sections whose fluctuation is fixed at ``fluctuation_ref``
             (sections too short to carry any, see ``planner.plan_horizon``).
+        pass_shift: Optional (j, G (r, 2), lo (r,), hi (r,), Z (n_zmp, 2)): the fixed pass
+            point j (the end of the current single support, on the stance sole) may
+            shift by o (2,) with ``lo <= G o <= hi`` (it stays in the sole), weighted by
+            ``config.q3``; Z are the coefficients of o in the ``first_section_zmp`` rows
+            (the fluctuation-free ZMP of the section ends at the shifted point).
+        shifts: Pass points (rows of K) that may shift inside their sole: one shift
+            variable per plane each, after the fluctuation (layout: u, f, o per plane),
+            weighted by ``config.q3``. Exclusive with ``pass_shift``.
+        extra_rows: Optional (G (r, 2 k), lo (r,), hi (r,)) general rows on s in this
+            layout (k = n_u + m + n_shifts), e.g. the ZMP of every single-support
+            section inside its sole and the shifts' own bounds.
+        capture_omega: When given [1/s], the terminal condition is relaxed from "at rest
+            over the target" to "capture point over the target" (one row per plane).
 
     Returns:
         The problem, ready for :func:`solve_footstep_qp` or :func:`solve_closed_form`.
@@ -385,7 +453,8 @@ def build_footstep_qp(
     if B_hat.shape != (2, 2 * (m + 1)):
         raise InvalidInputError("B_hat", B_hat.shape, f"expected (2, {2 * (m + 1)})")
     _check_finite("com_state", com_state)
-    k = n_u + m
+    n_o = len(shifts) if pass_shift is None else 1
+    k = n_u + m + n_o
     B_pos = B_hat[:, 0::2]  # B_i and B_p columns (position of each pass point)
     B_vel = B_hat[:, 1::2]  # B_v
     scale = FLUCTUATION_PEAK * np.asarray(durations, dtype=float) ** 4  # f = P4 * scale
@@ -394,7 +463,13 @@ def build_footstep_qp(
     M = np.empty((2, k))
     M[:, :n_u] = B_pos @ K
     M[0, :n_u] -= terminal_weights  # X_T depends on u: moved from N into M
-    M[:, n_u:] = C_hat / scale  # C_hat P4 = (C_hat / scale) f
+    M[:, n_u : n_u + m] = C_hat / scale  # C_hat P4 = (C_hat / scale) f
+    if pass_shift is not None:
+        M[:, n_u + m] = B_pos[:, pass_shift[0]]  # the shifted pass point's column
+    for q, j in enumerate(shifts):
+        M[:, n_u + m + q] = B_pos[:, j]
+        if j == m:  # the terminal target sits on the last pass point: it shifts too
+            M[0, n_u + m + q] -= 1.0
 
     # eq. (35): N, one column per plane
     X_T = np.zeros((2, N_PLANES))
@@ -403,36 +478,64 @@ def build_footstep_qp(
     N = X_T - A_hat @ com_state - B_pos @ pass_offset - B_vel @ pass_velocity
     _check_finite("N", N)
 
-    # eq. (36): Q diagonal
-    Q = np.empty(k)
-    Q[:n_u] = config.q1
-    Q[n_u:] = config.q2
+    # eq. (36): Q = diag(Q1, Q2). Q1 = q1 I ("absolute": each foothold stays near its
+    # reference) or q1 D^T D with D the first difference ("relative": each step keeps its
+    # displacement from the previous foothold, so after a push the later steps follow
+    # the moved one instead of stepping back to where they were).
+    Q = np.zeros((k, k))
+    Q_inv = np.zeros((k, k))
+    if config.footstep_cost == "relative":
+        L = np.tril(np.ones((n_u, n_u)))  # D^-1: u = L (step displacements)
+        Q[:n_u, :n_u] = config.q1 * _DtD(n_u)
+        Q_inv[:n_u, :n_u] = (L @ L.T) / config.q1
+    else:
+        Q[:n_u, :n_u] = config.q1 * np.eye(n_u)
+        Q_inv[:n_u, :n_u] = np.eye(n_u) / config.q1
+    idx = np.arange(n_u, n_u + m)
+    Q[idx, idx] = config.q2
+    Q_inv[idx, idx] = 1.0 / config.q2
+    if n_o:
+        o_idx = np.arange(n_u + m, k)
+        Q[o_idx, o_idx] = config.q3
+        Q_inv[o_idx, o_idx] = 1.0 / config.q3
     u_ref = np.array([f.reference for f in footsteps], dtype=float).reshape(n_u, N_PLANES)
     s_ref = np.zeros(N_PLANES * k)
     s_ref[:n_u] = u_ref[:, 0]
     s_ref[k : k + n_u] = u_ref[:, 1]
     if fluctuation_ref is not None:
-        s_ref[n_u:k] = fluctuation_ref[:, 0]
-        s_ref[k + n_u :] = fluctuation_ref[:, 1]
-    H = np.diag(np.concatenate([Q, Q]))
-    g = -np.concatenate([Q, Q]) * s_ref
+        s_ref[n_u : n_u + m] = fluctuation_ref[:, 0]
+        s_ref[k + n_u : k + n_u + m] = fluctuation_ref[:, 1]
+    H = np.zeros((N_PLANES * k, N_PLANES * k))
+    H[:k, :k] = Q
+    H[k:, k:] = Q
+    g = -(H @ s_ref)
 
-    A_eq = np.zeros((2 * N_PLANES, N_PLANES * k))
-    A_eq[:2, :k] = M
-    A_eq[2:, k:] = M
+    if capture_omega is not None:
+        # Terminal capture point instead of rest: x + xdot / omega = target (one row per
+        # plane). The COG then converges to the target with the ZMP held there: the
+        # horizon's end state is 0-step capturable, which is all the next re-plan needs.
+        E_c = np.array([[1.0, 1.0 / capture_omega]])
+        M = E_c @ M
+        N = E_c @ N
+    r = M.shape[0]
+    A_eq = np.zeros((r * N_PLANES, N_PLANES * k))
+    A_eq[:r, :k] = M
+    A_eq[r:, k:] = M
     b_eq = np.concatenate([N[:, 0], N[:, 1]])
 
     # Box bounds: swing-speed feasibility on the first footstep, admissible fluctuation.
     lb = np.full(N_PLANES * k, -INF)
     ub = np.full(N_PLANES * k, INF)
+    fx = slice(n_u, n_u + m)
+    fy = slice(k + n_u, k + n_u + m)
     if fluctuation_limits is None:
-        ub[n_u:k] = config.max_fluctuation_x
-        ub[k + n_u :] = config.max_fluctuation_y
+        ub[fx] = config.max_fluctuation_x
+        ub[fy] = config.max_fluctuation_y
     else:
-        ub[n_u:k] = fluctuation_limits[:, 0]
-        ub[k + n_u :] = fluctuation_limits[:, 1]
-    lb[n_u:k] = -ub[n_u:k]
-    lb[k + n_u :] = -ub[k + n_u :]
+        ub[fx] = fluctuation_limits[:, 0]
+        ub[fy] = fluctuation_limits[:, 1]
+    lb[fx] = -ub[fx]
+    lb[fy] = -ub[fy]
     for j in range(min(n_fixed, m)):
         for idx in (n_u + j, k + n_u + j):
             lb[idx] = ub[idx] = s_ref[idx]
@@ -445,16 +548,34 @@ def build_footstep_qp(
     lateral_low = max(nominal_separation - config.reach_inward, config.min_foot_separation)
     lateral_high = max(nominal_separation + config.reach_outward, lateral_low)
     n_zmp = 0 if first_section_zmp is None else first_section_zmp[0].shape[0]
-    n_in = 2 * n_u + n_zmp
+    n_sh = 0 if pass_shift is None else pass_shift[1].shape[0]
+    n_extra = 0 if extra_rows is None else extra_rows[0].shape[0]
+    n_in = 2 * n_u + n_zmp + n_sh + n_extra
     C_in = np.zeros((n_in, N_PLANES * k))
     l_in = np.empty(n_in)
     u_in = np.empty(n_in)
+    z0 = 2 * n_u
     if first_section_zmp is not None:
         G, lo_z, hi_z = first_section_zmp
-        C_in[2 * n_u :, n_u] = G[:, 0]
-        C_in[2 * n_u :, k + n_u] = G[:, 1]
-        l_in[2 * n_u :] = lo_z
-        u_in[2 * n_u :] = hi_z
+        C_in[z0 : z0 + n_zmp, n_u] = G[:, 0]
+        C_in[z0 : z0 + n_zmp, k + n_u] = G[:, 1]
+        l_in[z0 : z0 + n_zmp] = lo_z
+        u_in[z0 : z0 + n_zmp] = hi_z
+    if extra_rows is not None:
+        e0 = n_in - n_extra
+        C_in[e0:] = extra_rows[0]
+        l_in[e0:] = extra_rows[1]
+        u_in[e0:] = extra_rows[2]
+    if pass_shift is not None:
+        _j, G_o, lo_o, hi_o, Z = pass_shift
+        o0 = z0 + n_zmp
+        C_in[o0 : o0 + n_sh, k - 1] = G_o[:, 0]
+        C_in[o0 : o0 + n_sh, 2 * k - 1] = G_o[:, 1]
+        l_in[o0 : o0 + n_sh] = lo_o
+        u_in[o0 : o0 + n_sh] = hi_o
+        if n_zmp:
+            C_in[z0 : z0 + n_zmp, k - 1] = Z[:, 0]
+            C_in[z0 : z0 + n_zmp, 2 * k - 1] = Z[:, 1]
     prev_pos = np.asarray(previous_foothold, dtype=float)
     prev_yaw = previous_yaw
     for i, fs in enumerate(footsteps):
@@ -478,22 +599,23 @@ def build_footstep_qp(
             u_in[r] = hi_r + off
         prev_yaw = fs.yaw
     return FootstepQP(
-        n_u=n_u, m=m, scale=scale, M=M, N=N, Q=Q, s_ref=s_ref, H=H, g=g,
+        n_u=n_u, m=m, scale=scale, M=M, N=N, Q=Q, Q_inv=Q_inv, s_ref=s_ref, H=H, g=g,
         A_eq=A_eq, b_eq=b_eq, C_in=C_in, l_in=l_in, u_in=u_in, lb=lb, ub=ub,
         footsteps=tuple(footsteps), previous_foothold=prev_pos.copy(),
-        previous_yaw=previous_yaw,
+        previous_yaw=previous_yaw, n_o=n_o,
+        shift_index=pass_shift[0] if pass_shift is not None else (shifts[0] if shifts else -1),
     )
 
 
 def _equality_ls(M: np.ndarray, Qinv: np.ndarray, s_ref: np.ndarray, N: np.ndarray) -> np.ndarray:
     """eq. (32) for one plane: s_ref - Q^-1 M^T (M Q^-1 M^T)^-1 (M s_ref - N)."""
-    MQ = M * Qinv  # M Q^-1 (Q diagonal)
+    MQ = M @ Qinv if Qinv.ndim == 2 else M * Qinv  # M Q^-1
     lam = np.linalg.solve(MQ @ M.T, M @ s_ref - N)
     return s_ref - MQ.T @ lam
 
 
 def _solution(qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0) -> FootstepSolution:
-    k = qp.n_u + qp.m
+    k = qp.k
     fluct = qp.fluctuation_of(s)
     res = max(
         float(np.max(np.abs(qp.M @ s[:k] - qp.N[:, 0]))),
@@ -502,7 +624,7 @@ def _solution(qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0) -
     return FootstepSolution(
         s=s, footsteps=qp.footsteps_of(s), fluctuation=fluct,
         p4=fluct / qp.scale[:, None], status=status, iterations=iterations,
-        equality_residual=res,
+        equality_residual=res, shift=qp.shift_of(s),
     )
 
 
@@ -512,8 +634,8 @@ def solve_closed_form(qp: FootstepQP) -> FootstepSolution:
     Raises:
         SolverError: when M Q^-1 M^T is singular or the result is not finite.
     """
-    k = qp.n_u + qp.m
-    Qinv = 1.0 / qp.Q
+    k = qp.k
+    Qinv = qp.Q_inv
     try:
         s = np.concatenate([
             _equality_ls(qp.M, Qinv, qp.s_ref[:k], qp.N[:, 0]),
@@ -534,7 +656,7 @@ def clamp_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> np.ndarray:
     ``C_in``), then into the swing box. Returns a new (n_u, 2) array.
     """
     out = np.array(footsteps, dtype=float).reshape(qp.n_u, N_PLANES)
-    k = qp.n_u + qp.m
+    k = qp.k
     prev = qp.previous_foothold
     for i in range(qp.n_u):
         rel = out[i] - prev
@@ -557,16 +679,17 @@ def solve_fixed_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> FootstepSolu
     Used by the fallback: the terminal condition still holds exactly; only the
     fluctuation bound may be exceeded.
     """
-    k = qp.n_u + qp.m
+    k = qp.k
     u = np.asarray(footsteps, dtype=float).reshape(qp.n_u, N_PLANES)
-    s = np.empty(qp.n)
-    Mf = qp.M[:, qp.n_u :]
-    Qinv = 1.0 / qp.Q[qp.n_u :]
+    s = np.zeros(qp.n)  # pass-point shifts stay 0
+    f_cols = slice(qp.n_u, qp.n_u + qp.m)
+    Mf = qp.M[:, f_cols]
+    Qinv = np.diag(qp.Q)[f_cols] ** -1.0  # Q2 is diagonal
     for plane in range(N_PLANES):
         rhs = qp.N[:, plane] - qp.M[:, : qp.n_u] @ u[:, plane]
         f = _equality_ls(Mf, Qinv, np.zeros(qp.m), rhs)
         s[plane * k : plane * k + qp.n_u] = u[:, plane]
-        s[plane * k + qp.n_u : (plane + 1) * k] = f
+        s[plane * k + qp.n_u : plane * k + qp.n_u + qp.m] = f
     if not np.all(np.isfinite(s)):
         raise SolverError("fixed-footstep fluctuation is not finite")
     return _solution(qp, s, "fallback")

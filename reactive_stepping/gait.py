@@ -30,7 +30,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from reactive_stepping.errors import ConfigError, InvalidInputError
+from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.params import param
 from reactive_stepping.reference import Footstep
 from reactive_stepping.types import Side, Support
@@ -84,11 +84,6 @@ class GaitConfig:
         "left", choices=("left", "right"), description="foot that takes the first step"
     )
     gravity: float = param(9.81, unit="m/s^2", low=0.1, high=30.0, description="g of eq. (1)")
-
-    def check(self) -> None:
-        """Cross-field rules."""
-        if self.step_width <= 0.0:
-            raise ConfigError("gait.step_width", self.step_width, "must be > 0 [m]")
 
     @property
     def omega(self) -> float:
@@ -256,7 +251,7 @@ class Walk:
                 f"expected {len(self.footsteps)} (initial stance + landings)",
             )
         for k, f in enumerate(footsteps):
-            if f.index != k and not (k == 0 and f.index == 0):
+            if f.index != k:
                 raise InvalidInputError(f"footsteps[{k}].index", f.index, f"must be {k}")
             vals = (*f.position, f.yaw)
             if not all(math.isfinite(v) for v in vals):
@@ -280,12 +275,35 @@ def _phase_end_spec(walk: Walk, phase_index: int) -> PassPointSpec:
     return PassPointSpec(((n - 1, 0.5), (n, 0.5)), (0.0, 0.0, 0.0), -1)
 
 
+def check_gait(cfg: GaitConfig) -> None:
+    """Physical validity of a gait (also for configs built without validation,
+    e.g. by ``dataclasses.replace``): durations > 0, N >= 1, COG height > 0."""
+    for name in (
+        "single_support_duration",
+        "double_support_duration",
+        "initial_double_support_duration",
+        "final_double_support_duration",
+        "settle_duration",
+    ):
+        value = getattr(cfg, name)
+        if not (math.isfinite(value) and value > 0.0):
+            raise InvalidInputError(f"gait.{name}", value, "must be a finite duration > 0 [s]")
+    n = cfg.n_steps_ahead
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InvalidInputError("gait.n_steps_ahead", n, "must be an integer N >= 1")
+    for name in ("com_height", "gravity"):
+        value = getattr(cfg, name)
+        if not (math.isfinite(value) and value > 0.0):
+            raise InvalidInputError(f"gait.{name}", value, "must be finite and > 0")
+
+
 def schedule(cfg: GaitConfig, n_steps: int, t_start: float = 0.0) -> tuple[Phase, ...]:
     """The phases of a walk of ``n_steps`` landings starting at ``t_start`` [s]."""
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
         raise InvalidInputError("n_steps", n_steps, "must be an integer >= 1")
     if not math.isfinite(t_start):
         raise InvalidInputError("t_start", t_start, "must be finite [s]")
+    check_gait(cfg)
     first = Side(cfg.first_swing)
     phases: list[Phase] = []
     t = t_start

@@ -138,6 +138,10 @@ class IkProblem:
         self.free_v = np.concatenate([np.arange(BASE_NV), BASE_NV + joints])  # indices in v
         self.n = int(self.free_v.size)
         self.free_q = BASE_NQ + joints  # indices in q
+        # Columns of the free velocities in full Jacobians: a slice (a view, no copy) when
+        # they are contiguous, as for Talos (base, legs, torso come first).
+        contiguous = bool(np.array_equal(self.free_v, np.arange(self.n)))
+        self.free_columns: slice | np.ndarray = slice(0, self.n) if contiguous else self.free_v
         cfg = self.config
         self.q_lower = robot.joint_lower[joints] + cfg.limit_margin
         self.q_upper = robot.joint_upper[joints] - cfg.limit_margin
@@ -164,7 +168,7 @@ def task_terms(problem: IkProblem, q: np.ndarray, targets: IkTargets) -> list[Ta
     model = robot.model
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    cols = problem.free_v
+    cols = problem.free_columns
     terms: list[TaskTerm] = []
 
     com_jac = pin.jacobianCenterOfMass(model, data, False)

@@ -12,21 +12,25 @@ default) or eq. (23) (all sections, minimum-norm pseudo-inverse).
 
 API (everything is per horizontal axis; x and y share the same matrices)::
 
-    sm = section_matrices(duration, omega)      # SectionMatrices, eq. (13)/(16)
+    sm = section_matrices(duration, omega)      # SectionMatrices, eqs. (13)/(16) as numpy
     comp = compose([sm_1, ..., sm_m])           # Composition, eqs. (17)-(22)
     comp.A_hat            # (2, 2)
     comp.B_hat            # (2, 2(m+1)), columns [p_1, pdot_1, ..., p_{m+1}, pdot_{m+1}]
     comp.C_hat            # (2, m), column j = Phi(j) Cbar_j
     comp.phi              # [Phi(1), ..., Phi(m)], Phi(m) = I
     r = comp.residual(x_end, x_start, p_hat)    # X(T_{m+1}) - A_hat X(T_1) - B_hat p_hat
-    p4 = solve_p4(comp, r, P4Method.FIRST_LAST) # eq. (24); P4Method.ALL: eq. (23)
-    trajs = chain_sections(durations, omegas, x_start, p_hat, p4)  # SectionTrajectory list
-    trajs[0].com_position(tau)  # tau = local time in [0, duration] [s]
+    p4 = solve_p4(comp, r)                      # eq. (24); method=P4Method.ALL: eq. (23)
+    p4 = solve_p4(comp, r, fixed=[q])           # section 1 keeps P4 = q; (24) on 2 and m
+    trajs = chain_sections(durations, omegas, x_start, p_hat, p4)  # [SectionTrajectory]
+    trajs[0].com_position(tau)                  # tau = local time in [0, duration] [s]
+    trajs, p4, comp = plan_axis(durations, omegas, x_start, p_hat, x_end)  # all of it
 
 States ``X = (x, xdot)`` and pass points ``p = (p, pdot)`` are 2-tuples of
-floats [m, m/s]. The hot path (:func:`compose`, :func:`solve_p4`,
-:func:`chain_sections`) works on plain floats (numpy overhead dominates 2x2
-algebra); numpy views are built on demand.
+floats [m, m/s]; ``p_hat`` is the flat list of eq. (18). The hot path works on
+plain floats (numpy overhead dominates 2x2 algebra): :func:`reduced_section`
+gives (Abar, B1bar, B2bar, Cbar) as row-major tuples, :func:`compose_reduced`,
+:func:`compose_durations` (cached) and :func:`prepend_section` compose them,
+:func:`chain_states` propagates X by eq. (15). Numpy views are built on demand.
 """
 
 from __future__ import annotations
@@ -46,10 +50,29 @@ GRAVITY = 9.81  # [m/s^2]
 # Below this |omega dT| the hyperbolic remainders are summed as Taylor series
 # (the direct formulas cancel catastrophically for short sections).
 _SERIES_LIMIT = 1.0  # [-]
-_SERIES_TERMS = 9  # [-] terms up to x^23/23!: double precision for |x| < 1
+_C5 = 1.0 / 120.0  # 1/5!
+_C6 = 1.0 / 720.0  # 1/6!
+_C7 = 1.0 / 5040.0  # 1/7!
+_C8 = 1.0 / 40320.0  # 1/8!
+_C9 = 1.0 / 362880.0  # 1/9!
+_C10 = 1.0 / 3628800.0  # 1/10!
+_C11 = 1.0 / 39916800.0  # 1/11!
+_C12 = 1.0 / 479001600.0  # 1/12!
+_C13 = 1.0 / 6227020800.0  # 1/13!
+_C14 = 1.0 / 87178291200.0  # 1/14!
+_C15 = 1.0 / 1307674368000.0  # 1/15!
+_C16 = 1.0 / 20922789888000.0  # 1/16!
+_C17 = 1.0 / 355687428096000.0  # 1/17!
+_C18 = 1.0 / 6402373705728000.0  # 1/18!
+_C19 = 1.0 / 121645100408832000.0  # 1/19!
+_C20 = 1.0 / 2432902008176640000.0  # 1/20!
+_C21 = 1.0 / 51090942171709440000.0  # 1/21!
+_C22 = 1.0 / 1124000727777607680000.0  # 1/22!
+_C23 = 1.0 / 25852016738884976640000.0  # 1/23!
 
 Float2 = tuple[float, float]
 Float4 = tuple[float, float, float, float]  # row-major 2x2: (m11, m12, m21, m22)
+ReducedSection = tuple[Float4, Float4, Float4, Float2]  # (Abar, B1bar, B2bar, Cbar), eq. (16)
 
 
 class P4Method(enum.Enum):
@@ -125,16 +148,16 @@ def hyperbolic_tails(x: float) -> tuple[float, float, float, float, float, float
         sm3 = sm1 - x2 * x / 6.0
         return c, s, cm1, cm2, cm4, sm1, sm3
     x2 = x * x
-    term = x2 * x2 * x / 120.0  # x^5/5!
-    sm3 = term
-    cm4 = 0.0
-    n = 5
-    for _ in range(_SERIES_TERMS):
-        term *= x / (n + 1)  # x^(n+1)/(n+1)!, even power
-        cm4 += term
-        term *= x / (n + 2)  # odd power
-        sm3 += term
-        n += 2
+    # Horner forms of sum_{n >= 6, even} x^n/n! and sum_{n >= 5, odd} x^n/n!
+    # (terms to x^22 / x^23: below double precision for |x| < 1)
+    cm4 = x2 * x2 * x2 * (
+        _C6 + x2 * (_C8 + x2 * (_C10 + x2 * (_C12 + x2 * (_C14 + x2 * (_C16 + x2 * (
+            _C18 + x2 * (_C20 + x2 * _C22)))))))
+    )
+    sm3 = x2 * x2 * x * (
+        _C5 + x2 * (_C7 + x2 * (_C9 + x2 * (_C11 + x2 * (_C13 + x2 * (_C15 + x2 * (
+            _C17 + x2 * (_C19 + x2 * (_C21 + x2 * _C23))))))))
+    )
     cm2 = cm4 + x2 * x2 / 24.0
     cm1 = cm2 + 0.5 * x2
     sm1 = sm3 + x2 * x / 6.0
@@ -175,7 +198,7 @@ class SectionMatrices:
     Cbar: np.ndarray
 
     @property
-    def reduced(self) -> tuple[Float4, Float4, Float4, Float2]:
+    def reduced(self) -> ReducedSection:
         """(Abar, B1bar, B2bar, Cbar) as row-major float tuples (the hot-path form)."""
         return _reduced(self.duration, self.omega)
 
@@ -200,7 +223,7 @@ def _raw(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2, Float4, Fl
     return a11, a12, b11, b12, b21, b22
 
 
-def reduced_section(d: float, w: float) -> tuple[Float4, Float4, Float4, Float2]:
+def reduced_section(d: float, w: float) -> ReducedSection:
     """(Abar, B1bar, B2bar, Cbar) of eq. (16), ERRATA signs, as floats (not validated).
 
     The hot-path form of :func:`section_matrices` (row-major 2x2 tuples).
@@ -323,7 +346,7 @@ class Composition:
         return (r0, r1)
 
 
-def compose_reduced(reduced: Sequence[tuple[Float4, Float4, Float4, Float2]]) -> Composition:
+def compose_reduced(reduced: Sequence[ReducedSection]) -> Composition:
     """:func:`compose` from (Abar, B1bar, B2bar, Cbar) float tuples (hot path)."""
     m = len(reduced)
     if m < 1:
@@ -349,7 +372,7 @@ def compose_reduced(reduced: Sequence[tuple[Float4, Float4, Float4, Float2]]) ->
     return Composition(a_hat, blocks, cols, phi)
 
 
-def prepend_section(first: tuple[Float4, Float4, Float4, Float2], tail: Composition) -> Composition:
+def prepend_section(first: ReducedSection, tail: Composition) -> Composition:
     """The composition of ``[first] + tail sections`` from the tail's (eqs. 17–22).
 
     Phi(1) of the whole is the tail's A_hat; the tail's blocks, columns and Phi
@@ -357,21 +380,31 @@ def prepend_section(first: tuple[Float4, Float4, Float4, Float2], tail: Composit
     2x2 products.
     """
     abar, b1, b2, cbar = first
-    phi1 = tail.a_hat  # Abar_m ... Abar_2
-    a_hat = _mul(phi1, abar)
-    blk0 = _mul(phi1, b1)
-    t = _mul(phi1, b2)
-    tb = tail.b_blocks[0]
-    blocks = [blk0, (t[0] + tb[0], t[1] + tb[1], t[2] + tb[2], t[3] + tb[3])]
-    blocks += tail.b_blocks[1:]
-    col0 = (phi1[0] * cbar[0] + phi1[1] * cbar[1], phi1[2] * cbar[0] + phi1[3] * cbar[1])
-    return Composition(a_hat, blocks, [col0, *tail.c_cols], [phi1, *tail.phi_f])
+    phi1 = tail.a_hat  # Phi(1) = Abar_m ... Abar_2
+    f0, f1, f2, f3 = phi1
+    a_hat = (  # Phi(1) Abar_1, eq. (20)
+        f0 * abar[0] + f1 * abar[2], f0 * abar[1] + f1 * abar[3],
+        f2 * abar[0] + f3 * abar[2], f2 * abar[1] + f3 * abar[3],
+    )
+    blk0 = (  # Phi(1) B1bar_1
+        f0 * b1[0] + f1 * b1[2], f0 * b1[1] + f1 * b1[3],
+        f2 * b1[0] + f3 * b1[2], f2 * b1[1] + f3 * b1[3],
+    )
+    tb = tail.b_blocks[0]  # Phi(2) B1bar_2 of the tail
+    blk1 = (  # Phi(1) B2bar_1 + Phi(2) B1bar_2, eq. (21)
+        f0 * b2[0] + f1 * b2[2] + tb[0], f0 * b2[1] + f1 * b2[3] + tb[1],
+        f2 * b2[0] + f3 * b2[2] + tb[2], f2 * b2[1] + f3 * b2[3] + tb[3],
+    )
+    col0 = (f0 * cbar[0] + f1 * cbar[1], f2 * cbar[0] + f3 * cbar[1])  # Phi(1) Cbar_1
+    return Composition(
+        a_hat, [blk0, blk1, *tail.b_blocks[1:]], [col0, *tail.c_cols], [phi1, *tail.phi_f]
+    )
 
 
 @lru_cache(maxsize=128)
 def compose_durations(
     durations: tuple[float, ...], omega: float
-) -> tuple[Composition, tuple[tuple[Float4, Float4, Float4, Float2], ...]]:
+) -> tuple[Composition, tuple[ReducedSection, ...]]:
     """Composition and reduced matrices of sections of ``durations`` at one ``omega`` (cached).
 
     Re-planning reuses it for the sections after the first, which only change
@@ -416,20 +449,24 @@ def solve_p4(
     m = comp.m
     f = len(fixed)
     r0, r1 = residual
-    for j, q in enumerate(fixed):
-        c = comp.c_cols[j]
+    cols = comp.c_cols
+    for j in range(f):
+        c = cols[j]
+        q = fixed[j]
         r0 -= c[0] * q
         r1 -= c[1] * q
     if method is P4Method.FIRST_LAST:
         if m - f < 2:
             raise SolverError(f"eq. (24) needs m >= 2 free sections, got m = {m} with {f} fixed")
-        c1 = comp.c_cols[f]  # Phi(1) Cbar_1 (first free section)
-        cm = comp.c_cols[-1]  # Cbar_m
+        c1 = cols[f]  # Phi(1) Cbar_1 (first free section)
+        cm = cols[-1]  # Cbar_m
         det = c1[0] * cm[1] - cm[0] * c1[1]
-        scale = math.hypot(*c1) * math.hypot(*cm)
+        scale = math.hypot(c1[0], c1[1]) * math.hypot(cm[0], cm[1])
         if not abs(det) > _SINGULAR_RTOL * scale:
             raise SolverError(f"eq. (24) matrix is singular (det = {det!r})")
-        p4 = [*map(float, fixed), *([0.0] * (m - f))]
+        p4 = [0.0] * m
+        for j in range(f):
+            p4[j] = float(fixed[j])
         p4[f] = (cm[1] * r0 - cm[0] * r1) / det  # eq. (24), ERRATA
         p4[-1] = (-c1[1] * r0 + c1[0] * r1) / det
         return p4
@@ -602,7 +639,7 @@ class SectionTrajectory:
 
 
 def chain_states(
-    reduced: Sequence[tuple[Float4, Float4, Float4, Float2]],
+    reduced: Sequence[ReducedSection],
     com_start: Float2,
     p_hat: Sequence[float],
     p4: Sequence[float],

@@ -203,80 +203,88 @@ def pose_stamped(position: Sequence[float] | np.ndarray, yaw: float, t: float) -
     return PoseStamped(header=header(t), pose=pose(position, yaw))
 
 
-def _transform(translation: Sequence[float] | np.ndarray, yaw: float | None = None) -> Transform:
-    tf = Transform()  # rotation defaults to the identity quaternion
-    _set3(tf.translation, translation)
-    if yaw is not None:
-        half = 0.5 * float(yaw)
-        tf.rotation.z = math.sin(half)
-        tf.rotation.w = math.cos(half)
-    return tf
-
-
-def _twist(linear: Sequence[float] | np.ndarray, yaw_rate: float = 0.0) -> Twist:
-    tw = Twist()
-    _set3(tw.linear, linear)
-    if yaw_rate != 0.0:
-        tw.angular.z = float(yaw_rate)
-    return tw
-
-
-_ZERO3 = (0.0, 0.0, 0.0)
 
 
 # --------------------------------------------------------------------------- /reference
 
 
+def _set_yaw(q: Quaternion, yaw: float) -> None:
+    half = 0.5 * float(yaw)
+    q.z = math.sin(half)
+    q.w = math.cos(half)
+
+
+class ReferenceEncoder:
+    """Writes References into one reusable ``/reference`` message (the planner's hot path).
+
+    Filling a message in place costs a fraction of building ~50 nested message
+    objects per tick. ``rclpy`` serializes in ``publish()``, so the message can
+    be reused at once; the returned object is overwritten by the next
+    :meth:`encode` (use :func:`reference_to_msg` for a message of your own).
+    """
+
+    def __init__(self) -> None:
+        self._n_steps = -1
+        self._msg = MultiDOFJointTrajectory()
+        self._tf: list[Transform] = []
+        self._vel: list[Twist] = []
+        self._acc: list[Twist] = []
+
+    def _allocate(self, n_steps: int) -> None:
+        names = [*REQUIRED_ENTRIES, *(f"{FOOTSTEP_PREFIX}{k}" for k in range(n_steps))]
+        self._tf = [Transform() for _ in names]  # rotations default to the identity
+        self._vel = [Twist() for _ in names]
+        self._acc = [Twist() for _ in names]
+        point_msg = MultiDOFJointTrajectoryPoint(
+            transforms=self._tf, velocities=self._vel, accelerations=self._acc,
+            time_from_start=Duration(sec=0, nanosec=0),
+        )
+        self._msg = MultiDOFJointTrajectory(
+            header=Header(frame_id=WORLD_FRAME), joint_names=names, points=[point_msg]
+        )
+        self._n_steps = n_steps
+
+    def encode(self, reference: Reference) -> MultiDOFJointTrajectory:
+        """The ``/reference`` message of ``reference`` (layout: module doc)."""
+        r = reference
+        if len(r.footsteps) != self._n_steps:
+            self._allocate(len(r.footsteps))
+        tf, vel, acc = self._tf, self._vel, self._acc
+        i_com, i_zmp, i_left, i_right, i_contact = range(len(REQUIRED_ENTRIES))
+        _set3(tf[i_com].translation, r.com_position)
+        _set3(vel[i_com].linear, r.com_velocity)
+        _set3(acc[i_com].linear, r.com_acceleration)
+        _set3(tf[i_zmp].translation, r.zmp)
+        _set3(vel[i_zmp].linear, r.zmp_velocity)
+        for i, foot in ((i_left, r.left_foot), (i_right, r.right_foot)):
+            _set3(tf[i].translation, foot.position)
+            _set_yaw(tf[i].rotation, foot.yaw)
+            _set3(vel[i].linear, foot.velocity)
+            vel[i].angular.z = float(foot.yaw_rate)
+            _set3(acc[i].linear, foot.acceleration)
+        progress = (
+            min(max(r.phase_elapsed / r.phase_duration, 0.0), 1.0)
+            if r.phase_duration > 0.0
+            else 0.0
+        )
+        _set3(
+            tf[i_contact].translation,
+            (float(r.left_foot.in_contact), float(r.right_foot.in_contact), progress),
+        )
+        _set3(vel[i_contact].linear, (r.phase_elapsed, r.phase_duration, SUPPORT_CODE[r.support]))
+        acc[i_contact].linear.x = float(r.t)
+        for k, step in enumerate(r.footsteps):
+            i = len(REQUIRED_ENTRIES) + k
+            _set3(tf[i].translation, step.position)
+            _set_yaw(tf[i].rotation, step.yaw)
+            _set3(vel[i].linear, (step.t_land, step.side.lateral_sign, float(step.index)))
+        self._msg.header.stamp = time_from_seconds(r.t) if math.isfinite(r.t) else Time()
+        return self._msg
+
+
 def reference_to_msg(reference: Reference) -> MultiDOFJointTrajectory:
-    """Encode a Reference as the ``/reference`` MultiDOFJointTrajectory (layout: module doc)."""
-    names: list[str] = []
-    transforms: list[Transform] = []
-    velocities: list[Twist] = []
-    accelerations: list[Twist] = []
-
-    def add(name: str, tf: Transform, vel: Twist, acc: Twist) -> None:
-        names.append(name)
-        transforms.append(tf)
-        velocities.append(vel)
-        accelerations.append(acc)
-
-    r = reference
-    add(COM, _transform(r.com_position), _twist(r.com_velocity), _twist(r.com_acceleration))
-    add(ZMP, _transform(r.zmp), _twist(r.zmp_velocity), _twist(_ZERO3))
-    for name, foot in ((LEFT_FOOT, r.left_foot), (RIGHT_FOOT, r.right_foot)):
-        add(
-            name,
-            _transform(foot.position, foot.yaw),
-            _twist(foot.velocity, foot.yaw_rate),
-            _twist(foot.acceleration),
-        )
-    progress = (
-        min(max(r.phase_elapsed / r.phase_duration, 0.0), 1.0) if r.phase_duration > 0.0 else 0.0
-    )
-    add(
-        CONTACT,
-        _transform((float(r.left_foot.in_contact), float(r.right_foot.in_contact), progress)),
-        _twist((r.phase_elapsed, r.phase_duration, SUPPORT_CODE[r.support])),
-        _twist((r.t, 0.0, 0.0)),
-    )
-    for k, step in enumerate(r.footsteps):
-        add(
-            f"{FOOTSTEP_PREFIX}{k}",
-            _transform(step.position, step.yaw),
-            _twist((step.t_land, step.side.lateral_sign, float(step.index))),
-            _twist(_ZERO3),
-        )
-    point_msg = MultiDOFJointTrajectoryPoint(
-        transforms=transforms,
-        velocities=velocities,
-        accelerations=accelerations,
-        time_from_start=Duration(sec=0, nanosec=0),
-    )
-    return MultiDOFJointTrajectory(
-        header=header(r.t) if math.isfinite(r.t) else Header(frame_id=WORLD_FRAME),
-        joint_names=names,
-        points=[point_msg],
-    )
+    """Encode a Reference as a new ``/reference`` MultiDOFJointTrajectory (layout: module doc)."""
+    return ReferenceEncoder().encode(reference)
 
 
 def _exact_int(value: float, what: str) -> int:

@@ -1,31 +1,46 @@
 """Sequential analytic COG/ZMP planning over N steps (paper Section II, Fig. 3).
 
-Every control tick the planner re-plans the next ``m = 2N+1`` sections from the
-current COG state: the first section is the remainder of the current phase, the
-following ones are the next phases of the :class:`~reactive_stepping.gait.Walk`.
-Both horizontal planes use the same section timing and omega, so one
-:class:`~reactive_stepping.lipm.Composition` serves x and y. A remainder shorter
-than ``min_section_duration`` is merged into the next section (the horizon still
-ends at the same phase), so a phase ending never produces a vanishing section,
-a huge P4 (eq. 24) or a jump. When fewer than two sections are left (end of the
-walk), a hold section (ZMP fixed at the final point) is appended so eq. (24)
-keeps two unknowns.
+Every control tick the planner re-plans the COG and ZMP of the next N steps
+from the current COG state: the first section is the remainder of the current
+phase, the following ones are the next phases of the
+:class:`~reactive_stepping.gait.Walk`, up to the end of the N-th single support
+ahead (m = 2N+1 sections from a single support as in the paper, 2N from a double
+support), so the terminal condition (COG at rest over the last pass point) is
+reached at the end of a long section. Both horizontal planes use the same
+section timing and omega, so one :class:`~reactive_stepping.lipm.Composition`
+serves x and y.
+
+Vanishing remainders. The fluctuation P4 of eq. (24) sits on the first section
+lasting at least ``min_fluctuation_duration`` (and on the last one): a short
+remainder has almost no authority over the terminal state, so solving P4 on it
+would explode. Leading short sections keep the quartic they are executing
+(``current_p4``; then a re-plan without disturbance reproduces the previous plan
+exactly). A remainder below ``min_section_duration`` (default 1 us: only
+rounding-size remainders) is merged into the next section, so no section is ever
+of zero length. Where fewer than two sections can carry P4 (end of the walk),
+hold sections (double support, ZMP fixed at the final point) are appended.
 
 API::
 
     cfg = PlannerConfig()                       # gait: GaitConfig, p4_method, ...
-    walk = nominal_walk(cfg.gait, n_steps)
-    plan = plan_horizon(walk, walk.footsteps, t, com_x, com_y, zmp_x, zmp_y, cfg)
-    plan.x[j], plan.y[j]    # SectionTrajectory per section and plane
-    plan.p4_x, plan.p4_y    # P4_hat per plane
-    plan.composition        # A_hat, B_hat, C_hat, phi (shared by both planes)
-    plan.pass_points        # PassPoints: values, K, v_bar, footstep dependencies
-    plan.sample(t)          # PlanSample: COG pos/vel/acc, ZMP pos/vel at time t
+    cfg = load_planner_config("config/planner.yaml")
+    walk = nominal_walk(cfg.gait, n_steps)      # schedule + footsteps (gait.py)
+    plan = plan_horizon(walk, footsteps, t, com_x, com_y, zmp_x, zmp_y, cfg,
+                        current_p4=...)         # HorizonPlan; footsteps may be modified
+    plan.durations, plan.starts, plan.omega     # section timing (both planes)
+    plan.section_x(j), plan.x, plan.y           # SectionTrajectory per section and plane
+    plan.p4_x, plan.p4_y, plan.n_fixed          # P4_hat per plane (leading kept sections)
+    plan.p_hat_x, plan.p_hat_y                  # pass points of eq. (18) per plane
+    plan.com_end_x, plan.com_end_y              # terminal conditions X(T_{m+1})
+    plan.composition                            # A_hat, B_hat, C_hat, phi (both planes)
+    plan.pass_points                            # PassPoints: position, velocity, K, offset
+    plan.com_zmp_xy(t), plan.sample(t)          # COG/ZMP at time t
+    plan.replace(p_hat_x=..., p4_x=..., ...)    # same sections, other solution
 
     planner = SequentialPlanner(walk, cfg)      # keeps the commanded trajectory
     plan = planner.update(t, com_offset=...)    # eqs. (37)-(38) offset, optional footsteps
 
-    log = simulate_walk(cfg, n_steps, push=Push(...), dt=1e-3)   # what ``plan`` writes
+    log = simulate_walk(cfg, n_steps, push=Push((vx, vy), t), dt=1e-3)  # ``plan`` command
 """
 
 from __future__ import annotations
@@ -47,6 +62,7 @@ from reactive_stepping.lipm import (
     Float2,
     Float4,
     P4Method,
+    ReducedSection,
     SectionTrajectory,
     chain_states,
     compose_durations,
@@ -284,7 +300,7 @@ class HorizonPlan:
         p_hat_y: list[float],
         com_start_x: Float2,
         com_start_y: Float2,
-        reduced: tuple[tuple[Float4, Float4, Float4, Float2], ...],
+        reduced: tuple[ReducedSection, ...],
         com_end_x: Float2,
         com_end_y: Float2,
         composition: Composition,
@@ -412,17 +428,23 @@ class HorizonPlan:
         return j, (0.0 if tau < 0.0 else (d if tau > d else tau))
 
     def com_zmp_xy(self, t: float) -> tuple[Float2, Float2, Float2, Float2]:
-        """((x, xd), (y, yd)) of the COG and ((px, pxd), (py, pyd)) of the ZMP at ``t``."""
+        """((x, xd), (y, yd)) of the COG and ((px, pxd), (py, pyd)) of the ZMP at ``t``.
+
+        Same closed forms as :class:`SectionTrajectory` (eqs. 2, 4, 14), evaluated
+        without building the section objects (the per-tick hot path).
+        """
         j, tau = self.locate(t)
-        tx = self._section(j, 0)
-        ty = self._section(j, 1)
-        tails = hyperbolic_tails(self.omega * tau)
-        return (
-            tx.com_state_from_tails(tails),
-            ty.com_state_from_tails(tails),
-            tx.zmp_state(tau),
-            ty.zmp_state(tau),
-        )
+        w = self.omega
+        d = self.durations[j]
+        tails = hyperbolic_tails(w * tau)
+        if j == 0:
+            start_x, start_y = self.com_start_x, self.com_start_y
+        else:
+            start_x, start_y = self.com_x[j], self.com_y[j]
+        k = 2 * j
+        cx, zx = _axis_state(d, w, start_x, self.p_hat_x, k, self.p4_x[j], tails, tau)
+        cy, zy = _axis_state(d, w, start_y, self.p_hat_y, k, self.p4_y[j], tails, tau)
+        return cx, cy, zx, zy
 
     def current_p4(self, t: float) -> Float2:
         """(x, y) quartic coefficient of the ZMP executed at ``t``."""
@@ -443,12 +465,52 @@ class HorizonPlan:
         )
 
 
+def _axis_state(
+    d: float,
+    w: float,
+    start: Float2,
+    p_hat: list[float],
+    k: int,
+    p4: float,
+    tails: tuple[float, float, float, float, float, float, float],
+    tau: float,
+) -> tuple[Float2, Float2]:
+    """COG (x, xd) and ZMP (p, pd) at ``tau`` of the section whose pass points are
+    ``p_hat[k:k+4]`` (eq. 14 for P2, P3; eq. 4 in the form of
+    :meth:`SectionTrajectory.com_state_from_tails`)."""
+    p0 = p_hat[k]
+    p1 = p_hat[k + 1]
+    d2 = d * d
+    r0 = p_hat[k + 2] - p0 - d * p1 - d2 * d2 * p4
+    r1 = p_hat[k + 3] - p1 - 4.0 * d2 * d * p4
+    p2 = 3.0 * r0 / d2 - r1 / d
+    p3 = -2.0 * r0 / (d2 * d) + r1 / d2
+    c, s, cm1, cm2, cm4, sm1, sm3 = tails
+    x0, v0 = start
+    w2 = w * w
+    w3 = w2 * w
+    pos = (
+        x0 * c + v0 * s / w - p0 * cm1 - p1 * sm1 / w - 2.0 * p2 * cm2 / w2
+        - 6.0 * p3 * sm3 / w3 - 24.0 * p4 * cm4 / (w2 * w2)
+    )
+    vel = (
+        x0 * w * s + v0 * c - p0 * w * s - p1 * cm1 - 2.0 * p2 * sm1 / w
+        - 6.0 * p3 * cm2 / w2 - 24.0 * p4 * sm3 / w3
+    )
+    zmp = p0 + tau * (p1 + tau * (p2 + tau * (p3 + tau * p4)))
+    zmp_vel = p1 + tau * (2.0 * p2 + tau * (3.0 * p3 + tau * 4.0 * p4))
+    return (pos, vel), (zmp, zmp_vel)
+
+
 def _check_state(name: str, values: Float2) -> Float2:
-    if len(values) != 2:
-        raise InvalidInputError(name, values, "expected (position, velocity)")
-    a, b = values
+    try:
+        a, b = values
+    except (TypeError, ValueError):
+        raise InvalidInputError(name, values, "expected (position, velocity)") from None
     if not (math.isfinite(a) and math.isfinite(b)):
         raise InvalidInputError(name, values, "must be finite")
+    if type(values) is tuple and type(a) is float and type(b) is float:
+        return values
     return (float(a), float(b))
 
 
@@ -580,26 +642,26 @@ def plan_horizon(
     p4_x = solve_p4(comp, res_x, method, fixed=fixed_x)  # eq. (24) / (23)
     p4_y = solve_p4(comp, res_y, method, fixed=fixed_y)
     t2 = t + first
-    return HorizonPlan(
-        t0=t,
-        com_height=gait.com_height,
-        omega=omega,
-        durations=[first, *sk.tail_durations],
-        starts=[t] + [t2 + o for o in sk.tail_offsets],
-        end_phases=sk.end_phases,
-        merged=merged,
-        n_fixed=n_fixed,
-        p4_x=p4_x,
-        p4_y=p4_y,
-        p_hat_x=p_hat_x,
-        p_hat_y=p_hat_y,
-        com_start_x=com_x,
-        com_start_y=com_y,
-        reduced=reduced,
-        com_end_x=end_x,
-        com_end_y=end_y,
-        composition=comp,
-        pass_points=pass_points,
+    return HorizonPlan(  # positional: this is the per-tick hot path
+        t,  # t0
+        gait.com_height,
+        omega,
+        [first, *sk.tail_durations],  # durations
+        [t] + [t2 + o for o in sk.tail_offsets],  # starts
+        sk.end_phases,
+        merged,
+        n_fixed,
+        p4_x,
+        p4_y,
+        p_hat_x,
+        p_hat_y,
+        com_x,  # com_start_x
+        com_y,  # com_start_y
+        reduced,
+        end_x,  # com_end_x
+        end_y,  # com_end_y
+        comp,  # composition
+        pass_points,
     )
 
 
@@ -615,7 +677,7 @@ class _Skeleton:
     tail_durations: tuple[float, ...]
     tail_offsets: tuple[float, ...]
     tail_comp: Composition
-    tail_reduced: tuple[tuple[Float4, Float4, Float4, Float2], ...]
+    tail_reduced: tuple[ReducedSection, ...]
     pos_xy: list[Float2]
     vel_xy: list[Float2]
     rows: list[tuple[tuple[tuple[int, float], ...], Float2]]
@@ -785,7 +847,13 @@ class SequentialPlanner:
         footsteps: Sequence[Footstep] | None = None,
     ) -> HorizonPlan:
         """Re-plan at ``t`` from x_cmd (+ ``com_offset`` = x_cmp per plane, eqs. 37–38)."""
-        cx, cy, zx, zy = self.commanded(t)
+        plan = self.plan
+        if plan is None:
+            cx, cy, zx, zy = self._com[0], self._com[1], self._zmp[0], self._zmp[1]
+            p4 = None
+        else:
+            cx, cy, zx, zy = plan.com_zmp_xy(t)
+            p4 = plan.current_p4(t)
         if com_offset is not None:
             (dx, dvx), (dy, dvy) = com_offset
             cx = (cx[0] + dx, cx[1] + dvx)  # eq. (37)/(38)
@@ -793,7 +861,7 @@ class SequentialPlanner:
         if footsteps is not None:
             self.footsteps = tuple(footsteps)
         self.plan = plan_horizon(
-            self.walk, self.footsteps, t, cx, cy, zx, zy, self.cfg, current_p4=self.current_p4(t)
+            self.walk, self.footsteps, t, cx, cy, zx, zy, self.cfg, current_p4=p4
         )
         return self.plan
 

@@ -10,7 +10,8 @@ lockstep ``/clock`` drive it) the node re-plans with
 * ``/reference`` (trajectory_msgs/MultiDOFJointTrajectory): the bundle the
   stabilizer consumes (layout: :mod:`reactive_stepping.messages`);
 * ``/reference/com``, ``/reference/zmp`` (geometry_msgs/PointStamped): COG
-  and ZMP references [m];
+  and ZMP references [m] (this and the following topics are built only while
+  someone subscribes to them);
 * ``/reference/footsteps`` (nav_msgs/Path): planned landing poses, each
   stamped with its landing time;
 * ``/reference/swing_foot`` (geometry_msgs/PoseStamped): the swing foot's
@@ -52,6 +53,11 @@ the feet at ``gait.com_height`` (0.87 m; pinocchio gives (5.7, 1.4, 876.7) mm
 for the half-sitting COG: the stabilizer absorbs the difference through the
 trunk error).
 
+Walk at start (``walk.*``): ``walk.n_steps`` > 0 starts a walk of that many
+landings, ``walk.step_length`` apart, at the first tick (what the
+``walk_forward`` / ``step_in_place`` scenarios launch the node with; see
+:meth:`reactive_stepping.stepper.WalkCommand.to_distance` for a distance).
+
 Times: the planner runs on ``t - t_start`` (t_start = node time of the first
 tick) so its polynomials never see epoch-sized times; the published stamps,
 ``Reference.t`` and landing times are node-clock times again.
@@ -76,7 +82,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -96,13 +102,15 @@ from reactive_stepping.params import (
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros_params import ConfigParameters
-from reactive_stepping.stepper import ReactiveStepper, StepperConfig
+from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.timing import CycleStats
+from reactive_stepping.types import Side
 
 NODE_NAME = "planner_node"
 DEFAULT_CONFIG = "planner.yaml"
 EXIT_CONFIG_ERROR = 2  # process exit status when the configuration is refused
 QUEUE_DEPTH = 10  # messages kept per topic
+SPIN_TIMEOUT = 0.1  # [s] longest executor wait, so that SIGINT is handled promptly
 DIAGNOSTIC_NAME = f"{NODE_NAME}: planner"
 
 # Talos half-sitting (see the module docstring).
@@ -146,6 +154,32 @@ class InitialStanceConfig:
 
 
 @dataclass(frozen=True)
+class WalkAtStartConfig:
+    """A walk the node starts with (scenarios ``walk_forward``, ``step_in_place``)."""
+
+    n_steps: int = param(
+        0, low=0, high=1000, dynamic=False,
+        description="landings of a walk started at the first tick (0: stand; on-demand "
+        "stepping still reacts to pushes); the last landing closes the feet",
+    )
+    step_length: float = param(
+        0.2, unit="m", low=-0.5, high=0.6, dynamic=False,
+        description="forward distance between successive feet of that walk (0: in place)",
+    )
+    first_side: str = param(
+        "default", choices=("default", "left", "right"), dynamic=False,
+        description="first swing foot of that walk (default: gait.first_swing)",
+    )
+
+    def command(self) -> WalkCommand | None:
+        """The stepper's walk command, None to stand."""
+        if self.n_steps == 0:
+            return None
+        side = None if self.first_side == "default" else Side(self.first_side)
+        return WalkCommand(self.n_steps, self.step_length, side)
+
+
+@dataclass(frozen=True)
 class PlannerNodeConfig:
     """Node-level parameters of ``planner_node`` (the planner's own are in StepperConfig)."""
 
@@ -169,6 +203,7 @@ class PlannerNodeConfig:
         low=0.0, high=60.0,
     )
     initial: InitialStanceConfig = field(default_factory=InitialStanceConfig)
+    walk: WalkAtStartConfig = field(default_factory=WalkAtStartConfig)
 
 
 # --------------------------------------------------------------------------- configuration
@@ -295,10 +330,12 @@ class InputCounters:
     dropped_nonfinite: int = 0
     dropped_stale: int = 0
     dropped_invalid: int = 0
+    trunk_errors_superseded: int = 0  # replaced by a newer one before a tick used it
     ticks: int = 0
     references_published: int = 0
     nonfinite_references_skipped: int = 0
     planner_errors: int = 0
+    clock_resets: int = 0  # the node clock went back (new simulation run): planner reset
 
     @property
     def dropped_inputs(self) -> int:
@@ -337,6 +374,7 @@ class PlannerNode(Node):
         self._stepper = ReactiveStepper(self._stepper_params.config)
         self._started = False
         self._t_start = 0.0  # [s] node time of the first tick, the planner's t = 0
+        self._t_last = -math.inf  # [s] node time of the previous tick
         self._pending_error: TrunkError | None = None
         self._last_reference: Reference | None = None
         self.counters = InputCounters()
@@ -345,6 +383,7 @@ class PlannerNode(Node):
         self._cycle = CycleStats()
         self._update = CycleStats()
         self._last_markers_t = -math.inf
+        self._encoder = messages.ReferenceEncoder()  # one reused /reference message
 
         qos = QoSProfile(depth=QUEUE_DEPTH)
         self._pub_reference = self.create_publisher(MultiDOFJointTrajectory, "/reference", qos)
@@ -383,9 +422,6 @@ class PlannerNode(Node):
     def _now(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9  # [ns] -> [s]
 
-    def _warn(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=self.config.log_throttle)
-
     # -- input -----------------------------------------------------------------------
 
     def _on_trunk_error(self, msg: Odometry) -> None:
@@ -394,23 +430,29 @@ class PlannerNode(Node):
             error = messages.trunk_error_from_odometry(msg)
         except InvalidInputError as exc:
             self.counters.dropped_invalid += 1
-            self._warn(f"/trunk_error dropped: {exc}")
+            self.get_logger().warning(
+                f"/trunk_error dropped: {exc}", throttle_duration_sec=self.config.log_throttle
+            )
             return
         if not error.is_finite():
             self.counters.dropped_nonfinite += 1
-            self._warn(
+            self.get_logger().warning(
                 f"/trunk_error dropped: non-finite value (position {error.position.tolist()}, "
-                f"velocity {error.velocity.tolist()}); {self.counters.dropped_nonfinite} so far"
+                f"velocity {error.velocity.tolist()}); {self.counters.dropped_nonfinite} so far",
+                throttle_duration_sec=self.config.log_throttle,
             )
             return
         age = self._now() - error.stamp  # [s]
         if abs(age) > self.config.trunk_error_timeout:
             self.counters.dropped_stale += 1
-            self._warn(
+            self.get_logger().warning(
                 f"/trunk_error dropped: stamp {error.stamp:.3f} s is {age:+.3f} s from now "
-                f"(trunk_error_timeout = {self.config.trunk_error_timeout:g} s)"
+                f"(trunk_error_timeout = {self.config.trunk_error_timeout:g} s)",
+                throttle_duration_sec=self.config.log_throttle,
             )
             return
+        if self._pending_error is not None:
+            self.counters.trunk_errors_superseded += 1
         self._pending_error = error
 
     def _take_trunk_error(self, t: float) -> TrunkError | None:
@@ -437,6 +479,7 @@ class PlannerNode(Node):
             com_in_world,
             left_foot=(np.array(init.left_foot_position), init.left_foot_yaw),
             right_foot=(np.array(init.right_foot_position), init.right_foot_yaw),
+            walk=self.config.walk.command(),
         )
         self._started = True
 
@@ -453,8 +496,17 @@ class PlannerNode(Node):
         self._cycle.start()
         t = self._now()
         self.counters.ticks += 1
+        if self._started and t < self._t_last:
+            # The (sim) clock went back: a new run. Start again from the initial stance.
+            self.get_logger().warning(
+                f"clock jumped back from {self._t_last:.3f} s to {t:.3f} s: planner reset"
+            )
+            self.counters.clock_resets += 1
+            self._pending_error = None
+            self._started = False
         if not self._started:
             self._reset(t)
+        self._t_last = t
         error = self._take_trunk_error(t)
         if error is not None:
             error = dataclasses.replace(error, stamp=error.stamp - self._t_start)
@@ -464,14 +516,20 @@ class PlannerNode(Node):
         except ReactiveSteppingError as exc:
             self._update.stop()
             self.counters.planner_errors += 1
-            self._warn(f"planner update failed at t = {t:.3f} s, keeping the last plan: {exc}")
+            self.get_logger().warning(
+                f"planner update failed at t = {t:.3f} s, keeping the last plan: {exc}",
+                throttle_duration_sec=self.config.log_throttle,
+            )
             self._cycle.stop()
             return
         self._update.stop()
         reference = self._to_node_time(planned)
         if not messages.is_finite_reference(reference):
             self.counters.nonfinite_references_skipped += 1
-            self._warn(f"non-finite reference at t = {t:.3f} s not published")
+            self.get_logger().warning(
+                f"non-finite reference at t = {t:.3f} s not published",
+                throttle_duration_sec=self.config.log_throttle,
+            )
             self._cycle.stop()
             return
         self._publish(reference)
@@ -480,15 +538,22 @@ class PlannerNode(Node):
 
     def _publish(self, reference: Reference) -> None:
         t = reference.t
-        self._pub_reference.publish(messages.reference_to_msg(reference))
-        self._pub_com.publish(messages.point_stamped(reference.com_position, t))
-        self._pub_zmp.publish(messages.point_stamped(reference.zmp, t))
-        self._pub_footsteps.publish(messages.path_from_footsteps(reference.footsteps, t))
+        self._pub_reference.publish(self._encoder.encode(reference))
+        # The other topics are for people and tools: built only when someone listens.
+        if self._pub_com.get_subscription_count():
+            self._pub_com.publish(messages.point_stamped(reference.com_position, t))
+        if self._pub_zmp.get_subscription_count():
+            self._pub_zmp.publish(messages.point_stamped(reference.zmp, t))
+        if self._pub_footsteps.get_subscription_count():
+            self._pub_footsteps.publish(messages.path_from_footsteps(reference.footsteps, t))
         swing = messages.swing_foot_side(reference)
-        if swing is not None:
+        if swing is not None and self._pub_swing.get_subscription_count():
             foot = reference.foot(swing)
             self._pub_swing.publish(messages.pose_stamped(foot.position, foot.yaw, t))
-        if t - self._last_markers_t >= self.config.markers_period:
+        if (
+            t - self._last_markers_t >= self.config.markers_period
+            and self._pub_markers.get_subscription_count()
+        ):
             stepping = self._stepper.config.stepping
             self._pub_markers.publish(
                 messages.markers_from_reference(
@@ -583,7 +648,12 @@ def main(args: Sequence[str] | None = None) -> int:
     node: PlannerNode | None = None
     try:
         node = PlannerNode(node_cfg, stepper_cfg, typed)
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            # Bounded waits: with a paused sim clock nothing else would wake the executor
+            # and the KeyboardInterrupt of a SIGINT would wait forever.
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     except ConfigError as exc:
         logger.fatal(f"invalid configuration, not starting: {exc}")
         return EXIT_CONFIG_ERROR

@@ -144,6 +144,13 @@ class StabilizerConfig:
     torso_correction_max: float = param(
         0.15, unit="rad", description="largest trunk attitude correction", low=0.0, high=0.5
     )
+    trunk_error_cutoff: float = param(
+        0.0,
+        unit="Hz",
+        description="low-pass cutoff of the trunk error sent to the planner (0: unfiltered)",
+        low=0.0,
+        high=100.0,
+    )
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     ik: IkConfig = field(default_factory=IkConfig)
 
@@ -277,6 +284,21 @@ class Stabilizer:
         self._initialized = False
         self._polygon_key: tuple[float, ...] = ()
         self._polygon = np.zeros((0, 2))
+        self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
+        self._trunk_v: np.ndarray | None = None  # [m/s]
+
+    @property
+    def last_command(self) -> np.ndarray:
+        """The last joint command (n_joints,) [rad] (half-sitting before the first)."""
+        return self._last_q_des.copy()
+
+    def set_config(self, config: StabilizerConfig) -> None:
+        """New gains and weights (validated by the caller), kept state (IK configuration)."""
+        self.config = config
+        self.estimator.config = config.estimator
+        q = self.ik.q.copy()
+        self.ik = WholeBodyIk(self.robot, config.ik)
+        self.ik.q = q
 
     @property
     def initialized(self) -> bool:
@@ -305,6 +327,7 @@ class Stabilizer:
         self._com_offset[:] = 0.0
         self._com_offset_rate[:] = 0.0
         self._foot_rotation[:] = 0.0
+        self._trunk_p = self._trunk_v = None
         self._initialized = True
 
     def _hold(
@@ -454,7 +477,7 @@ class Stabilizer:
             return self._hold(STATUS_BAD_SENSORS, t, est, start)
         self._last_q_des = q_des
 
-        trunk_error = TrunkError(ref.com_position - est.com, ref.com_velocity - est.com_velocity, t)
+        trunk_error = self._filtered_trunk_error(ref, est, t, dt)
         diagnostics: dict[str, float | str] = {
             "status": STATUS_OK,
             "dcm_error_x": float(dcm_error[0]),
@@ -471,6 +494,21 @@ class Stabilizer:
             **self.counters,
         }
         return StabilizerOutput(q_des, trunk_error, est.com.copy(), est.zmp.copy(), diagnostics)
+
+    def _filtered_trunk_error(
+        self, ref: Reference, est: EstimatedState, t: float, dt: float
+    ) -> TrunkError:
+        """Desired minus measured COM, low-passed at ``trunk_error_cutoff`` (0: raw)."""
+        raw_p = ref.com_position - est.com
+        raw_v = ref.com_velocity - est.com_velocity
+        cutoff = self.config.trunk_error_cutoff
+        if cutoff <= 0.0 or self._trunk_p is None or self._trunk_v is None:
+            self._trunk_p, self._trunk_v = raw_p, raw_v
+        else:
+            alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
+            self._trunk_p = self._trunk_p + alpha * (raw_p - self._trunk_p)
+            self._trunk_v = self._trunk_v + alpha * (raw_v - self._trunk_v)
+        return TrunkError(self._trunk_p.copy(), self._trunk_v.copy(), t)
 
     def _support_polygon(self, feet: list[pin.SE3]) -> np.ndarray:
         """Convex hull of both shrunk soles, cached while the feet do not move."""

@@ -76,7 +76,16 @@ from reactive_stepping.types import Side, Support
 log = logging.getLogger(__name__)
 
 MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its first plan "moved"
-ZMP_SAMPLES = (0.25, 0.5, 0.75)  # fractions of the current section where the ZMP is kept in the foot
+ZMP_SAMPLES = (0.25, 0.5, 0.75)  # fractions of a single-support section where the ZMP is kept in the sole
+EARLY_SAMPLES = (0.005, 0.015, 0.04, 0.1)  # [s] extra samples at the start of the current section
+
+
+def _sample_times(d: float, tau0: float, first: bool) -> list[float]:
+    """Local times [s] of the ZMP-in-sole rows of a single-support section."""
+    taus = [tau0 + a * (d - tau0) for a in ZMP_SAMPLES]
+    if first:
+        taus += [tau0 + e for e in EARLY_SAMPLES if tau0 + e < taus[0]]
+    return taus
 CAPTURE_SIDE_EPS = 1e-6  # [m] below this lateral capture offset the default first swing is used
 WARNING_PERIOD = 1.0  # [s] rate limit of planner-failure warnings
 CHANGE_TOLERANCE = 1e-12  # [m] smaller footstep updates are rounding, not modifications
@@ -108,7 +117,7 @@ class SteppingConfig:
     )
     zmp_margin: float = param(
         0.01, unit="m", low=0.0, high=0.2,
-        description="the current section's ZMP is kept this far inside the stance sole edges",
+        description="the planned single-support ZMP is kept this far inside the sole edges",
     )
     on_demand_double_support: float = param(
         0.1, unit="s", low=0.02, high=2.0,
@@ -268,15 +277,18 @@ def reactive_plan(
     ox, oy = planner_cfg.terminal_com_offset
     term_off = pp.offset[-1] + np.array([ox, oy])
     durations = np.asarray(base.durations)
-    zmp_rows = None
-    q0 = base.end_phases[0]
-    if sole_half_extents is not None and q0 >= 0 and walk.phases[q0].kind is PhaseKind.SINGLE:
-        phase = walk.phases[q0]
-        stance = footsteps[phase.step - 1]  # landed: the section's end points are fixed
-        tau0 = max(phase.t_start - t, 0.0)  # a merged double-support remainder comes first
-        zmp_rows = _stance_zmp_rows(
-            base, (np.array(stance.position[:2]), stance.yaw, *sole_half_extents), tau0
-        )
+    shifts: tuple[int, ...] = ()
+    extra = None
+    ss_sections: list[int] = []
+    if sole_half_extents is not None:
+        ss_sections = _single_sections(base, walk)
+        if ss_sections:
+            shifts, extra = _sole_rows(
+                base, walk, footsteps, free, t, ss_sections, sole_half_extents,
+                shift=qp_cfg.shift_pass_point,
+            )
+    ends_walk = base.end_phases[-1] < 0 or walk.phases[base.end_phases[-1]].kind is PhaseKind.SETTLE
+    capture_omega = None if (qp_cfg.terminal == "rest" or ends_walk) else base.omega
     f_ref = np.column_stack([base.p4_x, base.p4_y]) * (durations**4 / 16.0)[:, None]
     limits = np.empty((len(durations), 2))
     for j, q in enumerate(base.end_phases):
@@ -285,8 +297,8 @@ def reactive_plan(
             (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y) if single
             else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
         )
-    if zmp_rows is not None:
-        limits[0] = math.inf  # the ZMP rows bound the whole ZMP, not only the fluctuation
+    for j in ss_sections:
+        limits[j] = math.inf  # the sole rows bound the whole ZMP, not only the fluctuation
     qp = build_footstep_qp(
         A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat, durations=durations,
         com_state=com_state, K=K, pass_offset=pp.offset, pass_velocity=pp.velocity,
@@ -294,8 +306,9 @@ def reactive_plan(
         terminal_velocity=np.asarray(planner_cfg.terminal_com_velocity, dtype=float),
         footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
         previous_yaw=prev.yaw, nominal_separation=walk.config.step_width, config=qp_cfg,
-        swing_box=swing_box if col.get(free[0]) == 0 else None, first_section_zmp=zmp_rows,
+        swing_box=swing_box if col.get(free[0]) == 0 else None,
         fluctuation_ref=f_ref, fluctuation_limits=limits, n_fixed=base.n_fixed,
+        capture_omega=capture_omega, shifts=shifts, extra_rows=extra,
     )
     sol = solve_footstep_qp(qp, solver)
     new_steps = list(footsteps)
@@ -306,12 +319,14 @@ def reactive_plan(
             f, position=(float(sol.footsteps[c, 0]), float(sol.footsteps[c, 1]), f.position[2])
         )
     pos = K @ sol.footsteps + pp.offset  # eq. (29)
+    for q, j in enumerate(shifts):
+        pos[j] += sol.shift[q]  # pass point moved inside its sole
     vel = pp.velocity
     p_hat_x = [v for j in range(pos.shape[0]) for v in (float(pos[j, 0]), float(vel[j, 0]))]
     p_hat_y = [v for j in range(pos.shape[0]) for v in (float(pos[j, 1]), float(vel[j, 1]))]
     p4_x = [float(v) for v in sol.p4[:, 0]]
     p4_y = [float(v) for v in sol.p4[:, 1]]
-    end = sol.footsteps.T @ K[-1] + term_off
+    end = pos[-1] + np.array([ox, oy])
     tv = planner_cfg.terminal_com_velocity
     plan = _with_solution(
         base, p4_x=p4_x, p4_y=p4_y, p_hat_x=p_hat_x, p_hat_y=p_hat_y,
@@ -332,10 +347,8 @@ def _analytic_plan_feasible(
     fluctuation, stance-ZMP and reach bounds (the same bounds as :func:`reactive_plan`)."""
     tol = 1e-9  # [m]
     phases = walk.phases
-    q0 = base.end_phases[0]
-    first_single = q0 >= 0 and phases[q0].kind is PhaseKind.SINGLE
     for j, (q, d) in enumerate(zip(base.end_phases, base.durations, strict=True)):
-        if j == 0 and first_single and sole_half_extents is not None:
+        if sole_half_extents is not None and q >= 0 and phases[q].kind is PhaseKind.SINGLE:
             continue  # checked on the ZMP itself below
         if j < base.n_fixed:
             continue
@@ -345,21 +358,25 @@ def _analytic_plan_feasible(
         scale = d * d * d * d / 16.0
         if abs(base.p4_x[j]) * scale > lx + tol or abs(base.p4_y[j]) * scale > ly + tol:
             return False
-    if first_single and sole_half_extents is not None:
-        phase = phases[q0]
-        stance = footsteps[phase.step - 1]
-        tau0 = max(phase.t_start - t, 0.0)
-        d = base.durations[0]
-        c, s = math.cos(stance.yaw), math.sin(stance.yaw)
-        sx, sy = base.section_x(0), base.section_y(0)
-        for a in ZMP_SAMPLES:
-            tau = tau0 + a * (d - tau0)
-            dx = sx.zmp_position(tau) - stance.position[0]
-            dy = sy.zmp_position(tau) - stance.position[1]
-            if abs(c * dx + s * dy) > sole_half_extents[0] + tol:
-                return False
-            if abs(-s * dx + c * dy) > sole_half_extents[1] + tol:
-                return False
+    if sole_half_extents is not None:
+        for j in _single_sections(base, walk):
+            phase = phases[base.end_phases[j]]
+            stance = footsteps[phase.step - 1]
+            d = base.durations[j]
+            tau0 = max(phase.t_start - t, 0.0) if j == 0 else 0.0
+            c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+            px, py = base.p_hat_x, base.p_hat_y
+            i = 2 * j
+            for tau in _sample_times(d, tau0, j == 0):
+                bump = tau * tau * (d - tau) * (d - tau)
+                zx = _hermite((px[i], px[i + 1]), (px[i + 2], px[i + 3]), d, tau) + base.p4_x[j] * bump
+                zy = _hermite((py[i], py[i + 1]), (py[i + 2], py[i + 3]), d, tau) + base.p4_y[j] * bump
+                dx = zx - stance.position[0]
+                dy = zy - stance.position[1]
+                if abs(c * dx + s * dy) > sole_half_extents[0] + tol:
+                    return False
+                if abs(-s * dx + c * dy) > sole_half_extents[1] + tol:
+                    return False
     width = walk.config.step_width
     lat_lo = max(width - qp_cfg.reach_inward, qp_cfg.min_foot_separation)
     lat_hi = max(width + qp_cfg.reach_outward, lat_lo)
@@ -394,20 +411,122 @@ def _with_solution(base: HorizonPlan, **overrides: object) -> HorizonPlan:
     return HorizonPlan(**kwargs)  # type: ignore[arg-type]
 
 
+def _single_sections(base: HorizonPlan, walk: Walk) -> list[int]:
+    """Sections of the horizon that end a single support and carry fluctuation."""
+    out = []
+    for j, q in enumerate(base.end_phases):
+        if j >= base.n_fixed and q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE:
+            out.append(j)
+    return out
+
+
+def _sole_rows(
+    base: HorizonPlan,
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    free: tuple[int, ...],
+    t: float,
+    sections: list[int],
+    half: tuple[float, float],
+    *,
+    shift: bool,
+) -> tuple[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """ZMP of every single-support section inside its sole, with shiftable pass points.
+
+    Section j runs from pass point j to j+1 (rows of K). Its ZMP is the Hermite
+    interpolation of the end points (P4 = 0, eq. 14) plus the fluctuation bump
+    ``f b(tau)``; pass points on a sole may shift by o inside it (the ZMP offsets
+    v_i, v_f of eqs. 25–26 become decisions within the sole). Relative to the sole
+    the footstep itself cancels (both ends move with it), so the rows act on f and o.
+    Returns (shifted pass-point rows, (G, lo, hi)) in the layout of
+    :func:`build_footstep_qp`.
+    """
+    pp = base.pass_points
+    K = pp.K
+    off = pp.offset
+    vel = pp.velocity
+    n_u = len(free)
+    m = base.m
+    col = {kk: c for c, kk in enumerate(free)}
+    shifted: list[int] = []
+    if shift:
+        for j in sections:
+            for r in (j, j + 1):
+                if r >= 1 and r not in shifted:
+                    shifted.append(r)
+        shifted.sort()
+    n_o = len(shifted)
+    k = n_u + m + n_o
+    o_col = {r: n_u + m + q for q, r in enumerate(shifted)}
+    rows: list[np.ndarray] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    for j in sections:
+        phase = walk.phases[base.end_phases[j]]
+        s_k = phase.step - 1  # stance footstep of this single support
+        stance = footsteps[s_k]
+        c, sn = math.cos(stance.yaw), math.sin(stance.yaw)
+        axes = ((c, sn), (-sn, c))
+        fixed_center = np.zeros(2) if s_k in col else np.array(stance.position[:2])
+        d = base.durations[j]
+        tau0 = max(phase.t_start - t, 0.0) if j == 0 else 0.0
+        for tau in _sample_times(d, tau0, j == 0):
+            x = tau / d
+            x2, x3 = x * x, x * x * x
+            h00, h10 = 2 * x3 - 3 * x2 + 1, (x3 - 2 * x2 + x) * d
+            h01, h11 = -2 * x3 + 3 * x2, (x3 - x2) * d
+            b = 16.0 * x2 * (1.0 - x) * (1.0 - x)
+            coef_u = h00 * K[j] + h01 * K[j + 1]
+            if s_k in col:
+                coef_u = coef_u.copy()
+                coef_u[col[s_k]] -= 1.0
+            fixed = h00 * off[j] + h01 * off[j + 1] + h10 * vel[j] + h11 * vel[j + 1] - fixed_center
+            for ax, hv in zip(axes, half, strict=True):
+                g = np.zeros(2 * k)
+                for plane in (0, 1):
+                    base_col = plane * k
+                    g[base_col : base_col + n_u] += ax[plane] * coef_u
+                    g[base_col + n_u + j] = ax[plane] * b
+                    if j in o_col:
+                        g[base_col + o_col[j]] += ax[plane] * h00
+                    if j + 1 in o_col:
+                        g[base_col + o_col[j + 1]] += ax[plane] * h01
+                val = ax[0] * fixed[0] + ax[1] * fixed[1]
+                rows.append(g)
+                lo.append(-hv - val)
+                hi.append(hv - val)
+        # the shifted pass points stay inside this sole
+        for r in (j, j + 1):
+            if r not in o_col:
+                continue
+            rel = off[r] - fixed_center  # v_bar of the point (sole frame rotated)
+            for ax, hv in zip(axes, half, strict=True):
+                g = np.zeros(2 * k)
+                g[o_col[r]] = ax[0]
+                g[k + o_col[r]] = ax[1]
+                val = ax[0] * rel[0] + ax[1] * rel[1]
+                rows.append(g)
+                lo.append(-hv - val)
+                hi.append(hv - val)
+    return tuple(shifted), (np.array(rows), np.array(lo), np.array(hi))
+
+
 def _stance_zmp_rows(
     base: HorizonPlan, stance_sole: tuple[np.ndarray, float, float, float], tau0: float = 0.0
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Rows keeping the first section's ZMP inside the stance sole at sample times
     of its single-support part ``[tau0, dT]``.
 
-    ZMP(tau) = H(tau) + f b(tau) with H the fluctuation-free Hermite part (fixed
-    end points of a single support on a landed foot) and b = 16 tau^2 (dT - tau)^2 / dT^4.
+    ZMP(tau) = H(tau) + h01(tau) o + f b(tau) with H the fluctuation-free Hermite part
+    (end points of a single support on a landed foot), o the shift of the end pass
+    point and b = 16 tau^2 (dT - tau)^2 / dT^4. Returns (G_f, lo, hi, G_o).
     """
     center, yaw, half_l, half_w = stance_sole
     d = base.durations[0]
     px, py = base.p_hat_x, base.p_hat_y
     axes = (np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)]))
     rows: list[np.ndarray] = []
+    rows_o: list[np.ndarray] = []
     lo: list[float] = []
     hi: list[float] = []
     for a in ZMP_SAMPLES:
@@ -418,12 +537,26 @@ def _stance_zmp_rows(
             _hermite((py[0], py[1]), (py[2], py[3]), d, tau),
         ])
         b = 16.0 * frac * frac * (1.0 - frac) * (1.0 - frac)
+        h01 = -2.0 * frac**3 + 3.0 * frac**2
         for axis, half in zip(axes, (half_l, half_w), strict=True):
             off = float(axis @ (h - center))
             rows.append(b * axis)
+            rows_o.append(h01 * axis)
             lo.append(-half - off)
             hi.append(half - off)
-    return np.array(rows), np.array(lo), np.array(hi)
+    return np.array(rows), np.array(lo), np.array(hi), np.array(rows_o)
+
+
+def _shift_rows(
+    base: HorizonPlan, stance_sole: tuple[np.ndarray, float, float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows keeping the shifted end pass point of the first section inside the sole."""
+    center, yaw, half_l, half_w = stance_sole
+    p_nom = np.array([base.p_hat_x[2], base.p_hat_y[2]])
+    axes = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]])
+    off = axes @ (p_nom - center)
+    half = np.array([half_l, half_w])
+    return axes, -half - off, half - off
 
 
 def _is_finite(ref: Reference) -> bool:

@@ -189,7 +189,11 @@ class BridgeConfig:
         high=3600.0,
     )
     qos_depth: int = param(
-        100, description="history depth of the sensor publishers", low=1, high=100000, dynamic=False
+        1000,
+        description="history depth of the sensor publishers (slack for a slow recorder)",
+        low=1,
+        high=100000,
+        dynamic=False,
     )
     sim: SimConfig = field(default_factory=SimConfig)
 
@@ -404,7 +408,9 @@ class SimBridgeNode(Node):
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/push", self._on_push)
         self.create_service(Trigger, "/sim/start", self._on_start)
-        self._executor = SingleThreadedExecutor(context=self.context)
+        from rclpy.experimental import EventsExecutor
+
+        self._executor = EventsExecutor(context=self.context)
         self._executor.add_node(self)
         self.obs: Observation = self.sim.reset()
         self.get_logger().info(

@@ -46,6 +46,7 @@ ControllerFactory = Callable[..., Controller]
 # name -> "module:attribute" of a factory (a class or function accepting scenario=...).
 CONTROLLERS: dict[str, str] = {
     "posture": "sim_bridge.controllers:PostureController",
+    "full": "sim_bridge.full_controller:FullController",
 }
 
 _RUNTIME: dict[str, ControllerFactory] = {}

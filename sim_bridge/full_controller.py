@@ -18,6 +18,8 @@ Scenario ``gait`` section (all optional; absent -> stand)::
       distance: 2.0        # [m] alternative to n_steps: walk this far with step_length
       stepper: {...}       # StepperConfig overrides, nested or dotted (gait.step_width, ...)
       stabilizer: {...}    # StabilizerConfig overrides on top of config/stabilizer.yaml
+      trunk_error_feedback: true  # feed the measured trunk error to the stepper (eqs. 37-38);
+                                  # false: the nominal plan only (no reactive compensation)
 
 Ground truth is read only for the evaluation figures of :meth:`summary_extra`
 (``com_tracking_rms``: RMS of reference minus true COM, horizontal;
@@ -48,7 +50,7 @@ from sim_bridge.observation import Observation, SimInfo
 LOG = logging.getLogger(__name__)
 
 STABILIZER_NODE = "stabilizer_node"
-GAIT_KEYS = ("n_steps", "step_length", "distance", "stepper", "stabilizer")
+GAIT_KEYS = ("n_steps", "step_length", "distance", "stepper", "stabilizer", "trunk_error_feedback")
 
 
 def load_stabilizer_config(overrides: Mapping[str, Any] | None = None) -> StabilizerConfig:
@@ -94,7 +96,10 @@ class FullController:
         self._last_x = 0.0
         self._errors_sq: list[float] = []
         self.last_reference: Reference | None = None
-        self.feedback_trunk_error = True
+        feedback = gait.get("trunk_error_feedback", True)
+        if not isinstance(feedback, bool):
+            raise ConfigError("gait.trunk_error_feedback", feedback, "expected true or false")
+        self.feedback_trunk_error = feedback
 
     def reset(self, obs: Observation, info: SimInfo) -> None:
         """Map the joint order, start the stepper at the half-sitting stance."""

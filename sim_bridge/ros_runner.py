@@ -7,7 +7,8 @@
 2. writes ``DIR/scenario.yaml`` (the scenario as run) and
    ``DIR/sim_bridge_params.yaml`` (bridge parameters of this run);
 3. starts the controller's node processes (:data:`CONTROLLERS`; ``posture`` has
-   none: the bridge holds the half-sitting posture itself), then
+   none: the bridge holds the half-sitting posture itself; ``posture_node`` is
+   the same posture from a controller process answering every tick), then
    ``sim_bridge_node`` with ``autostart: false``; logs go to ``DIR/<node>.log``;
 4. records every topic to ``DIR/run.mcap`` with an in-process
    :class:`~reactive_stepping.recorder_node.Recorder` (simulated time as log
@@ -16,14 +17,26 @@
 5. waits for the bridge's ``done`` event, then until the recorder holds every
    message the bridge reports having published (nothing lost), stops the
    controllers and finalizes the MCAP file;
-6. returns the bridge's summary (``DIR/summary.json``; with ``--video`` the
-   bridge rendered ``DIR/run.mp4`` from its recorded frames after the loop).
+6. returns the bridge's summary (``DIR/summary.json``, plus ``recording``:
+   messages in run.mcap and the number lost, 0 unless the recorder fell
+   behind); with ``--video`` the bridge rendered ``DIR/run.mp4`` from its
+   recorded frames after the loop.
 
 A controller is a factory ``(RunContext) -> ControllerPlan`` registered with
 :func:`register_controller`: the plan lists the node processes to start
 (:class:`NodeSpec`), the topics they publish that the run must record, and
 bridge parameters (``hold_without_controller: false`` for a real controller,
-so the bridge waits for each tick's command).
+so the bridge waits for each tick's command). Example (helper F's ``full``)::
+
+    def full_plan(ctx: RunContext) -> ControllerPlan:
+        args = ("--ros-args", "-p", "use_sim_time:=true")
+        return ControllerPlan(
+            nodes=(NodeSpec("planner_node", args), NodeSpec("stabilizer_node", args)),
+            record_topics=("/reference",),
+            hold_without_controller=False,
+        )
+
+    CONTROLLERS["full"] = "reactive_stepping.full_ros:full_plan"  # or register_controller()
 """
 
 from __future__ import annotations
@@ -59,6 +72,7 @@ STOP_TIMEOUT = 10.0  # [s] wall: a node process exits after SIGINT
 MIN_REAL_TIME_FACTOR = 0.02  # bounds the wall-time budget of a run: duration / this
 VIDEO_BUDGET = 600.0  # [s] wall: extra time allowed for rendering the video
 POLL = 0.02  # [s]
+LOCKSTEP_COMMAND_TIMEOUT = 5.0  # [s] wall, per tick, in runs with controller nodes
 DONE_EVENT = "done"
 BRIDGE_TOPICS = (
     "/clock",
@@ -286,6 +300,9 @@ def run_ros(
         "autostart": False,
         "exit_when_done": True,
         "hold_without_controller": plan.hold_without_controller,
+        # Lockstep waits for the controller: a generous timeout keeps a loaded machine's
+        # hiccup from turning into a held command (a crashed node is detected separately).
+        "command_timeout": LOCKSTEP_COMMAND_TIMEOUT,
         **dict(plan.bridge_params),
         **dict(bridge_params or {}),
     }
@@ -304,6 +321,8 @@ def run_ros(
     LOG.info("ros run of %s in domain %s -> %s", sc.name, run_env["ROS_DOMAIN_ID"], out_dir)
 
     processes: list[_Process] = []
+    recorded: dict[str, int] = {}
+    lost = 0
     session = _RecorderSession(
         out_dir / MCAP_NAME, int(run_env["ROS_DOMAIN_ID"]), sc.name, controller
     )
@@ -363,6 +382,8 @@ def run_ros(
                 published,
                 session.recorder.counts(),
             )
+        recorded = session.recorder.counts()
+        lost = sum(max(0, n - recorded.get(topic, 0)) for topic, n in published.items())
         bridge.proc.wait(budget)
         if bridge.proc.returncode != 0:
             raise ReactiveSteppingError(
@@ -375,6 +396,9 @@ def run_ros(
     if not summary_path.exists():
         raise ReactiveSteppingError(f"the bridge wrote no {summary_path}")
     summary: dict[str, Any] = json.loads(summary_path.read_text())
+    # What the recording holds: every tick message the bridge published, or the count lost.
+    summary["recording"] = {"mcap": MCAP_NAME, "messages": sum(recorded.values()), "lost": lost}
+    summary_path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 
 
@@ -385,7 +409,7 @@ class _RecorderSession:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -417,7 +441,7 @@ class _RecorderSession:
         self.node.create_subscription(DiagnosticArray, "/sim/events", self._on_events, latched)
         self._start_client = self.node.create_client(Trigger, "/sim/start")
         self._trigger = Trigger
-        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor = EventsExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="run_recorder", daemon=True)
         self._thread.start()

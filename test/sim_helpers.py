@@ -18,7 +18,9 @@ from sim_bridge.observation import Observation
 from sim_bridge.sim import TalosSim
 
 
-def sensors(robot: RobotModel, sim: TalosSim, obs: Observation) -> tuple:
+def sensors(
+    robot: RobotModel, sim: TalosSim, obs: Observation
+) -> tuple[np.ndarray, np.ndarray, ImuSample, WrenchSample, WrenchSample]:
     """(joint_q, joint_dq, imu, left, right) in the core's conventions (model joint order)."""
     q = robot.joint_vector_from_names(sim.joint_names, obs.q)
     dq = robot.joint_vector_from_names(sim.joint_names, obs.dq, default=np.zeros(robot.n_joints))

@@ -253,7 +253,11 @@ def _lockstep_run(probe: Probe, start_node, duration: float) -> list[bytes]:  # 
 
     probe.on_joint_state = answer
     bridge = _bridge(
-        start_node, "autostart:=false", f"duration:={duration}", "hold_without_controller:=false"
+        start_node,
+        "autostart:=false",
+        f"duration:={duration}",
+        "hold_without_controller:=false",
+        "command_timeout:=5.0",  # a loaded test machine must not turn into a timeout
     )
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
@@ -321,12 +325,14 @@ def test_push_and_reset_services(probe: Probe, start_node) -> None:  # type: ign
     assert probe.spin_until(lambda: kinds().count("reset") >= 2, 10.0), kinds()
     reset_t = float(probe.events[len(kinds()) - 1 - kinds()[::-1].index("reset")][1]["t"])
     assert reset_t > t_impact  # the clock keeps running across a reset
-    n = len(probe.joint_states)
-    assert probe.spin_until(lambda: len(probe.joint_states) > n + 2, 10.0)
-    stamps = [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
-    assert np.all(np.diff(stamps) > 0)
-    # After the reset the robot is back in half-sitting.
-    after = [
-        m for m in probe.joint_states if m.header.stamp.sec + m.header.stamp.nanosec / NS >= reset_t
-    ]
-    assert np.max(np.abs(np.array(after[0].position) - q0)) < 1e-9
+    period_ns = round(CONTROL_PERIOD * NS)
+    reset_ns = round(reset_t * NS / period_ns) * period_ns  # the tick of the reset
+
+    def stamps() -> list[int]:
+        return [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
+
+    assert probe.spin_until(lambda: stamps()[-1] > reset_ns, 10.0)
+    assert np.all(np.diff(stamps()) == period_ns)  # no tick lost or repeated by the reset
+    # The first state after the reset is half-sitting again.
+    after = probe.joint_states[stamps().index(reset_ns)]
+    assert np.max(np.abs(np.array(after.position) - q0)) < 1e-9

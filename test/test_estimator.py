@@ -54,9 +54,10 @@ def test_zmp_of_point_forces_is_their_pressure_centre() -> None:
     at_ground = np.array([np.cross(-sensor, shear[0]), np.zeros(3)])
     zmp2, _ = zmp_from_wrenches(points, forces + shear, torques + at_ground, 0.0)
     np.testing.assert_allclose(zmp2[:2], zmp[:2], atol=1e-12)
-    # ... applied at the sensor, 0.1 m up, it shifts it by h f_x / f_z.
+    # ... applied at the sensor, 0.1 m up, its line of action meets the ground h f_x / f_z
+    # behind: the ZMP moves back by that much.
     zmp3, _ = zmp_from_wrenches(points, forces + shear, torques, 0.0)
-    assert zmp3[0] - zmp[0] == pytest.approx(0.1 * 50.0 / 400.0)
+    assert zmp3[0] - zmp[0] == pytest.approx(-0.1 * 50.0 / 400.0)
 
 
 def test_standing_estimate_matches_ground_truth(robot: RobotModel) -> None:

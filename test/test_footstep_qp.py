@@ -176,7 +176,7 @@ def _sole_rows(base: HorizonPlan, steps: list, half: tuple[float, float]) -> tup
     from reactive_stepping.stepper import _stance_zmp_rows
 
     stance = steps[0]  # T_SINGLE is in single support 1, on footsteps[0]
-    return _stance_zmp_rows(base, (np.array(stance.position[:2]), stance.yaw, *half))
+    return _stance_zmp_rows(base, (np.array(stance.position[:2]), stance.yaw, *half))[:3]
 
 
 def test_stance_zmp_rows_keep_the_zmp_in_the_sole() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import decimal
 import itertools
 import math
 
@@ -15,9 +16,12 @@ from reactive_stepping.lipm import (
     P4Method,
     SectionTrajectory,
     compose,
+    compose_durations,
     hyperbolic_tails,
     omega_from_height,
     plan_axis,
+    prepend_section,
+    reduced_section,
     section_height,
     section_matrices,
     solve_p4,
@@ -115,7 +119,8 @@ def test_composition_eq17_matches_chained_integration() -> None:
     rng = np.random.default_rng(4)
     m = 7
     durations = rng.uniform(0.05, 1.0, size=m)
-    sections = [section_matrices(d, OMEGA) for d in durations]
+    omegas = np.sqrt(GRAVITY / rng.uniform(0.7, 1.0, size=m))  # eq. (3): height per section
+    sections = [section_matrices(d, w) for d, w in zip(durations, omegas, strict=True)]
     comp = compose(sections)
     assert comp.A_hat.shape == (2, 2)
     assert comp.B_hat.shape == (2, 2 * (m + 1))
@@ -133,7 +138,7 @@ def test_composition_eq17_matches_chained_integration() -> None:
     state = x.copy()
     for j, d in enumerate(durations):
         tr = SectionTrajectory.from_boundary(
-            d, OMEGA, (state[0], state[1]), tuple(p_hat[2 * j : 2 * j + 2]),
+            d, omegas[j], (state[0], state[1]), tuple(p_hat[2 * j : 2 * j + 2]),
             tuple(p_hat[2 * j + 2 : 2 * j + 4]), p4[j],
         )
         state = integrate(tr, np.array([d]))[:, -1]
@@ -182,6 +187,27 @@ def test_hyperbolic_tails_branches_agree() -> None:
     assert cm2 == pytest.approx(x**4 / 24, rel=1e-6)
 
 
+def _exact_tails(x: float) -> list[float]:
+    """The same remainders summed in 60-digit decimal arithmetic."""
+    with decimal.localcontext() as ctx:
+        ctx.prec = 60
+        xd = decimal.Decimal(x)
+        terms = [xd**n / math.factorial(n) for n in range(80)]
+        even = [sum(terms[n] for n in range(k, 80, 2)) for k in (0, 2, 4, 6)]
+        odd = [sum(terms[n] for n in range(k, 80, 2)) for k in (1, 3, 5)]
+        return [float(v) for v in (even[0], odd[0], even[1], even[2], even[3], odd[1], odd[2])]
+
+
+@pytest.mark.parametrize("x", [1e-6, 1e-3, 0.05, 0.3, 0.999, 1.0, 1.7, 4.0])
+def test_hyperbolic_tails_accurate(x: float) -> None:
+    """cm1, cm2, cm4, sm1, sm3 to (near) double precision on both branches."""
+    got = hyperbolic_tails(x)
+    want = _exact_tails(x)
+    rtol = 1e-15 if x < 1.0 else 1e-12  # the direct branch cancels a little
+    for g, w in zip(got, want, strict=True):
+        assert g == pytest.approx(w, rel=rtol, abs=0.0)
+
+
 def test_section_height_is_average_eq3() -> None:
     assert section_height(0.87, 0.83) == pytest.approx(0.85)
     assert omega_from_height(0.87) == pytest.approx(math.sqrt(GRAVITY / 0.87))
@@ -212,3 +238,29 @@ def test_bad_axis_inputs_raise() -> None:
     with pytest.raises(SolverError, match="m >= 2"):
         solve_p4(one, (0.1, 0.0), P4Method.FIRST_LAST)
     assert issubclass(SolverError, ReactiveSteppingError)
+
+
+@pytest.mark.parametrize("method", [P4Method.FIRST_LAST, P4Method.ALL])
+def test_p4_with_a_fixed_first_section(method: P4Method) -> None:
+    """A short first section keeps its quartic: C_hat P4 = r still holds, P4_1 = q."""
+    durations = [0.004, 0.1, 0.7, 0.1, 0.7]  # [s]
+    comp = compose([section_matrices(d, OMEGA) for d in durations])
+    r = (0.03, -0.02)
+    q = 0.7  # [m/s^4]
+    p4 = solve_p4(comp, r, method, fixed=[q])
+    assert p4[0] == q
+    assert comp.C_hat @ np.array(p4) == pytest.approx(np.array(r), rel=1e-9, abs=1e-12)
+    if method is P4Method.FIRST_LAST:
+        assert p4[2:4] == [0.0, 0.0]  # eq. (24) on sections 2 and m
+
+
+def test_prepend_section_equals_full_composition() -> None:
+    durations = (0.37, 0.1, 0.7, 0.1, 0.7)  # [s]
+    full = compose([section_matrices(d, OMEGA) for d in durations])
+    tail, _ = compose_durations(durations[1:], OMEGA)
+    fast = prepend_section(reduced_section(durations[0], OMEGA), tail)
+    assert np.allclose(fast.A_hat, full.A_hat, rtol=1e-14, atol=0)
+    assert np.allclose(fast.B_hat, full.B_hat, rtol=1e-13, atol=1e-13)
+    assert np.allclose(fast.C_hat, full.C_hat, rtol=1e-13, atol=1e-16)
+    for a, b in zip(fast.phi, full.phi, strict=True):
+        assert np.allclose(a, b, rtol=1e-14, atol=0)

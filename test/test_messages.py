@@ -102,6 +102,18 @@ def test_reference_round_trip_is_exact(support: Support, n_steps: int) -> None:
         _assert_references_equal(rmsg.reference_from_msg(msg), ref)
 
 
+def test_reused_encoder_matches_a_fresh_message() -> None:
+    """ReferenceEncoder overwrites every field it owns, also when the footstep count changes."""
+    rng = np.random.default_rng(11)
+    encoder = rmsg.ReferenceEncoder()
+    for support, n_steps in [(Support.LEFT, 3), (Support.DOUBLE, 3), (Support.RIGHT, 1),
+                             (Support.DOUBLE, 0), (Support.LEFT, 2)]:
+        ref = _random_reference(rng, support, n_steps)
+        reused = _wire(encoder.encode(ref), MultiDOFJointTrajectory)
+        assert reused == rmsg.reference_to_msg(ref)  # field by field (CDR padding differs)
+        _assert_references_equal(rmsg.reference_from_msg(reused), ref)
+
+
 def test_reference_contact_entry_layout() -> None:
     ref = Reference(t=2.0, support=Support.LEFT, phase_elapsed=0.2, phase_duration=0.8)
     ref.right_foot.in_contact = False

@@ -51,9 +51,11 @@ def check_lipm(data: np.ndarray, dt: float, omega: float) -> None:
         acc_vel = (v[2:] - v[:-2]) / (2.0 * dt)  # from the commanded velocities
         scale = np.max(np.abs(acc_model))
         assert scale > 0.1  # the walk does accelerate the COG
-        assert np.max(np.abs(acc_pos - acc_model[1:-1])) <= 2e-3 * scale
-        assert np.max(np.abs(acc_vel - acc_model[1:-1])) <= 2e-3 * scale
-        assert np.max(np.abs((x[2:] - x[:-2]) / (2.0 * dt) - v[1:-1])) <= 1e-5
+        tol = 1e-3 * scale * (dt / 1e-3) ** 2  # finite differences: O(dt^2); 1 % on z fails
+        assert np.max(np.abs(acc_pos - acc_model[1:-1])) <= tol
+        assert np.max(np.abs(acc_vel - acc_model[1:-1])) <= tol
+        # central difference error dt^2/6 |x'''|, |x'''| = w^2 |v - pdot| < 100 m/s^3
+        assert np.max(np.abs((x[2:] - x[:-2]) / (2.0 * dt) - v[1:-1])) <= 100.0 * dt**2 / 6.0
 
 
 def test_plan_csv_contract_and_dynamics(nominal: tuple[Path, Path]) -> None:
@@ -101,7 +103,7 @@ def test_push_offsets_velocity_then_settles(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     _, rows = read_csv(out)
     data = numeric(rows, 8)
-    k = int(round(1.2 / 1e-3))
+    k = round(1.2 / 1e-3)
     assert data[k, 0] == pytest.approx(1.2)
     # velocity offset at T (beyond what one tick of the nominal motion changes)
     dv = data[k, 4:6] - data[k - 1, 4:6]
@@ -143,9 +145,12 @@ def test_config_and_dt_are_used(tmp_path: Path) -> None:
         (["--push", "0.1,x", "--at", "1"], "0.1,x"),
         (["--push", "0.1,0.1"], "--push/--at"),
         (["--push", "0.1,0.1", "--at", "-1"], "--at = -1.0"),
+        (["--push", "0.1,0.1", "--at", "99"], "after the end of the walk"),
     ],
 )
-def test_bad_arguments_exit_2_naming_the_value(tmp_path: Path, args: list[str], needle: str) -> None:
+def test_bad_arguments_exit_2_naming_the_value(
+    tmp_path: Path, args: list[str], needle: str
+) -> None:
     res = run_plan(*args, "--out", str(tmp_path / "x.csv"))
     assert res.returncode == 2
     assert needle in res.stderr

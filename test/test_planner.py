@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -135,11 +136,12 @@ def test_replans_continuous_and_execution_matches_final_plan(nominal_run) -> Non
         cx, cy, zx, zy = plan.com_zmp_xy(t)
         assert cx == pytest.approx(cx_prev, abs=1e-12) and cy == pytest.approx(cy_prev, abs=1e-12)
         assert zx == pytest.approx(zx_prev, abs=1e-12) and zy == pytest.approx(zy_prev, abs=1e-12)
-        # one tick of motion, bounded by the commanded speeds
-        a = prev.com_zmp_xy(t - TICK)
-        for i in range(2):
-            vmax = max(abs(a[i][1]), abs(cx[1] if i == 0 else cy[1])) + 0.5 * TICK
-            assert abs((cx if i == 0 else cy)[0] - a[i][0]) <= vmax * TICK + 1e-9
+        # one tick of motion: |dx| <= |v| dt + a_max dt^2 / 2, a_max = w^2 max|x - p|
+        before = prev.com_zmp_xy(t - TICK)
+        for i, now in ((0, cx), (1, cy)):
+            acc_max = prev.omega**2 * 0.2  # [m/s^2] |x - p| < 0.2 m on this walk
+            bound = max(abs(before[i][1]), abs(now[1])) * TICK + 0.5 * acc_max * TICK**2
+            assert abs(now[0] - before[i][0]) <= bound
     final_index = next(k for k, p in enumerate(plans) if p.t_end == pytest.approx(walk.t_end))
     final = plans[final_index]
     for plan, t in zip(plans[final_index:], times[final_index:], strict=True):
@@ -242,7 +244,8 @@ def test_pass_points_follow_eqs_25_26_and_footsteps() -> None:
     cfg = dataclasses.replace(CFG, gait=gait)
     walk = nominal_walk(gait, 5)
     t = walk.phases[1].t_start + 0.3  # single support 1: step 1 swings, stance footsteps[0]
-    plan = plan_horizon(walk, walk.footsteps, t, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), cfg)
+    zero = (0.0, 0.0)
+    plan = plan_horizon(walk, walk.footsteps, t, zero, zero, zero, zero, cfg)
     pp = plan.pass_points
     fs = walk.footsteps
     vi = np.array(gait.zmp_offset_initial[:2])
@@ -261,7 +264,7 @@ def test_pass_points_follow_eqs_25_26_and_footsteps() -> None:
     yaw = 0.3  # [rad]
     moved = list(fs)
     moved[2] = dataclasses.replace(fs[2], position=(0.45, -0.05, 0.0), yaw=yaw)
-    plan2 = plan_horizon(walk, moved, t, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), cfg)
+    plan2 = plan_horizon(walk, moved, t, zero, zero, zero, zero, cfg)
     rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
     assert plan2.pass_points.position[4] == pytest.approx(np.array([0.45, -0.05]) + rot @ vi)
     assert plan2.pass_points.position[5] == pytest.approx(np.array([0.45, -0.05]) + rot @ vf)
@@ -287,7 +290,7 @@ def test_push_shifts_the_plan_but_keeps_it_continuous() -> None:
     push = Push(velocity=(0.05, -0.05), t=1.8)
     log = simulate_walk(CFG, 4, push=push)
     base = simulate_walk(CFG, 4)
-    k = int(round(push.t / TICK))
+    k = round(push.t / TICK)
     assert np.allclose(log.com[:k], base.com[:k])
     assert log.com_velocity[k, 0] - base.com_velocity[k, 0] == pytest.approx(0.05, abs=1e-9)
     assert np.max(np.abs(np.diff(log.zmp, axis=0))) < 0.05  # [m] per tick: no ZMP step
@@ -302,7 +305,9 @@ def test_schedule_alternates_and_nominal_footsteps() -> None:
     for p, q in zip(walk.phases[:-1], walk.phases[1:], strict=True):
         assert q.t_start == pytest.approx(p.t_end)
     singles = [p for p in walk.phases if p.kind is PhaseKind.SINGLE]
-    assert [p.support for p in singles] == [Support.RIGHT, Support.LEFT, Support.RIGHT, Support.LEFT]
+    assert [p.support for p in singles] == [
+        Support.RIGHT, Support.LEFT, Support.RIGHT, Support.LEFT
+    ]
     assert [f.side for f in walk.footsteps] == [
         Side.RIGHT, Side.LEFT, Side.RIGHT, Side.LEFT, Side.RIGHT
     ]
@@ -322,11 +327,11 @@ def test_config_file_loads_and_foreign_sections_are_ignored(tmp_path: Path) -> N
         {"gait.step_length": 0.25, "planner.p4_method": "all", "swing.height": 0.05}
     )
     assert cfg2.gait.step_length == 0.25 and cfg2.p4_method == "all"
-    with pytest.raises(ConfigError, match="gait.step_lenght"):
+    with pytest.raises(ConfigError, match=r"gait\.step_lenght"):
         planner_config_from_params({"gait.step_lenght": 0.25})
     bad = tmp_path / "bad.yaml"
     bad.write_text("planner_node:\n  ros__parameters:\n    gait: {com_height: -0.87}\n")
-    with pytest.raises(ConfigError, match="gait.com_height"):
+    with pytest.raises(ConfigError, match=r"gait\.com_height"):
         load_planner_config(bad)
 
 
@@ -347,6 +352,26 @@ def test_bad_config_raises_naming_the_key(key: str, value: float) -> None:
     assert repr(float(value)) in str(err.value) or repr(value) in str(err.value)
 
 
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("single_support_duration", 0.0),
+        ("double_support_duration", -0.1),
+        ("settle_duration", math.nan),
+        ("n_steps_ahead", 0),
+        ("com_height", 0.0),
+        ("com_height", -0.87),
+    ],
+)
+def test_unvalidated_gait_is_refused_by_the_schedule(field: str, value: float) -> None:
+    """A GaitConfig built around validation (dataclasses.replace) still cannot plan."""
+    overrides: dict[str, Any] = {field: value}
+    gait = dataclasses.replace(GaitConfig(), **overrides)
+    with pytest.raises(InvalidInputError, match=rf"gait\.{field}") as err:
+        nominal_walk(gait, 3)
+    assert repr(value) in str(err.value)
+
+
 def test_bad_runtime_inputs_raise_naming_the_value() -> None:
     walk = nominal_walk(CFG.gait, 3)
     ok = (0.0, 0.0)
@@ -355,7 +380,7 @@ def test_bad_runtime_inputs_raise_naming_the_value() -> None:
     assert "nan" in str(err.value)
     with pytest.raises(InvalidInputError, match="zmp_y"):
         plan_horizon(walk, walk.footsteps, 0.1, ok, ok, ok, (0.0, math.inf), CFG)
-    with pytest.raises(InvalidInputError, match="'t'|t = nan"):
+    with pytest.raises(InvalidInputError, match=r"^t = nan"):
         plan_horizon(walk, walk.footsteps, math.nan, ok, ok, ok, ok, CFG)
     bad_steps = list(walk.footsteps)
     bad_steps[2] = dataclasses.replace(bad_steps[2], position=(math.nan, 0.0, 0.0))
@@ -374,7 +399,16 @@ def test_bad_runtime_inputs_raise_naming_the_value() -> None:
 
 def test_section_trajectory_matches_plan_sample() -> None:
     walk = nominal_walk(CFG.gait, 3)
-    plan = plan_horizon(walk, walk.footsteps, 0.2, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), CFG)
+    zero = (0.0, 0.0)
+    plan = plan_horizon(walk, walk.footsteps, 0.2, (0.01, 0.1), (0.02, -0.1), zero, zero, CFG)
+    # the fast evaluation equals the section objects everywhere in the horizon
+    for t in np.linspace(0.2, plan.t_end, 97):
+        j, tau = plan.locate(t)
+        cx, cy, zx, zy = plan.com_zmp_xy(t)
+        assert cx == pytest.approx(plan.x[j].com_state(tau), rel=1e-12, abs=1e-12)
+        assert cy == pytest.approx(plan.y[j].com_state(tau), rel=1e-12, abs=1e-12)
+        assert zx == pytest.approx(plan.x[j].zmp_state(tau), rel=1e-12, abs=1e-12)
+        assert zy == pytest.approx(plan.y[j].zmp_state(tau), rel=1e-12, abs=1e-12)
     j, tau = plan.locate(1.0)
     s = plan.sample(1.0)
     tr: SectionTrajectory = plan.x[j]
@@ -382,3 +416,24 @@ def test_section_trajectory_matches_plan_sample() -> None:
     assert s.com_acceleration[0] == pytest.approx(tr.com_acceleration(tau))
     assert s.com_position[2] == CFG.gait.com_height
     assert s.zmp_velocity[1] == pytest.approx(plan.y[j].zmp_velocity(tau))
+
+
+def test_replace_keeps_sections_and_takes_a_new_solution() -> None:
+    """HorizonPlan.replace: same sections, new pass points / P4 (what the footstep QP does);
+    the replaced plan still reaches its own terminal condition when it is consistent."""
+    walk = nominal_walk(CFG.gait, N_STEPS)
+    zero = (0.0, 0.0)
+    t = 1.0  # [s]
+    base = plan_horizon(walk, walk.footsteps, t, (0.05, 0.1), (0.0, 0.05), zero, zero, CFG)
+    moved = list(walk.footsteps)
+    moved[2] = dataclasses.replace(moved[2], position=(0.43, -0.09, 0.0))
+    other = plan_horizon(walk, moved, t, (0.05, 0.1), (0.0, 0.05), zero, zero, CFG)
+    swapped = base.replace(
+        p_hat_x=other.p_hat_x, p_hat_y=other.p_hat_y, p4_x=other.p4_x, p4_y=other.p4_y,
+        com_end_x=other.com_end_x, com_end_y=other.com_end_y,
+    )
+    assert swapped.durations == base.durations and swapped.composition is base.composition
+    for tf in np.linspace(t, swapped.t_end, 41):
+        assert np.allclose(swapped.com_zmp_xy(tf), other.com_zmp_xy(tf), atol=1e-9)
+    with pytest.raises(InvalidInputError, match="unknown"):
+        base.replace(p5_x=[0.0])

@@ -32,6 +32,7 @@ from visualization_msgs.msg import MarkerArray
 
 from reactive_stepping import messages as rmsg
 from reactive_stepping.errors import ConfigError
+from reactive_stepping.gait import GaitConfig
 from reactive_stepping.planner_node import (
     DIAGNOSTIC_NAME,
     EXIT_CONFIG_ERROR,
@@ -85,23 +86,31 @@ class Probe:
         self.executor.add_node(self.node)
         self.rx = Received()
         n = self.node
+        # Always on: what every phase needs. The other outputs are subscribed to in one
+        # window only (subscribe_other_outputs), so that the probe and the node (which
+        # builds those topics only while someone listens) stay light while rates are timed.
         self.subs = [
             n.create_subscription(MultiDOFJointTrajectory, "/reference", self.rx.reference.append,
                                   QOS),
-            n.create_subscription(PointStamped, "/reference/com", self.rx.com.append, QOS),
-            n.create_subscription(PointStamped, "/reference/zmp", self.rx.zmp.append, QOS),
             n.create_subscription(
                 PathMsg, "/reference/footsteps",
                 lambda m: self.rx.footsteps.append((time.monotonic(), m)), QOS,
             ),
-            n.create_subscription(PoseStamped, "/reference/swing_foot", self.rx.swing.append, QOS),
-            n.create_subscription(MarkerArray, "/planner/markers", self.rx.markers.append, QOS),
             n.create_subscription(DiagnosticArray, "/diagnostics", self.rx.diagnostics.append,
                                   QOS),
         ]
         self.trunk_error = n.create_publisher(Odometry, "/trunk_error", QoSProfile(depth=50))
         self.set_params = n.create_client(SetParameters, "/planner_node/set_parameters")
         self.get_params = n.create_client(GetParameters, "/planner_node/get_parameters")
+
+    def subscribe_other_outputs(self) -> list[Any]:
+        n, rx = self.node, self.rx
+        return [
+            n.create_subscription(PointStamped, "/reference/com", rx.com.append, QOS),
+            n.create_subscription(PointStamped, "/reference/zmp", rx.zmp.append, QOS),
+            n.create_subscription(PoseStamped, "/reference/swing_foot", rx.swing.append, QOS),
+            n.create_subscription(MarkerArray, "/planner/markers", rx.markers.append, QOS),
+        ]
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
@@ -160,6 +169,10 @@ def probe(ros_env: dict[str, str]) -> Iterator[Probe]:
     p = Probe()
     yield p
     p.close()
+
+
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 10**9 + int(stamp.nanosec)
 
 
 def _landings(path: PathMsg) -> list[tuple[float, float, float, float]]:
@@ -261,6 +274,24 @@ def test_planner_node_over_topics(
 
     probe.spin_until(moved_forward, 2.0, "a landing moved forward by the forward push")
 
+    # While the robot steps: the other outputs (COG, ZMP, swing foot, markers) are published.
+    others = probe.subscribe_other_outputs()
+    probe.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in others),
+                     DISCOVERY_TIMEOUT, "the other outputs")
+    probe.spin_until(
+        lambda: min(len(rx.com), len(rx.zmp), len(rx.swing)) >= 50 and len(rx.markers) >= 3,
+        5.0, "COG, ZMP, swing foot and marker messages",
+    )
+    for sub in others:
+        probe.node.destroy_subscription(sub)
+    assert all(m.header.frame_id == "world" for m in rx.com + rx.zmp + rx.swing)
+    # They are the /reference bundle's values at the same stamp.
+    bundle = {_stamp_ns(m.header.stamp): rmsg.reference_from_msg(m) for m in rx.reference}
+    for com, zmp in zip(rx.com, rx.zmp, strict=False):
+        ref = bundle[_stamp_ns(com.header.stamp)]
+        assert np.array_equal(rmsg.array3(com.point), ref.com_position)
+        assert np.array_equal(rmsg.array3(zmp.point), bundle[_stamp_ns(zmp.header.stamp)].zmp)
+
     # 4. Non-finite and stale trunk errors are dropped and counted; references keep coming.
     n_nan = 5
     for k in range(n_nan):
@@ -268,20 +299,28 @@ def test_planner_node_over_topics(
         bad[k % 3] = math.nan if k % 2 == 0 else math.inf
         probe.publish_error((bad[0], 0.0, 0.0), (0.0, bad[1], bad[2]))
     probe.publish_error((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), stamp=probe.now() - 10.0)  # stale
+    wrong_frame = rmsg.trunk_error_to_odometry(TrunkError(stamp=probe.now()))
+    wrong_frame.header.frame_id = "odom"
+    probe.trunk_error.publish(wrong_frame)
     refs_before = len(rx.reference)
 
     def counted() -> bool:
         values = probe.latest_diagnostics()
         return (values is not None and int(values["dropped_nonfinite"]) >= n_nan
-                and int(values["dropped_stale"]) >= 1)
+                and int(values["dropped_stale"]) >= 1 and int(values["dropped_invalid"]) >= 1)
 
     probe.spin_until(counted, 5.0, "/diagnostics counting the dropped trunk errors")
     values = probe.latest_diagnostics()
     assert values is not None
     assert int(values["dropped_nonfinite"]) == n_nan
-    assert int(values["dropped_inputs"]) >= n_nan + 1
-    for key in ("cycle_time_p50_us", "cycle_time_p99_us"):
-        assert 0.0 < float(values[key]) < 1e6 / CONTROL_RATE, (key, values[key])
+    assert int(values["dropped_invalid"]) == 1
+    assert int(values["dropped_inputs"]) >= n_nan + 2
+    # Cycle times are measured and plausible: a typical tick fits in its period (the p99
+    # budget of the planner itself is `reactive-stepping bench`'s, on an idle machine).
+    cycle_p50, cycle_p99 = float(values["cycle_time_p50_us"]), float(values["cycle_time_p99_us"])
+    update_p50 = float(values["update_time_p50_us"])
+    assert 0.0 < update_p50 <= cycle_p50 <= cycle_p99, values
+    assert cycle_p50 < 1e6 / CONTROL_RATE, values
     probe.spin_until(lambda: len(rx.reference) > refs_before + 20, 5.0, "references after NaN")
 
     # 5. Out-of-range and read-only parameters are refused with a reason; the value is kept.
@@ -302,6 +341,10 @@ def test_planner_node_over_topics(
     assert rx.com and rx.zmp and rx.markers and rx.diagnostics and rx.swing
     _assert_outputs_finite(rx)
     assert node.proc.poll() is None, node.log()
+    # SIGINT: a clean exit, no traceback.
+    returncode = node.stop()
+    log = node.log_path.read_text(errors="replace")
+    assert returncode == 0 and "Traceback" not in log, log
 
 
 @pytest.mark.parametrize(
@@ -350,3 +393,95 @@ def test_command_line_parameters_are_validated_before_rclpy(tmp_path: Path) -> N
         load_planner_config(files, {"footstep.q1": -1.0})
     with pytest.raises(ConfigError, match=r"initial\.left_foot_position"):
         load_planner_config(files, {"initial.left_foot_position": [0.0, -0.2, 0.0]})
+
+
+def test_planner_node_runs_in_lockstep_with_sim_time(
+    start_node: Callable[..., Any], probe: Probe
+) -> None:
+    """With use_sim_time, /clock drives the control timer: one reference per control period.
+
+    The node starts a 4-step walk (walk.*): its landings are on the nominal gait, in node
+    (sim) time.
+    """
+    from rosgraph_msgs.msg import Clock
+
+    node = start_node("planner_node", "--ros-args", "-p", "use_sim_time:=true",
+                      "-p", "walk.n_steps:=4", "-p", "walk.step_length:=0.2")
+    clock = probe.node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+    rx = probe.rx
+    period_ns = round(1e9 / CONTROL_RATE)  # [ns]
+    t0_ns = 2 * 10**9  # [ns] sim time of the first /clock message
+
+    def matched() -> bool:
+        if node.proc.poll() is not None:
+            raise AssertionError(f"planner_node exited:\n{node.log()}")
+        return clock.get_subscription_count() >= 1 and probe.subs[0].get_publisher_count() >= 1
+
+    probe.spin_until(matched, DISCOVERY_TIMEOUT, "planner_node's /clock subscription")
+    probe.spin_for(0.5)
+    assert not rx.reference, "no reference may be published before the sim clock runs"
+
+    def publish_clock(t_ns: int) -> None:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 10**9)
+        clock.publish(msg)
+
+    # Wait for the node to receive sim time (the first ticks may need a few messages).
+    k = 0
+    while not rx.reference:
+        publish_clock(t0_ns + k * period_ns)
+        probe.spin_for(0.02)
+        k += 1
+        assert k < 200, "planner_node does not follow /clock"
+    # Now one step of the sim clock = exactly one reference stamped with that time.
+    probe.spin_for(0.2)  # let the warm-up ticks arrive
+    start = len(rx.reference)
+    for _ in range(40):
+        k += 1
+        t_ns = t0_ns + k * period_ns
+        publish_clock(t_ns)
+
+        def arrived(t_ns: int = t_ns) -> bool:
+            last = rx.reference[-1].header.stamp
+            return last.sec * 10**9 + last.nanosec >= t_ns
+
+        probe.spin_until(arrived, 5.0, f"the reference at sim time {t_ns} ns")
+        last = rx.reference[-1].header.stamp
+        assert last.sec * 10**9 + last.nanosec == t_ns
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rx.reference[start:]]
+    assert len(stamps) == 40
+    assert np.all(np.diff(stamps) == period_ns), np.diff(stamps)
+
+    # Walk at start: landings 0.2 m apart, at the gait's times after the first tick.
+    t_first = rmsg.seconds_from_time(rx.reference[0].header.stamp)  # [s] the planner's t = 0
+    ref = rmsg.reference_from_msg(rx.reference[-1])
+    gait = GaitConfig()
+    first_landing = gait.initial_double_support_duration + gait.single_support_duration  # [s]
+    step_period = gait.single_support_duration + gait.double_support_duration  # [s]
+    assert [s.index for s in ref.footsteps] == [1, 2, 3]
+    np.testing.assert_allclose([s.position[0] for s in ref.footsteps], [0.2, 0.4, 0.6], atol=1e-9)
+    np.testing.assert_allclose(
+        [s.t_land - t_first for s in ref.footsteps],
+        [first_landing + k * step_period for k in range(3)], atol=1e-6,
+    )
+    # A new simulation run (the clock goes back) restarts the plan from the initial stance.
+    t_back_ns = t0_ns
+    n_before = len(rx.reference)
+    for j in range(100):
+        publish_clock(t_back_ns + j * period_ns)
+        probe.spin_for(0.02)
+        if len(rx.reference) > n_before and _stamp_ns(rx.reference[-1].header.stamp) < t_ns:
+            break
+    restarted = rx.reference[-1]
+    assert _stamp_ns(restarted.header.stamp) < t_ns, "no reference after the clock went back"
+    ref = rmsg.reference_from_msg(restarted)
+    np.testing.assert_allclose(
+        [s.t_land - ref.t for s in ref.footsteps],
+        [first_landing + k * step_period for k in range(3)], atol=0.05,
+    )  # landings of a walk that just started again (within a few ticks)
+    assert "clock jumped back" in node.log()
+
+    # A paused sim clock must not keep the node from stopping on SIGINT.
+    returncode = node.stop()
+    log = node.log_path.read_text(errors="replace")
+    assert returncode == 0 and "Traceback" not in log, log

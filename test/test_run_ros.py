@@ -60,6 +60,7 @@ def test_run_ros_records_every_message_of_the_run(ros_env: dict[str, str], tmp_p
     assert summary["fell"] is False and summary["controller"] == "posture"
     assert summary["duration"] == pytest.approx(duration, abs=1e-9)
     assert summary["real_time_factor"] > 0.0
+    assert summary["recording"]["lost"] == 0
     n = round(duration / CONTROL_PERIOD)
 
     mcap = out / "run.mcap"

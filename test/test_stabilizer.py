@@ -11,7 +11,8 @@ import pytest
 from sim_helpers import run_closed_loop, sensors, standing_reference, to_sim_order
 from walking_fixture import WalkingReference, steps_landed
 
-from reactive_stepping.params import replace_config
+from reactive_stepping.params import load_config, replace_config
+from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import RobotModel, load_talos
 from reactive_stepping.stabilizer import (
     STATUS_BAD_REFERENCE,
@@ -185,3 +186,30 @@ def test_command_zmp_is_clamped_to_the_support_polygon() -> None:
     np.testing.assert_allclose(clamp_to_polygon(np.array([0.3, 0.4]), square), [0.3, 0.4])
     np.testing.assert_allclose(clamp_to_polygon(np.array([2.0, 0.5]), square), [1.0, 0.5])
     np.testing.assert_allclose(clamp_to_polygon(np.array([-1.0, -2.0]), square), [0.0, 0.0])
+
+
+def test_full_controller_steps_in_place_with_the_reactive_stepper(robot: RobotModel) -> None:
+    """The product path: ReactiveStepper reference -> Stabilizer (nominal plan, no compensation)."""
+    scenario = Scenario(
+        name="steps",
+        duration=6.0,
+        gait={"n_steps": 6, "step_length": 0.0, "trunk_error_feedback": False},
+    )
+    sim = TalosSim()
+    ctrl = FullController(scenario=scenario)
+    obs = sim.reset()
+    ctrl.reset(obs, sim.info)
+    while obs.t < scenario.duration - 1e-9:
+        q = ctrl.step(obs)
+        assert np.isfinite(q).all() and np.all(q >= sim.lower) and np.all(q <= sim.upper)
+        obs = sim.step(q)
+        assert not obs.fallen, f"fell at {obs.t:.3f} s"
+    extra = ctrl.summary_extra()
+    assert extra["steps_taken"] == 6
+    assert extra["com_tracking_rms"] < COM_RMS_LIMIT
+    assert abs(extra["distance_travelled"]) < 0.05
+
+
+def test_config_file_matches_the_defaults() -> None:
+    cfg = load_config(StabilizerConfig, config_path("stabilizer.yaml"), "stabilizer_node")
+    assert cfg == StabilizerConfig()

@@ -91,7 +91,8 @@ def lipm_config(base: StepperConfig | None = None, *, fixed: bool = False) -> St
     return dataclasses.replace(
         cfg,
         compensation=CompensationConfig(position_threshold=0.0, velocity_threshold=0.0),
-        stepping=dataclasses.replace(cfg.stepping, fixed_footsteps=fixed),
+        # ideal tracking: the plan may use the whole sole (the check uses the whole sole)
+        stepping=dataclasses.replace(cfg.stepping, fixed_footsteps=fixed, zmp_margin=0.0),
     )
 
 

@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.gait import nominal_walk
 from reactive_stepping.planner import (
     PlanLog,
     PlannerConfig,
@@ -122,11 +123,16 @@ def run(args: argparse.Namespace) -> int:
     push = None
     if (args.push is None) != (args.at is None):
         raise InvalidInputError("--push/--at", (args.push, args.at), "give both or neither")
+    walk = nominal_walk(cfg.gait, args.steps)
     if args.push is not None:
         if not math.isfinite(args.at) or args.at < 0.0:
             raise InvalidInputError("--at", args.at, "must be a finite time >= 0 [s]")
+        if args.at > walk.t_end:
+            raise InvalidInputError(
+                "--at", args.at, f"after the end of the walk ({walk.t_end:.3f} s)"
+            )
         push = Push(velocity=args.push, t=args.at)
-    log = simulate_walk(cfg, args.steps, push, args.dt, replan=replan_for(args, cfg))
+    log = simulate_walk(cfg, args.steps, push, args.dt, replan=replan_for(args, cfg), walk=walk)
     write_plan_csv(log, args.out)
     initial = [log.walk.initial_swing_foot, log.footsteps[0]]
     steps = sorted(initial, key=lambda f: f.side.value) + list(log.footsteps[1:])

@@ -1,0 +1,196 @@
+"""``stabilizer_node`` as its own process over real DDS, closing the loop on the MuJoCo Talos.
+
+The test process plays the robot driver in lockstep: it publishes the sensors
+of tick k (stamped t_k), waits for the ``/joint_commands`` stamped t_k, applies
+it to the simulation and goes on. It also publishes a standing ``/reference``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from sim_helpers import standing_reference
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from reactive_stepping import messages
+from reactive_stepping.robot_model import load_talos
+from reactive_stepping.stabilizer_node import DIAGNOSTIC_NAME, EXIT_CONFIG_ERROR
+from sim_bridge.sim import TalosSim
+
+pytestmark = pytest.mark.ros
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+DISCOVERY_TIMEOUT = 20.0  # [s]
+TICK_TIMEOUT = 5.0  # [s] wall time for one command
+CONTROL_PERIOD = 5e-3  # [s]
+
+
+class RobotProbe:
+    """Publishes the simulated robot's sensors and the reference; records the node's outputs."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("stabilizer_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        n = self.node
+        self.pub_joints = n.create_publisher(JointState, "/joint_states", QOS)
+        self.pub_imu = n.create_publisher(Imu, "/imu", QOS)
+        self.pub_left = n.create_publisher(WrenchStamped, "/left_foot/wrench", QOS)
+        self.pub_right = n.create_publisher(WrenchStamped, "/right_foot/wrench", QOS)
+        self.pub_ref = n.create_publisher(MultiDOFJointTrajectory, "/reference", QOS)
+        self.commands: dict[int, JointState] = {}
+        self.trunk: list[Odometry] = []
+        self.com: list[PointStamped] = []
+        self.zmp: list[PointStamped] = []
+        self.diag: list[DiagnosticArray] = []
+        n.create_subscription(JointState, "/joint_commands", self._on_command, QOS)
+        n.create_subscription(Odometry, "/trunk_error", self.trunk.append, QOS)
+        n.create_subscription(PointStamped, "/stabilizer/com", self.com.append, QOS)
+        n.create_subscription(PointStamped, "/stabilizer/zmp", self.zmp.append, QOS)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, QOS)
+
+    def _on_command(self, msg: JointState) -> None:
+        self.commands[messages.NS_PER_S * msg.header.stamp.sec + msg.header.stamp.nanosec] = msg
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def publish_tick(
+        self, ns: int, sim: TalosSim, obs: Any, imu_quat: np.ndarray | None = None
+    ) -> None:
+        sec, nanosec = divmod(ns, messages.NS_PER_S)
+        js = JointState()
+        js.header.stamp.sec, js.header.stamp.nanosec = sec, nanosec
+        js.name = list(sim.joint_names)
+        js.position = [float(v) for v in obs.q]
+        js.velocity = [float(v) for v in obs.dq]
+        imu = Imu()
+        imu.header.stamp = js.header.stamp
+        imu.header.frame_id = "base_link"
+        w, x, y, z = obs.imu.quat if imu_quat is None else imu_quat
+        imu.orientation.w, imu.orientation.x = float(w), float(x)
+        imu.orientation.y, imu.orientation.z = float(y), float(z)
+        wrenches = []
+        for frame, wrench in (
+            ("left_sole_link", obs.left_wrench),
+            ("right_sole_link", obs.right_wrench),
+        ):
+            ws = WrenchStamped()
+            ws.header.stamp = js.header.stamp
+            ws.header.frame_id = frame
+            ws.wrench.force.x, ws.wrench.force.y, ws.wrench.force.z = (
+                float(v) for v in wrench.force
+            )
+            ws.wrench.torque.x, ws.wrench.torque.y, ws.wrench.torque.z = (
+                float(v) for v in wrench.torque
+            )
+            wrenches.append(ws)
+        self.pub_joints.publish(js)
+        self.pub_imu.publish(imu)
+        self.pub_left.publish(wrenches[0])
+        self.pub_right.publish(wrenches[1])
+
+
+@pytest.fixture
+def probe(ros_env: dict[str, str]) -> Any:
+    p = RobotProbe()
+    yield p
+    p.close()
+
+
+def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
+    start_node: Any, probe: RobotProbe
+) -> None:
+    node = start_node("stabilizer_node", "--ros-args", "-p", "diagnostics_period:=0.2")
+    probe.spin_until(
+        lambda: (
+            probe.pub_joints.get_subscription_count() > 0
+            and probe.pub_ref.get_subscription_count() > 0
+            and probe.node.count_publishers("/joint_commands") > 0
+        ),
+        DISCOVERY_TIMEOUT,
+        f"stabilizer_node discovery; log:\n{node.log()}",
+    )
+    robot = load_talos()
+    sim = TalosSim()
+    obs = sim.reset()
+    ref = standing_reference(robot)
+    n_ticks = 200  # 1 s
+    bad_tick = 150
+    names = list(sim.joint_names)
+    previous: np.ndarray | None = None
+    for k in range(n_ticks):
+        ns = round(k * CONTROL_PERIOD * messages.NS_PER_S)
+        ref.t = ns / messages.NS_PER_S
+        probe.pub_ref.publish(messages.reference_to_msg(ref))
+        nan_imu = np.array([math.nan, 0.0, 0.0, 0.0]) if k == bad_tick else None
+        probe.publish_tick(ns, sim, obs, nan_imu)
+        probe.spin_until(lambda ns=ns: ns in probe.commands, TICK_TIMEOUT, f"command of tick {k}")
+        cmd = probe.commands[ns]
+        by_name = dict(zip(cmd.name, cmd.position, strict=True))
+        q_des = np.array([by_name[n] for n in names])
+        assert np.isfinite(q_des).all()
+        assert np.all(q_des >= sim.lower) and np.all(q_des <= sim.upper)
+        if k == bad_tick:
+            assert previous is not None
+            np.testing.assert_array_equal(q_des, previous)  # last command held
+        previous = q_des
+        obs = sim.step(q_des)
+        assert not obs.fallen
+    # A message older than the last tick is dropped as stale.
+    probe.publish_tick(0, sim, obs)
+    probe.spin_until(
+        lambda: any(
+            (v := messages.diagnostic_values(d, DIAGNOSTIC_NAME)) is not None
+            and int(v["dropped_stale"]) >= 4
+            for d in probe.diag
+        ),
+        DISCOVERY_TIMEOUT,
+        "diagnostics counting the stale messages",
+    )
+    values = [
+        v for d in probe.diag if (v := messages.diagnostic_values(d, DIAGNOSTIC_NAME)) is not None
+    ][-1]
+    assert int(values["dropped_nonfinite"]) == 1
+    assert int(values["held_ticks"]) >= 1
+    assert int(values["ticks"]) == n_ticks
+    assert float(values["cycle_p50_us"]) > 0.0
+    # Trunk error, COM and ZMP published every tick, finite, and physically sensible.
+    assert len(probe.trunk) >= n_ticks - 1 and len(probe.com) >= n_ticks - 1
+    com = np.array([[m.point.x, m.point.y, m.point.z] for m in probe.com])
+    zmp = np.array([[m.point.x, m.point.y, m.point.z] for m in probe.zmp])
+    assert np.isfinite(com).all() and np.isfinite(zmp).all()
+    np.testing.assert_allclose(com[-1], obs.ground_truth.com, atol=0.01)
+    np.testing.assert_allclose(zmp[-1, :2], com[-1, :2], atol=0.01)  # at rest: ZMP under COM
+    err = probe.trunk[-1]
+    assert abs(err.pose.pose.position.x - (ref.com_position[0] - com[-1, 0])) < 1e-6
+
+
+def test_out_of_range_parameter_stops_the_node_with_the_key(start_node: Any) -> None:
+    node = start_node("stabilizer_node", "--ros-args", "-p", "dcm_gain:=-1.0")
+    code = node.proc.wait(60)
+    assert code == EXIT_CONFIG_ERROR
+    assert "dcm_gain" in node.log()
