@@ -32,7 +32,7 @@ planner_node:
       max_fluctuation_double_x: 0.1         # [m] admissible ZMP fluctuation amplitude in x, double-support sections
       max_fluctuation_double_y: 0.1         # [m] admissible ZMP fluctuation amplitude in y, double-support sections
       eps_abs: 1.0e-9                       # proxsuite absolute tolerance
-      max_iter: 200                         # proxsuite iteration limit
+      max_iter: 100                         # proxsuite iteration limit
       q3: 20.0                              # [1/m^2] weight on shifting a single-support ZMP pass point inside its sole
       shift_pass_point: true                # let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) move inside their sole
       footstep_cost: relative               # Q1 on each foothold's deviation (absolute) or on each step's displacement deviation from the previous foothold (relative)
@@ -48,5 +48,5 @@ planner_node:
       min_section_duration: 0.01            # [s] a remainder of the current phase shorter than this merges into the next
       foot_length: 0.21                     # [m] sole length (ZMP support region)
       foot_width: 0.13                      # [m] sole width (ZMP support region)
-      zmp_margin: 0.01                      # [m] the planned single-support ZMP is kept this far inside the sole edges
+      zmp_margin: 0.005                     # [m] the planned single-support ZMP is kept this far inside the sole edges
       on_demand_double_support: 0.1         # [s] double support before the first on-demand step

@@ -8,7 +8,7 @@ stabilizer_node:
     reference_timeout: 0.1  # reference older than this is stale: hold the last command [s]
     dcm_gain: 2.0  # k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi [1/s]
     zmp_margin: 0.02  # support polygon shrink for the commanded ZMP [m]
-    com_admittance: 0.0  # A_c: COM acceleration per metre of ZMP error [1/s^2]
+    com_admittance: 0.0  # A_c: COM acceleration per metre of ZMP error (0: off; in the MuJoCo runs any A_c > 0 raised the COM tracking error) [1/s^2]
     com_offset_time_constant: 0.5  # T_c: return time of the COM offset [s]
     com_offset_max: 0.04  # largest horizontal COM offset [m]
     foot_damping_gain: 0.001  # A_f: sole rotation rate per N m of ankle torque error [rad/(N*m*s)]

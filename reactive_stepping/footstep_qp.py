@@ -58,6 +58,7 @@ FLUCTUATION_PEAK = 1.0 / 16.0  # max of tau^2 (tau - dT)^2 / dT^4 over a section
 BOUND_TOL = 1e-9  # [m] slack when checking whether a closed-form solution respects a bound
 INF = math.inf
 WARNING_PERIOD = 1.0  # [s] at most one QP-failure warning per period
+MAX_INNER_ITER = 30  # [-] proxsuite inner iterations per outer one (default 1500)
 INFEASIBILITY_EPS = 1e-9  # [-] proxsuite primal/dual infeasibility thresholds
 
 
@@ -113,7 +114,7 @@ class FootstepQPConfig:
         1e-9, low=1e-14, high=1e-3, description="proxsuite absolute tolerance",
     )
     max_iter: int = param(
-        200, low=1, high=100000, description="proxsuite iteration limit",
+        100, low=1, high=100000, description="proxsuite iteration limit",
     )
     q3: float = param(
         20.0, unit="1/m^2", low=1e-6, high=1e6,
@@ -279,6 +280,7 @@ class FootstepSolverState:
         self.qp_solves = 0
         self.fallbacks = 0
         self.closed_form_solves = 0
+        self.relaxed_solves = 0
         self.last_status = "none"
         self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
 
@@ -304,6 +306,7 @@ class FootstepSolverState:
         solver.settings.eps_primal_inf = INFEASIBILITY_EPS
         solver.settings.eps_dual_inf = INFEASIBILITY_EPS
         solver.settings.max_iter = self.config.max_iter
+        solver.settings.max_iter_in = MAX_INNER_ITER  # bounded time per tick, even when failing
         solver.settings.verbose = False
         solver.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
         solver.init(qp.H, qp.g, qp.A_eq, qp.b_eq, qp.C_in, qp.l_in, qp.u_in, qp.lb, qp.ub)

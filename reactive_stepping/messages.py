@@ -39,13 +39,16 @@ and ``accelerations[i]`` belong to ``joint_names[i]``:
 
 ``k`` runs 0..N-1 over the planned landings. Phase progress is
 ``phase_elapsed / phase_duration`` clipped to [0, 1] (0 when the duration is
-0); it is informational — the decoder reads the elapsed
-time and the duration. ``footstep_k`` are the planned landings ahead in the
+0); it is informational — the decoder reads the elapsed time and the
+duration. ``footstep_k`` are the planned landings ahead in the
 order they happen (``Reference.footsteps``); the same landings are on
 ``/reference/footsteps``. :func:`reference_to_msg` then
 :func:`reference_from_msg` returns the same Reference: every float64 is
 carried unchanged; yaws pass through a quaternion and come back to within a
-few ulp (<= 1e-15 rad).
+few ulp (<= 1e-15 rad). Non-finite values are carried as they are (decode,
+then check :func:`is_finite_reference`; the planner never publishes one).
+:class:`ReferenceEncoder` fills one reusable message in place (the planner
+node's hot path); :func:`reference_to_msg` builds a new one.
 
 Other conversions
 -----------------

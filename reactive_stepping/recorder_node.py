@@ -69,6 +69,34 @@ def qos_profile_from_rclpy(qos: QoSProfile) -> QosProfile:
     )
 
 
+def rclpy_qos_from_profile(profile: QosProfile) -> QoSProfile:
+    """An rclpy QoS profile from a recorded one (for republishing, like ``ros2 bag play``).
+
+    A recorded depth of 0 (depth is not part of DDS discovery) becomes
+    :data:`DEFAULT_DEPTH`; zero durations stay "unspecified".
+    """
+    from rclpy.duration import Duration
+    from rclpy.qos import LivelinessPolicy
+
+    def policy(enum: Any, name: str) -> Any:
+        try:
+            return enum[name.upper()]
+        except KeyError:
+            return enum.SYSTEM_DEFAULT
+
+    return QoSProfile(
+        history=policy(HistoryPolicy, profile.history),
+        depth=profile.depth if profile.depth > 0 else DEFAULT_DEPTH,
+        reliability=policy(ReliabilityPolicy, profile.reliability),
+        durability=policy(DurabilityPolicy, profile.durability),
+        deadline=Duration(nanoseconds=profile.deadline_ns),
+        lifespan=Duration(nanoseconds=profile.lifespan_ns),
+        liveliness=policy(LivelinessPolicy, profile.liveliness),
+        liveliness_lease_duration=Duration(nanoseconds=profile.liveliness_lease_duration_ns),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
+
+
 def request_qos_for_offers(offers: Sequence[QoSProfile], depth: int = DEFAULT_DEPTH) -> QoSProfile:
     """A subscription QoS compatible with every offer (rosbag2's adapt_request_to_offers)."""
     reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)

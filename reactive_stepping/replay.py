@@ -14,7 +14,9 @@ Timing
     ``wall_start + (log_time - first_log_time) / rate`` (:func:`wall_offset_s`),
     messages in log-time order (stable for equal times). When the player falls
     behind it publishes at once without moving the anchor, so the average rate
-    stays exact. ``loop`` restarts at the first message once the last is out.
+    stays exact. ``loop`` restarts at the first message once the last is out
+    (``/clock`` then jumps back to the start, as with ``ros2 bag play --loop``).
+    The messages to play are held in memory (the MCAP reader reads the whole file).
 
 ``/clock`` (default on; the choice documented here)
     Like ``ros2 bag play --clock``, the player publishes ``/clock``
@@ -47,7 +49,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -84,6 +86,8 @@ DEFAULT_DEPTH = 100
 DEFAULT_RATE = 1.0  # playback speed factor [-]
 DEFAULT_CLOCK_RATE = 40.0  # [Hz] /clock during gaps of the recording (ros2 bag play's default)
 DEFAULT_WAIT_TIMEOUT = 30.0  # [s] waiting for subscribers, then play anyway
+MIN_LOOP_PERIOD = 0.1  # [s] wall: shortest pass with --loop (a recording of one instant)
+HANDSHAKE_TIMEOUT = 5.0  # [s] > Fast DDS's heartbeat period (3 s): a late reader asks by then
 ACK_TIMEOUT = 2.0  # [s] waiting for reliable subscribers to acknowledge the last messages
 _MAX_SLEEP = 0.05  # [s] longest single sleep: stop requests are seen within this
 _NS_PER_S = 1_000_000_000
@@ -303,6 +307,7 @@ class ReplayStats:
     wall_duration_s: float = 0.0  # [s] first to last publication
     recorded_duration_s: float = 0.0  # [s] log-time span played
     late_max_s: float = 0.0  # [s] largest delay of a publication behind its due time
+    handshake_s: float = 0.0  # [s] wait for the first messages' acknowledgement
 
     @property
     def achieved_rate(self) -> float:
@@ -320,7 +325,6 @@ class Player:
         recording: What to play.
         rate: Playback speed factor (2.0 = twice as fast) [-], finite and > 0.
         clock_rate: ``/clock`` frequency during gaps of the recording [Hz, wall], > 0.
-        monotonic: Wall clock [s] (``time.monotonic``; injectable for tests).
     """
 
     def __init__(
@@ -329,7 +333,6 @@ class Player:
         recording: Recording,
         rate: float = DEFAULT_RATE,
         clock_rate: float = DEFAULT_CLOCK_RATE,
-        monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0.0):
             raise InvalidInputError("rate", rate, "must be finite and > 0 [-]")
@@ -340,7 +343,7 @@ class Player:
         self._rate = float(rate)
         # Playback-time step of the gap ticks: clock_rate ticks per wall second.
         self._clock_period_ns = max(1, int(self._rate / clock_rate * _NS_PER_S))
-        self._now = monotonic
+        self._now = time.monotonic  # [s] wall clock of the schedule
         self._publishers: dict[str, Any] = {}
         for name, topic in recording.topics.items():
             cls = self._import(name, topic.channel.type_name)
@@ -414,8 +417,25 @@ class Player:
         self._clock_pub.publish(msg)
         self.stats.clock_ticks += 1
 
-    def play(self, loop: bool = False, stop: threading.Event | None = None) -> ReplayStats:
-        """Publish the recording (again and again with ``loop``) until done or ``stop`` is set."""
+    def play(
+        self,
+        loop: bool = False,
+        stop: threading.Event | None = None,
+        handshake_timeout: float = 0.0,
+    ) -> ReplayStats:
+        """Publish the recording (again and again with ``loop``) until done or ``stop`` is set.
+
+        Args:
+            loop: Restart at the end, until ``stop``.
+            stop: Set to stop (from a signal handler or another thread).
+            handshake_timeout: When > 0 [s]: after the first instant, wait (at
+                most this long) until every reliable subscriber acknowledged it,
+                then go on with the schedule shifted by that wait. A matched
+                count only says that the player's writers found the readers;
+                a reader that has not found the writer yet drops what it
+                receives, and a keep_last writer may overwrite it before the
+                reader asks again. The acknowledgement proves both sides matched.
+        """
         stop = stop or threading.Event()
         rec = self._recording
         messages = [m for m in rec.messages if m[1] in self._publishers]
@@ -453,7 +473,11 @@ class Player:
                     self.stats.published[topic] += 1
                     i += 1
                 played_ns = instant_ns
-                first_wall = now if first_wall is None else first_wall
+                if first_wall is None:
+                    if handshake_timeout > 0.0:
+                        self.stats.handshake_s = self._handshake(handshake_timeout, stop)
+                        anchor += self.stats.handshake_s  # the schedule starts after it
+                    first_wall = now + self.stats.handshake_s
                 last_wall = now
             self.stats.recorded_duration_s += (played_ns - start_ns) / _NS_PER_S
             if i < len(messages):
@@ -461,19 +485,33 @@ class Player:
             self.stats.passes += 1
             if not loop:
                 break
-            anchor += pass_span_s  # the next pass starts where this one ended
+            # the next pass starts where this one ended (a one-instant recording: 10 Hz)
+            anchor += max(pass_span_s, MIN_LOOP_PERIOD)
         if first_wall is not None:
             self.stats.wall_duration_s = last_wall - first_wall
         return self.stats
 
-    def wait_for_acks(self, timeout: float = ACK_TIMEOUT) -> bool:
-        """Wait (bounded, [s]) until reliable subscribers acknowledged every message."""
+    def _handshake(self, timeout: float, stop: threading.Event) -> float:
+        """Wait until the subscribers acknowledged what was published; the wait [s]."""
+        begin = self._now()
+        if not self.wait_for_acks(timeout, stop) and not stop.is_set():
+            LOG.warning("subscribers did not acknowledge the first messages in %.1f s", timeout)
+        return self._now() - begin
+
+    def wait_for_acks(
+        self, timeout: float = ACK_TIMEOUT, stop: threading.Event | None = None
+    ) -> bool:
+        """Wait (at most ``timeout`` [s], or until ``stop``) for reliable subscribers' acks."""
         deadline = self._now() + timeout
-        ok = True
-        for pub in self.publishers.values():
-            remaining = max(0.0, deadline - self._now())
-            ok = bool(pub.wait_for_all_acked(Duration(seconds=remaining))) and ok
-        return ok
+        pending = list(self.publishers.values())
+        while pending:
+            slice_s = min(_MAX_SLEEP, max(0.0, deadline - self._now()))  # [s]
+            pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=slice_s))]
+            if not pending:
+                return True
+            if (stop is not None and stop.is_set()) or self._now() >= deadline:
+                return False
+        return True
 
     def destroy(self) -> None:
         """Destroy the publishers."""

@@ -112,7 +112,8 @@ class StabilizerConfig:
     com_admittance: float = param(
         0.0,
         unit="1/s^2",
-        description="A_c: COM acceleration per metre of ZMP error",
+        description="A_c: COM acceleration per metre of ZMP error (0: off; in the MuJoCo "
+        "runs any A_c > 0 raised the COM tracking error)",
         low=0.0,
         high=500.0,
     )
@@ -222,28 +223,38 @@ def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     return np.asarray(nearest[int(np.argmin(dist2))])
 
 
-def clamp_to_sole(point: np.ndarray, foot_to_world: pin.SE3, margin: float) -> np.ndarray:
-    """Nearest point (2,) of a sole rectangle shrunk by ``margin`` [m] to a horizontal point."""
+def clamp_to_sole_xy(
+    x: float, y: float, foot_to_world: pin.SE3, margin: float
+) -> tuple[float, float]:
+    """Nearest point of a sole rectangle shrunk by ``margin`` [m] to (x, y), as floats."""
     rot = foot_to_world.rotation
     centre = foot_to_world.translation
-    dx, dy = point[0] - centre[0], point[1] - centre[1]
-    # Local (sole-frame) horizontal coordinates, the sole assumed flat (yaw only).
-    lx = rot[0, 0] * dx + rot[1, 0] * dy
-    ly = rot[0, 1] * dx + rot[1, 1] * dy
+    c, s = float(rot[0, 0]), float(rot[1, 0])  # the sole assumed flat: yaw only
+    cx, cy = float(centre[0]), float(centre[1])
+    dx, dy = x - cx, y - cy
+    lx, ly = c * dx + s * dy, -s * dx + c * dy  # sole-frame coordinates
     hx = max(SOLE_LENGTH / 2 - margin, 1e-3)
     hy = max(SOLE_WIDTH / 2 - margin, 1e-3)
     lx = min(max(lx, -hx), hx)
     ly = min(max(ly, -hy), hy)
-    return np.array(
-        [centre[0] + rot[0, 0] * lx + rot[0, 1] * ly, centre[1] + rot[1, 0] * lx + rot[1, 1] * ly]
-    )
+    return cx + c * lx - s * ly, cy + s * lx + c * ly
 
 
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (numpy.cross is slow for single vectors)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+def sole_centre_line_point(x: float, y: float, foot_to_world: pin.SE3) -> tuple[float, float]:
+    """Point of a sole's longitudinal centre line (within its length) nearest to (x, y)."""
+    rot = foot_to_world.rotation
+    centre = foot_to_world.translation
+    c, s = float(rot[0, 0]), float(rot[1, 0])
+    cx, cy = float(centre[0]), float(centre[1])
+    lx = c * (x - cx) + s * (y - cy)
+    hx = SOLE_LENGTH / 2
+    lx = min(max(lx, -hx), hx)
+    return cx + c * lx, cy + s * lx
+
+
+def clamp_to_sole(point: np.ndarray, foot_to_world: pin.SE3, margin: float) -> np.ndarray:
+    """Nearest point (2,) of a sole rectangle shrunk by ``margin`` [m] to a horizontal point."""
+    return np.array(clamp_to_sole_xy(float(point[0]), float(point[1]), foot_to_world, margin))
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -321,7 +332,12 @@ class Stabilizer:
         feet = feet_from_reference(reference)
         self.estimator.reset({side: feet[i] for i, side in enumerate(SIDES)})
         est = self.estimator.update(reference.t, joint_q, imu, left_wrench, right_wrench)
-        self.ik.reset(est.q)
+        q0 = est.q.copy()
+        # Arms, head and grippers are held at the half-sitting posture (not at their
+        # measured, gravity-sagged angles); legs and torso start where they are.
+        held = np.setdiff1d(np.arange(self.robot.n_joints), self.ik.problem.free_joints)
+        q0[BASE_NQ + held] = self.robot.half_sitting_joints()[held]
+        self.ik.reset(q0)
         self._last_q_des = self.robot.clamp_joints(np.asarray(joint_q, dtype=float))
         self._last_reference = reference
         self._com_offset[:] = 0.0
@@ -487,6 +503,10 @@ class Stabilizer:
             "zmp_cmd_clamped": float(abs(zmp_cmd - zmp_cmd_raw).max() > 1e-9),
             "com_offset_x": float(self._com_offset[0]),
             "com_offset_y": float(self._com_offset[1]),
+            "left_foot_roll": float(self._foot_rotation[0, 0]),
+            "left_foot_pitch": float(self._foot_rotation[0, 1]),
+            "right_foot_roll": float(self._foot_rotation[1, 0]),
+            "right_foot_pitch": float(self._foot_rotation[1, 1]),
             "ik_iterations": float(result.iterations),
             "cycle_s": time.perf_counter() - start,
             "estimation_s": t_est,
@@ -530,31 +550,45 @@ class Stabilizer:
         """Sole roll/pitch admittance on the ankle-torque error (Kajita 2010)."""
         cfg = self.config
         loaded = [i for i in contacts if est.contact[i]]
-        total_fz = float(sum(max(float(est.normal_force[i]), 0.0) for i in loaded))
+        normal = est.normal_force
+        total_fz = sum(max(float(normal[i]), 0.0) for i in loaded)  # [N]
         rot = self._foot_rotation
         leak = dt / cfg.foot_damping_time_constant
         if total_fz <= 0.0 or not loaded:
             rot -= leak * rot
             return
-        # Desired CoP of each loaded sole: its point nearest the commanded ZMP; the force
-        # ratio favours the sole nearer the commanded ZMP.
-        cops = {i: clamp_to_sole(zmp_cmd, feet_ref[i], 0.0) for i in loaded}
-        dist = {i: float(np.hypot(*(zmp_cmd - cops[i]))) for i in loaded}
+        # Desired CoP and force share of each loaded sole. Single support: the stance sole's
+        # point nearest the commanded ZMP, all the force. Double support: the share from the
+        # commanded ZMP's position along the segment between the sole centres (Kajita 2010,
+        # sec. III-B), each CoP on its sole's centre line at the ZMP's longitudinal position
+        # (no edge loading when the ZMP lies between the feet).
+        zx, zy = float(zmp_cmd[0]), float(zmp_cmd[1])
+        share = {i: 1.0 for i in loaded}
+        if len(loaded) == 2:
+            cl, cr = feet_ref[0].translation, feet_ref[1].translation
+            ax, ay = float(cl[0] - cr[0]), float(cl[1] - cr[1])
+            norm2 = ax * ax + ay * ay
+            alpha = ((zx - cr[0]) * ax + (zy - cr[1]) * ay) / norm2 if norm2 > 1e-12 else 0.5
+            alpha = min(max(float(alpha), 0.0), 1.0)
+            share = {0: alpha, 1: 1.0 - alpha}
+            cops = {i: sole_centre_line_point(zx, zy, feet_ref[i]) for i in loaded}
+        else:
+            cops = {i: clamp_to_sole_xy(zx, zy, feet_ref[i], 0.0) for i in loaded}
+        gain = dt * cfg.foot_damping_gain
         for i in range(2):
             if i not in loaded:
                 rot[i] -= leak * rot[i]
                 continue
-            if len(loaded) == 2:
-                denom = dist[0] + dist[1]
-                ratio = 0.5 if denom < 1e-9 else dist[1 - i] / denom
-            else:
-                ratio = 1.0
-            point = est.foot_wrench_point[i]
-            lever = np.array([cops[i][0], cops[i][1], est.sole_position[i, 2]]) - point
-            f_des = np.array([est.foot_force[i, 0], est.foot_force[i, 1], ratio * total_fz])
-            tau_des = cross3(lever, f_des)[:2]
-            tau_meas = est.foot_torque[i, :2]
-            rot[i] += dt * cfg.foot_damping_gain * (tau_meas - tau_des) - leak * rot[i]
+            ratio = share[i]
+            px, py, pz = est.foot_wrench_point[i]
+            lx, ly = cops[i][0] - px, cops[i][1] - py
+            lz = float(est.sole_position[i, 2]) - pz
+            fx, fy = float(est.foot_force[i, 0]), float(est.foot_force[i, 1])
+            fz = ratio * total_fz
+            # Desired torque about the sensor point: lever x (f_x, f_y, f_z,des).
+            tau_x, tau_y = ly * fz - lz * fy, lz * fx - lx * fz
+            rot[i, 0] += gain * (float(est.foot_torque[i, 0]) - tau_x) - leak * rot[i, 0]
+            rot[i, 1] += gain * (float(est.foot_torque[i, 1]) - tau_y) - leak * rot[i, 1]
         np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)
 
 

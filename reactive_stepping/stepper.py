@@ -25,9 +25,13 @@ Modes:
 
 * **Standing** (after :meth:`reset` without a walk, or once a walk has settled):
   the COG is held over the middle of the feet. With ``stepping.on_demand`` a
-  compensation beyond the dead zone starts stepping in place; the first swing
-  foot is the one on the side the COG is pushed toward (its capture point
-  ``x_cmp + xdot_cmp / omega``), so the first step is outward.
+  compensation beyond the dead zone starts stepping in place. The first swing
+  foot is chosen from the push direction (the lateral capture-point offset
+  ``x_cmp + xdot_cmp / omega``): the foot on the *other* side swings first, so
+  the robot stands on the foot the COG is pushed toward — its ZMP can catch the
+  capture point during the single support — and the pushed-side foot then
+  steps outward. (Swinging the pushed-side foot first would put the ZMP on the
+  far foot for a whole single support and accelerate the COG further away.)
 * **Walking**: :class:`WalkCommand` given to :meth:`reset` (N steps of a given
   length along the stance foot's heading; the last step closes the feet).
   While disturbed, in-place steps are appended so that N steps always remain;
@@ -59,6 +63,7 @@ from reactive_stepping.compensation import (
 from reactive_stepping.errors import InvalidInputError, ReactiveSteppingError
 from reactive_stepping.footstep_qp import (
     DecisionFootstep,
+    FootstepQP,
     FootstepQPConfig,
     FootstepSolution,
     FootstepSolverState,
@@ -116,7 +121,7 @@ class SteppingConfig:
         0.13, unit="m", low=0.02, high=1.0, description="sole width (ZMP support region)"
     )
     zmp_margin: float = param(
-        0.01, unit="m", low=0.0, high=0.2,
+        0.005, unit="m", low=0.0, high=0.2,
         description="the planned single-support ZMP is kept this far inside the sole edges",
     )
     on_demand_double_support: float = param(
@@ -178,6 +183,7 @@ class StepperStats:
     qp_solves: int = 0
     closed_form_solves: int = 0
     qp_fallbacks: int = 0
+    relaxed_solves: int = 0
     last_qp_status: str = "none"
     footsteps_modified: int = 0
     largest_footstep_change: float = 0.0  # [m]
@@ -277,40 +283,58 @@ def reactive_plan(
     ox, oy = planner_cfg.terminal_com_offset
     term_off = pp.offset[-1] + np.array([ox, oy])
     durations = np.asarray(base.durations)
-    shifts: tuple[int, ...] = ()
-    extra = None
-    ss_sections: list[int] = []
-    if sole_half_extents is not None:
-        ss_sections = _single_sections(base, walk)
-        if ss_sections:
-            shifts, extra = _sole_rows(
-                base, walk, footsteps, free, t, ss_sections, sole_half_extents,
-                shift=qp_cfg.shift_pass_point,
+
+    def build(sections_filter: bool) -> tuple[FootstepQP, tuple[int, ...]]:
+        shifts: tuple[int, ...] = ()
+        extra = None
+        ss_sections: list[int] = []
+        if sole_half_extents is not None:
+            ss_sections = _single_sections(base, walk)
+            if sections_filter:  # relaxed retry: only the section being executed
+                ss_sections = [j for j in ss_sections if j == 0]
+            if ss_sections:
+                shifts, extra = _sole_rows(
+                    base, walk, footsteps, free, t, ss_sections, sole_half_extents,
+                    shift=qp_cfg.shift_pass_point,
+                )
+        limits = np.empty((len(durations), 2))
+        for j, q in enumerate(base.end_phases):
+            single = q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE
+            limits[j] = (
+                (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y) if single
+                else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
             )
+            if sections_filter and j > 0:
+                limits[j] = math.inf
+        for j in ss_sections:
+            limits[j] = math.inf  # the sole rows bound the whole ZMP, not only the fluctuation
+        qp = build_footstep_qp(
+            A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat, durations=durations,
+            com_state=com_state, K=K, pass_offset=pp.offset, pass_velocity=pp.velocity,
+            terminal_weights=K[-1], terminal_offset=term_off,
+            terminal_velocity=np.asarray(planner_cfg.terminal_com_velocity, dtype=float),
+            footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
+            previous_yaw=prev.yaw, nominal_separation=walk.config.step_width, config=qp_cfg,
+            swing_box=swing_box if col.get(free[0]) == 0 else None,
+            fluctuation_ref=f_ref, fluctuation_limits=limits, n_fixed=base.n_fixed,
+            capture_omega=capture_omega, shifts=shifts, extra_rows=extra,
+        )
+        return qp, shifts
+
     ends_walk = base.end_phases[-1] < 0 or walk.phases[base.end_phases[-1]].kind is PhaseKind.SETTLE
     capture_omega = None if (qp_cfg.terminal == "rest" or ends_walk) else base.omega
     f_ref = np.column_stack([base.p4_x, base.p4_y]) * (durations**4 / 16.0)[:, None]
-    limits = np.empty((len(durations), 2))
-    for j, q in enumerate(base.end_phases):
-        single = q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE
-        limits[j] = (
-            (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y) if single
-            else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
-        )
-    for j in ss_sections:
-        limits[j] = math.inf  # the sole rows bound the whole ZMP, not only the fluctuation
-    qp = build_footstep_qp(
-        A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat, durations=durations,
-        com_state=com_state, K=K, pass_offset=pp.offset, pass_velocity=pp.velocity,
-        terminal_weights=K[-1], terminal_offset=term_off,
-        terminal_velocity=np.asarray(planner_cfg.terminal_com_velocity, dtype=float),
-        footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
-        previous_yaw=prev.yaw, nominal_separation=walk.config.step_width, config=qp_cfg,
-        swing_box=swing_box if col.get(free[0]) == 0 else None,
-        fluctuation_ref=f_ref, fluctuation_limits=limits, n_fixed=base.n_fixed,
-        capture_omega=capture_omega, shifts=shifts, extra_rows=extra,
-    )
+    qp, shifts = build(False)
     sol = solve_footstep_qp(qp, solver)
+    if sol.status == "fallback":
+        # Later sections are re-planned before they run: drop their bounds and keep the
+        # current section, reach and swing speed hard.
+        solver.fallbacks -= 1  # one tick counts at most one fallback (the retry's)
+        qp, shifts = build(True)
+        sol = solve_footstep_qp(qp, solver)
+        if sol.status != "fallback":
+            solver.relaxed_solves += 1
+            solver.last_status = "relaxed"
     new_steps = list(footsteps)
     for kk in free:
         c = col[kk]
@@ -627,6 +651,7 @@ class ReactiveStepper:
         s.qp_solves = self._solver.qp_solves
         s.closed_form_solves = self._solver.closed_form_solves
         s.qp_fallbacks = self._solver.fallbacks
+        s.relaxed_solves = self._solver.relaxed_solves
         s.last_qp_status = self._solver.last_status
         return s
 
@@ -921,7 +946,7 @@ class ReactiveStepper:
             capture_y = comp.position[1] + comp.velocity[1] / self.omega
             first = None
             if abs(capture_y) > CAPTURE_SIDE_EPS:
-                first = Side.LEFT if capture_y > 0.0 else Side.RIGHT
+                first = Side.RIGHT if capture_y > 0.0 else Side.LEFT  # stand on the pushed side
             n = cfg.gait.n_steps_ahead + 1
             self._start_walk(
                 t, n, 0.0, first, commanded=False,

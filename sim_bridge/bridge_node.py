@@ -82,10 +82,12 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
@@ -107,6 +109,7 @@ WORLD_FRAME = "world"
 BASE_FRAME = "base_link"
 SOLE_FRAMES = ("left_sole_link", "right_sole_link")
 SPIN_SLICE = 0.02  # [s] longest single wait inside the tick loop (keeps signals responsive)
+HOLD_SPIN_PERIOD = 0.01  # [s] wall: callbacks served this often while holding without controller
 
 TOPIC_CLOCK = "/clock"
 TOPIC_JOINT_STATES = "/joint_states"
@@ -340,6 +343,8 @@ class SimBridgeNode(Node):
         base = config if config is not None else _default_config()
         self._params = ConfigParameters(self, base, on_change=self._on_config)
         self.cfg: BridgeConfig = self._params.config
+        # Registered after ConfigParameters, so rclpy asks this callback first.
+        self.add_on_set_parameters_callback(_refuse_sim_changes)
         self.scenario: Scenario | None = (
             load_scenario(self.cfg.scenario) if self.cfg.scenario else None
         )
@@ -369,6 +374,7 @@ class SimBridgeNode(Node):
         self._answered = -1  # last tick whose command arrived
         self._last_cmd_wall = time.monotonic()
         self._pending_reset = False
+        self._last_hold_spin = 0.0
         self._started = self.cfg.autostart
         self._stop = False
         self._published: dict[str, int] = {
@@ -408,9 +414,7 @@ class SimBridgeNode(Node):
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/push", self._on_push)
         self.create_service(Trigger, "/sim/start", self._on_start)
-        from rclpy.experimental import EventsExecutor
-
-        self._executor = EventsExecutor(context=self.context)
+        self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
         self.obs: Observation = self.sim.reset()
         self.get_logger().info(
@@ -615,7 +619,12 @@ class SimBridgeNode(Node):
         deadline = time.monotonic() + self.cfg.command_timeout
         while self._answered != self._tick and not self._stop:
             if self.cfg.hold_without_controller and self._sub_cmd.get_publisher_count() == 0:
-                self._executor.spin_once(timeout_sec=0.0)  # still serve services and stray commands
+                # No controller: hold. Serve services and stray commands, at most every
+                # HOLD_SPIN_PERIOD of wall time (one executor pass costs more than a tick).
+                now = time.monotonic()
+                if now - self._last_hold_spin >= HOLD_SPIN_PERIOD:
+                    self._last_hold_spin = now
+                    self._executor.spin_once(timeout_sec=0.0)
                 return
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
@@ -719,6 +728,16 @@ class SimBridgeNode(Node):
         """Release the simulation."""
         self.sim.close()
         self._executor.shutdown()
+
+
+def _refuse_sim_changes(params: list[Parameter]) -> SetParametersResult:
+    """``sim.*`` builds the MuJoCo model: it is read at start-up only."""
+    for p in params:
+        if p.name.startswith("sim."):
+            return SetParametersResult(
+                successful=False, reason=f"{p.name} is read at start-up only: restart the node"
+            )
+    return SetParametersResult(successful=True)
 
 
 def _shift(event: SimEvent, offset: float) -> SimEvent:

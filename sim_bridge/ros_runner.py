@@ -136,6 +136,7 @@ def _posture_node_plan(ctx: RunContext) -> ControllerPlan:
 CONTROLLERS: dict[str, ControllerPlanFactory | str] = {
     "posture": _posture_plan,
     "posture_node": _posture_node_plan,
+    "full": "sim_bridge.full_ros:full_plan",
 }
 CONTROLLER_SETTLE = 0.5  # [s] wall: after discovery, before tick 0, when controller nodes run
 
@@ -322,7 +323,8 @@ def run_ros(
 
     processes: list[_Process] = []
     recorded: dict[str, int] = {}
-    lost = 0
+    lost: int | None = 0  # None: unknown (interrupted run)
+    interrupted = False
     session = _RecorderSession(
         out_dir / MCAP_NAME, int(run_env["ROS_DOMAIN_ID"]), sc.name, controller
     )
@@ -389,15 +391,22 @@ def run_ros(
             raise ReactiveSteppingError(
                 f"sim_bridge_node exited with {bridge.proc.returncode}:\n{bridge.tail()}"
             )
+    except KeyboardInterrupt:
+        interrupted = True
+        LOG.warning("interrupted: stopping the nodes, finalizing %s", out_dir / MCAP_NAME)
     finally:
         for p in reversed(processes):
-            p.stop()
+            p.stop()  # the bridge writes the summary of what it simulated
+        if interrupted:
+            recorded, lost = session.recorder.counts(), None
         session.close()
     if not summary_path.exists():
         raise ReactiveSteppingError(f"the bridge wrote no {summary_path}")
     summary: dict[str, Any] = json.loads(summary_path.read_text())
     # What the recording holds: every tick message the bridge published, or the count lost.
     summary["recording"] = {"mcap": MCAP_NAME, "messages": sum(recorded.values()), "lost": lost}
+    if interrupted:
+        summary["interrupted"] = True
     summary_path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 
@@ -409,10 +418,11 @@ class _RecorderSession:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
-        from rclpy.experimental import EventsExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
         from std_srvs.srv import Trigger
 
         from reactive_stepping.mcap_io import Ros2McapWriter
@@ -420,7 +430,12 @@ class _RecorderSession:
 
         self._rclpy = rclpy
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        # No rclpy signal handlers: Ctrl-C must reach run_ros as KeyboardInterrupt.
+        rclpy.init(
+            context=self.context,
+            domain_id=domain_id,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
         self.node = Node(
             "run_recorder",
             context=self.context,
@@ -441,7 +456,7 @@ class _RecorderSession:
         self.node.create_subscription(DiagnosticArray, "/sim/events", self._on_events, latched)
         self._start_client = self.node.create_client(Trigger, "/sim/start")
         self._trigger = Trigger
-        self._executor = EventsExecutor(context=self.context)
+        self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="run_recorder", daemon=True)
         self._thread.start()

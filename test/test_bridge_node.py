@@ -9,9 +9,12 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
@@ -92,6 +95,18 @@ class Probe:
         result = future.result()
         assert result is not None
         return result
+
+    def set_parameter(self, name: str, value: float) -> SetParametersResult:
+        client = self.node.create_client(SetParameters, "/sim_bridge_node/set_parameters")
+        assert self.spin_until(client.service_is_ready, DISCOVERY_TIMEOUT)
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()]
+        )
+        future = client.call_async(request)
+        assert self.spin_until(future.done, DISCOVERY_TIMEOUT)
+        result = future.result()
+        assert result is not None
+        return result.results[0]
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -336,3 +351,32 @@ def test_push_and_reset_services(probe: Probe, start_node) -> None:  # type: ign
     # The first state after the reset is half-sitting again.
     after = probe.joint_states[stamps().index(reset_ns)]
     assert np.max(np.abs(np.array(after.position) - q0)) < 1e-9
+
+
+def test_runtime_parameter_changes_are_validated(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    bridge = _bridge(start_node)
+    _connected(probe, bridge)
+    ok = probe.set_parameter("command_timeout", 0.3)
+    assert ok.successful, ok.reason
+    out_of_range = probe.set_parameter("command_timeout", -1.0)
+    assert not out_of_range.successful and "command_timeout" in out_of_range.reason
+    model = probe.set_parameter("sim.gains.legs.kp", 1000.0)
+    assert not model.successful and "start-up only" in model.reason
+
+
+@pytest.mark.parametrize(
+    ("param", "named"),
+    [
+        ("sim.timestep:=-1.0", "sim.timestep"),
+        ("mode:=fast", "mode"),
+        ("scenario:=no_such", "no_such"),
+    ],
+)
+def test_bad_parameters_stop_the_node_with_a_message_naming_them(
+    start_node,  # type: ignore[no-untyped-def]
+    param: str,
+    named: str,
+) -> None:
+    bridge = _bridge(start_node, param)
+    assert bridge.proc.wait(60) == 2
+    assert named in bridge.log() and "error" in bridge.log()

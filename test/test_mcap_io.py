@@ -108,6 +108,24 @@ def test_qos_yaml_roundtrip_and_legacy_integers() -> None:
     assert parse_qos_profiles(legacy)[0] == profiles[0]
 
 
+def test_rclpy_qos_roundtrip_through_the_recorded_form() -> None:
+    from rclpy.duration import Duration
+
+    from reactive_stepping.recorder_node import qos_profile_from_rclpy, rclpy_qos_from_profile
+
+    qos = QoSProfile(
+        depth=7,
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        deadline=Duration(nanoseconds=2_500_000_000),
+    )
+    recorded = qos_profile_from_rclpy(qos)
+    assert (recorded.reliability, recorded.durability) == ("best_effort", "transient_local")
+    assert recorded.deadline_ns == 2_500_000_000
+    back = rclpy_qos_from_profile(parse_qos_profiles(qos_profiles_to_yaml([recorded]))[0])
+    assert back == qos
+
+
 def test_writer_reads_back_with_mcap_reader_and_ros2_decoder(tmp_path: Path) -> None:
     path = tmp_path / "w.mcap"
     qos = QosProfile(depth=5, reliability="reliable", durability="transient_local")
@@ -260,7 +278,10 @@ def test_recorder_killed_with_sigkill_leaves_readable_complete_chunks(
     # Nothing inside the complete chunks is lost: the messages are 0, 1, ..., k-1.
     assert positions == [float(i) for i in range(len(positions))]
     # The last chunk only was lost: less than one chunk's worth of messages missing.
-    per_message = len(serialize_message(JointState(name=["a", "b", "c"], position=[0.0] * 3))) + 40
+    # A Message record: opcode 1 + length 8 + channel 2 + sequence 4 + two times 8 + 8 + data.
+    record_overhead = 1 + 8 + 2 + 4 + 8 + 8  # [bytes]
+    sample = JointState(name=["a", "b", "c"], position=[0.0] * 3)
+    per_message = len(serialize_message(sample)) + record_overhead
     assert n - len(positions) <= chunk // per_message + 1
     # Our reader stops cleanly at the truncation with the same messages.
     ours = [m.decoded.position[0] for m in iter_messages(out, topics=["/joint_states"])]

@@ -24,8 +24,8 @@ from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.executors import SingleThreadedExecutor
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -82,7 +82,7 @@ class Probe:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("planner_node_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)  # light: 600 messages/s arrive
         self.executor.add_node(self.node)
         self.rx = Received()
         n = self.node
@@ -102,6 +102,9 @@ class Probe:
         self.trunk_error = n.create_publisher(Odometry, "/trunk_error", QoSProfile(depth=50))
         self.set_params = n.create_client(SetParameters, "/planner_node/set_parameters")
         self.get_params = n.create_client(GetParameters, "/planner_node/get_parameters")
+        self.set_atomically = n.create_client(
+            SetParametersAtomically, "/planner_node/set_parameters_atomically"
+        )
 
     def subscribe_other_outputs(self) -> list[Any]:
         n, rx = self.node, self.rx
@@ -143,9 +146,9 @@ class Probe:
         return future.result()
 
     def set_double(self, name: str, value: float) -> Any:
-        param = ParameterMsg(name=name, value=ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE, double_value=value))
-        return self.call(self.set_params, SetParameters.Request(parameters=[param])).results[0]
+        return self.call(
+            self.set_params, SetParameters.Request(parameters=[_double(name, value)])
+        ).results[0]
 
     def get_double(self, name: str) -> float:
         response = self.call(self.get_params, GetParameters.Request(names=[name]))
@@ -169,6 +172,12 @@ def probe(ros_env: dict[str, str]) -> Iterator[Probe]:
     p = Probe()
     yield p
     p.close()
+
+
+def _double(name: str, value: float) -> ParameterMsg:
+    return ParameterMsg(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    )
 
 
 def _stamp_ns(stamp: Any) -> int:
@@ -231,7 +240,9 @@ def test_planner_node_over_topics(
     assert probe.get_double("compensation.velocity_threshold") == VELOCITY_THRESHOLD
     assert probe.get_double("footstep.q2") == 20.0
 
-    # 1. /reference at the configured rate (±10 %), from the node-clock stamps and on arrival.
+    # 1. /reference at the configured rate (±10 %), from the node-clock stamps and on arrival,
+    # in steady state (past the node's start-up: first plans, discovery traffic).
+    probe.spin_for(1.0)
     start = len(rx.reference)
     t0 = time.monotonic()
     probe.spin_for(RATE_WINDOW)
@@ -315,6 +326,9 @@ def test_planner_node_over_topics(
     assert int(values["dropped_nonfinite"]) == n_nan
     assert int(values["dropped_invalid"]) == 1
     assert int(values["dropped_inputs"]) >= n_nan + 2
+    # The 10 errors below the dead zone and the push were used (each by one tick), so the
+    # unmoved footsteps of step 2 were the dead zone's doing.
+    assert int(values["trunk_errors_used"]) == 11, values
     # Cycle times are measured and plausible: a typical tick fits in its period (the p99
     # budget of the planner itself is `reactive-stepping bench`'s, on an idle machine).
     cycle_p50, cycle_p99 = float(values["cycle_time_p50_us"]), float(values["cycle_time_p99_us"])
@@ -331,6 +345,13 @@ def test_planner_node_over_topics(
     assert probe.get_double("compensation.position_threshold") == POSITION_THRESHOLD
     result = probe.set_double("control_rate", 100.0)
     assert not result.successful and "read-only" in result.reason
+    # An atomic request is refused as a whole when one value breaks a cross-field rule
+    # (a ZMP margin within its range, but not < half the sole size).
+    request = SetParametersAtomically.Request(parameters=[
+        _double("trunk_error_timeout", 0.3), _double("stepping.zmp_margin", 0.1)])
+    result = probe.call(probe.set_atomically, request).result
+    assert not result.successful and "stepping.zmp_margin" in result.reason, result.reason
+    assert probe.get_double("trunk_error_timeout") == 0.5
     result = probe.set_double("footstep.q1", 2.0)  # a valid run-time change is accepted
     assert result.successful, result.reason
     assert probe.get_double("footstep.q1") == 2.0
@@ -389,6 +410,9 @@ def test_command_line_parameters_are_validated_before_rclpy(tmp_path: Path) -> N
     assert stepper_cfg.footstep.q2 == 7.0
     assert node_cfg.trunk_error_timeout == 0.2
     assert "use_sim_time" not in typed
+    # Sections read by other tools (`reactive-stepping plan` reads planner.*) are let through.
+    _, _, typed = load_planner_config(files, {"planner.p4_method": "closed_form"})
+    assert "planner.p4_method" not in typed
     with pytest.raises(ConfigError, match=r"footstep\.q1"):
         load_planner_config(files, {"footstep.q1": -1.0})
     with pytest.raises(ConfigError, match=r"initial\.left_foot_position"):

@@ -6,8 +6,10 @@ The runs go through the real command line, as a user would type it.
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +17,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from reactive_stepping.mcap_io import bag_metadata, iter_messages, read_channels
+from reactive_stepping.mcap_io import bag_metadata, iter_messages, read_channels, read_contents
 from sim_bridge.bridge_node import TICK_TOPICS
 
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
@@ -126,3 +128,32 @@ def test_ros_runs_are_deterministic_and_match_inproc(
     assert len(_joint_positions(mcap_a)) == n
     # ...and the same as the in-process loop, to the last bit.
     assert {k: ros_a[k] for k in OUTCOME_KEYS} == {k: inproc[k] for k in OUTCOME_KEYS}
+
+
+def test_ctrl_c_stops_the_run_and_finalizes_the_recording(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    out = tmp_path / "interrupted"
+    cmd = [CLI, "run", "--scenario", "stand", "--transport", "ros", "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--duration", "120"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+    )
+    mcap = out / "run.mcap"
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and not (mcap.exists() and mcap.stat().st_size > 500_000):
+        time.sleep(0.1)  # wait until the run is well under way
+    proc.send_signal(signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stdout.decode(errors="replace")[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    assert 0.0 < summary["duration"] < 120.0
+    contents = read_contents(mcap)
+    assert contents.complete  # footer written: the recording was finalized
+    clock = [
+        c.sec * 10**9 + c.nanosec
+        for c in (m.decoded.clock for m in iter_messages(mcap, ["/clock"]))
+    ]
+    # The recorded part is gap-free from t = 0, and no longer than what the bridge simulated.
+    assert 0 < len(clock) <= summary["ticks"]
+    assert clock == [k * round(CONTROL_PERIOD * 1e9) for k in range(len(clock))]

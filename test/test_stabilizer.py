@@ -11,6 +11,7 @@ import pytest
 from sim_helpers import run_closed_loop, sensors, standing_reference, to_sim_order
 from walking_fixture import WalkingReference, steps_landed
 
+from reactive_stepping.estimator import ImuSample, WrenchSample
 from reactive_stepping.params import load_config, replace_config
 from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import RobotModel, load_talos
@@ -213,3 +214,29 @@ def test_full_controller_steps_in_place_with_the_reactive_stepper(robot: RobotMo
 def test_config_file_matches_the_defaults() -> None:
     cfg = load_config(StabilizerConfig, config_path("stabilizer.yaml"), "stabilizer_node")
     assert cfg == StabilizerConfig()
+
+
+def test_feedback_signs_move_the_zmp_toward_the_command(robot: RobotModel) -> None:
+    """Measured CoP 3 cm behind the command: the COM offset goes back (Caron 2019: the COM
+    accelerates less), and the soles pitch toe-down (Kajita 2010) to press the CoP forward."""
+    cfg = replace_config(StabilizerConfig(), {"com_admittance": 20.0})
+    stab = Stabilizer(robot, cfg)
+    ref = standing_reference(robot)
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))  # base_link upright (x, y, z, w)
+    fz = robot.mass * 9.81 / 2  # [N] per foot
+    cop_x = -0.03  # [m] in the sole frame: behind the sole centre
+    # Sole-frame wrench whose centre of pressure is (cop_x, 0): torque_y = -cop_x * fz.
+    wrench = WrenchSample(np.array([0.0, 0.0, fz]), np.array([0.0, -cop_x * fz, 0.0]))
+    out = None
+    for k in range(20):
+        ref.t = k * cfg.control_period
+        out = stab.update(ref.t, q, np.zeros(robot.n_joints), imu, wrench, wrench, ref)
+        assert out.diagnostics["status"] == STATUS_OK
+    assert out is not None
+    assert out.zmp_measured[0] == pytest.approx(ref.zmp[0] + cop_x, abs=1e-6)
+    assert float(out.diagnostics["zmp_cmd_x"]) > out.zmp_measured[0]
+    assert float(out.diagnostics["com_offset_x"]) < 0.0
+    assert float(out.diagnostics["left_foot_pitch"]) > 0.0  # +pitch about y: toe down
+    assert float(out.diagnostics["right_foot_pitch"]) > 0.0
+    assert abs(float(out.diagnostics["left_foot_roll"])) < 1e-3

@@ -18,6 +18,9 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
@@ -27,6 +30,9 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from reactive_stepping import messages
 from reactive_stepping.robot_model import load_talos
 from reactive_stepping.stabilizer_node import DIAGNOSTIC_NAME, EXIT_CONFIG_ERROR
+from sim_bridge.config import Scenario
+from sim_bridge.ros_runner import run_ros
+from sim_bridge.runner import simulate
 from sim_bridge.sim import TalosSim
 
 pytestmark = pytest.mark.ros
@@ -148,7 +154,12 @@ def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
         probe.pub_ref.publish(messages.reference_to_msg(ref))
         nan_imu = np.array([math.nan, 0.0, 0.0, 0.0]) if k == bad_tick else None
         probe.publish_tick(ns, sim, obs, nan_imu)
-        probe.spin_until(lambda ns=ns: ns in probe.commands, TICK_TIMEOUT, f"command of tick {k}")
+        tick_ns = ns
+
+        def answered(tick_ns: int = tick_ns) -> bool:
+            return tick_ns in probe.commands
+
+        probe.spin_until(answered, TICK_TIMEOUT, f"command of tick {k}")
         cmd = probe.commands[ns]
         by_name = dict(zip(cmd.name, cmd.position, strict=True))
         q_des = np.array([by_name[n] for n in names])
@@ -194,3 +205,56 @@ def test_out_of_range_parameter_stops_the_node_with_the_key(start_node: Any) -> 
     code = node.proc.wait(60)
     assert code == EXIT_CONFIG_ERROR
     assert "dcm_gain" in node.log()
+
+
+def test_parameters_have_descriptors_and_bad_values_are_refused(
+    start_node: Any, probe: RobotProbe
+) -> None:
+    start_node("stabilizer_node", "--ros-args", "-p", "dcm_gain:=3")  # an int for a double
+    n = probe.node
+    get = n.create_client(GetParameters, "/stabilizer_node/get_parameters")
+    put = n.create_client(SetParameters, "/stabilizer_node/set_parameters")
+    describe = n.create_client(DescribeParameters, "/stabilizer_node/describe_parameters")
+    probe.spin_until(
+        lambda: get.service_is_ready() and put.service_is_ready() and describe.service_is_ready(),
+        DISCOVERY_TIMEOUT,
+        "parameter services",
+    )
+
+    def call(client: Any, request: Any) -> Any:
+        future = client.call_async(request)
+        probe.spin_until(future.done, DISCOVERY_TIMEOUT, "service response")
+        return future.result()
+
+    values = call(get, GetParameters.Request(names=["dcm_gain", "ik.iterations"])).values
+    assert values[0].double_value == 3.0 and values[1].integer_value == 1
+    desc = call(describe, DescribeParameters.Request(names=["foot_damping_gain"])).descriptors[0]
+    assert "rad/(N*m*s)" in desc.description
+    assert desc.floating_point_range[0].to_value == pytest.approx(0.1)
+    bad = ParameterMsg(
+        name="zmp_margin",
+        value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.5),
+    )
+    result = call(put, SetParameters.Request(parameters=[bad])).results[0]
+    assert not result.successful and "zmp_margin" in result.reason
+    good = ParameterMsg(
+        name="torso_gain",
+        value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.5),
+    )
+    assert call(put, SetParameters.Request(parameters=[good])).results[0].successful
+
+
+def test_full_controller_over_ros_agrees_with_inproc(
+    ros_env: dict[str, str], tmp_path: Any
+) -> None:
+    """Three processes in lockstep (bridge, planner_node, stabilizer_node) vs one process."""
+    scenario = Scenario(name="stand_short", duration=1.0, controller="full")
+    summary = run_ros(scenario, "full", tmp_path / "ros", env=ros_env)
+    assert summary["fell"] is False
+    assert summary["ticks"] == 200
+    assert summary["commands"]["timeouts"] == 0  # every tick answered by stabilizer_node
+    assert summary["commands"]["applied"] == 200
+    assert summary["commands"]["refused"] == 0 and summary["commands"]["clamped"] == 0
+    inproc = simulate(scenario, "full").summary
+    assert inproc["fell"] is False
+    assert summary["max_tilt_deg"] == pytest.approx(inproc["max_tilt_deg"], abs=0.2)

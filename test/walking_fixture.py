@@ -119,4 +119,3 @@ class WalkingReference:
 def steps_landed(ref: WalkingReference, t: float) -> int:
     """Number of landings completed by time t [s]."""
     return sum(1 for f in ref.walk.footsteps[1:] if f.t_land <= t + 1e-9)
-

@@ -57,7 +57,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=0,
         metavar="N",
-        help="before playing, wait until every publisher has N subscribers (default 0)",
+        help="before playing, wait until every publisher has N subscribers, and after the "
+        "first instant until reliable ones acknowledged it (default 0: no wait)",
     )
     parser.add_argument(
         "--wait-timeout",
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    from reactive_stepping.replay import Player, load_recording
+    from reactive_stepping.replay import HANDSHAKE_TIMEOUT, NODE_NAME, Player, load_recording
 
     recording = load_recording(args.mcap, topics=args.topics, clock=args.clock)
     stop = threading.Event()
@@ -95,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("replay", context=context)
+    node = Node(NODE_NAME, context=context)
     try:
         player = Player(node, recording, rate=args.rate, clock_rate=args.clock_rate)
         topics = ", ".join(sorted(player.publishers))
@@ -105,16 +106,19 @@ def run(args: argparse.Namespace) -> int:
             f"{', loop' if args.loop else ''}; topics: {topics}",
             flush=True,
         )
+        handshake = 0.0
         if args.wait_for_subscribers > 0:
             player.wait_for_subscribers(args.wait_for_subscribers, args.wait_timeout, stop)
-        stats = player.play(loop=args.loop, stop=stop)
+            handshake = HANDSHAKE_TIMEOUT
+        stats = player.play(loop=args.loop, stop=stop, handshake_timeout=handshake)
         if not stop.is_set():
             player.wait_for_acks()
         print(
             f"{'stopped' if stop.is_set() else 'done'}: {sum(stats.published.values())} messages "
             f"{stats.published}, {stats.clock_ticks} /clock, {stats.passes} pass(es), "
             f"{stats.recorded_duration_s:.3f} s recorded in {stats.wall_duration_s:.3f} s wall "
-            f"(rate {stats.achieved_rate:.3f}), latest {stats.late_max_s * 1e3:.1f} ms behind",
+            f"(rate {stats.achieved_rate:.3f}), latest {stats.late_max_s * 1e3:.1f} ms behind, "
+            f"handshake {stats.handshake_s * 1e3:.1f} ms",
             flush=True,
         )
         player.destroy()

@@ -1,0 +1,106 @@
+"""The ``full`` controller for ``--transport ros``: ``planner_node`` + ``stabilizer_node``.
+
+The same core objects as the in-process :class:`~sim_bridge.full_controller.FullController`,
+as two processes over topics in lockstep with ``sim_bridge_node``: the bridge
+publishes the sensors of tick k, ``stabilizer_node`` answers with the command
+stamped t_k (using the latest ``/reference``) and publishes ``/trunk_error``,
+which ``planner_node`` folds into its next plan (eqs. 37–38).
+
+Both nodes get a parameter file written next to the run (``DIR/planner_params.yaml``,
+``DIR/stabilizer_params.yaml``) from the scenario's ``gait`` section (schema in
+:mod:`sim_bridge.full_controller`): the initial stance is Talos' half-sitting
+as the bridge spawns it (base above the world origin), the walk is
+``walk.n_steps`` / ``walk.step_length``, ``gait.stepper`` overrides go to the
+planner, ``gait.stabilizer`` overrides to the stabilizer, and
+``trunk_error_feedback: false`` becomes ``compensation.enabled: false``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pinocchio as pin
+import yaml
+
+from reactive_stepping.params import flatten_mapping
+from reactive_stepping.robot_model import load_talos
+from reactive_stepping.types import Side
+from sim_bridge.full_controller import walk_from_gait
+from sim_bridge.ros_runner import ControllerPlan, NodeSpec, RunContext
+
+PLANNER_NODE = "planner_node"
+STABILIZER_NODE = "stabilizer_node"
+NODE_ARGS = ("--ros-args", "-p", "use_sim_time:=true")
+
+
+def _plain(value: Any) -> Any:
+    """YAML-safe value (tuples -> lists, numpy scalars -> float)."""
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item"):
+        return value.item()
+    return value
+
+
+def planner_parameters(gait: Mapping[str, Any]) -> dict[str, Any]:
+    """``planner_node`` parameters of a scenario's ``gait`` section."""
+    robot = load_talos()
+    data = robot.model.createData()
+    q0 = robot.q_half_sitting
+    pin.framesForwardKinematics(robot.model, data, q0)
+    com = pin.centerOfMass(robot.model, data, q0)
+    feet = {s: data.oMf[robot.sole_frame_id[s]].translation for s in Side}
+    sole_z = 0.5 * float(feet[Side.LEFT][2] + feet[Side.RIGHT][2])
+    params: dict[str, Any] = {
+        "initial.com_xy": [float(com[0]), float(com[1])],
+        "initial.left_foot_position": [float(v) for v in feet[Side.LEFT]],
+        "initial.right_foot_position": [float(v) for v in feet[Side.RIGHT]],
+        "gait.com_height": float(com[2]) - sole_z,
+    }
+    walk = walk_from_gait(gait)
+    if walk is not None:
+        params["walk.n_steps"] = walk.n_steps
+        if walk.step_length is not None:
+            params["walk.step_length"] = float(walk.step_length)
+    for key, value in flatten_mapping(dict(gait.get("stepper") or {})).items():
+        params[key] = _plain(value)
+    if gait.get("trunk_error_feedback", True) is False:
+        params["compensation.enabled"] = False
+    return params
+
+
+def _write(path: Path, node: str, params: Mapping[str, Any]) -> Path:
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": dict(params)}}, sort_keys=False))
+    return path
+
+
+def full_plan(ctx: RunContext) -> ControllerPlan:
+    """Processes and parameters of the ``full`` controller for one run."""
+    gait: Mapping[str, Any] = dict(ctx.scenario.gait or {})
+    walk_from_gait(gait)  # refuse a bad gait section before anything starts
+    planner_file = _write(
+        ctx.out_dir / "planner_params.yaml", PLANNER_NODE, planner_parameters(gait)
+    )
+    stabilizer_overrides = flatten_mapping(dict(gait.get("stabilizer") or {}))
+    stabilizer_file = _write(
+        ctx.out_dir / "stabilizer_params.yaml",
+        STABILIZER_NODE,
+        {k: _plain(v) for k, v in stabilizer_overrides.items()},
+    )
+    return ControllerPlan(
+        nodes=(
+            NodeSpec(PLANNER_NODE, (*NODE_ARGS, "--params-file", str(planner_file))),
+            NodeSpec(STABILIZER_NODE, (*NODE_ARGS, "--params-file", str(stabilizer_file))),
+        ),
+        record_topics=(
+            "/reference",
+            "/joint_commands",
+            "/trunk_error",
+            "/stabilizer/com",
+            "/stabilizer/zmp",
+        ),
+        subscribes=("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench"),
+        hold_without_controller=False,
+    )
