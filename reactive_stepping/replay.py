@@ -192,6 +192,14 @@ def replay_qos(offered: Sequence[QosProfile]) -> QoSProfile:
     return qos
 
 
+def check_rates(rate: float, clock_rate: float) -> None:
+    """Refuse a playback rate [-] or ``/clock`` rate [Hz] that is not finite and > 0."""
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise InvalidInputError("rate", rate, "must be finite and > 0 [-]")
+    if not (math.isfinite(clock_rate) and clock_rate > 0.0):
+        raise InvalidInputError("clock_rate", clock_rate, "must be finite and > 0 [Hz]")
+
+
 def wall_offset_s(log_time_ns: int, start_ns: int, rate: float) -> float:
     """Wall time [s] after the start at which a message logged at ``log_time_ns`` is due."""
     return (log_time_ns - start_ns) / _NS_PER_S / rate
@@ -334,10 +342,7 @@ class Player:
         rate: float = DEFAULT_RATE,
         clock_rate: float = DEFAULT_CLOCK_RATE,
     ) -> None:
-        if not (math.isfinite(rate) and rate > 0.0):
-            raise InvalidInputError("rate", rate, "must be finite and > 0 [-]")
-        if not (math.isfinite(clock_rate) and clock_rate > 0.0):
-            raise InvalidInputError("clock_rate", clock_rate, "must be finite and > 0 [Hz]")
+        check_rates(rate, clock_rate)
         self._node = node
         self._recording = recording
         self._rate = float(rate)

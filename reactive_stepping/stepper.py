@@ -51,6 +51,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -72,8 +73,14 @@ from reactive_stepping.footstep_qp import (
 )
 from reactive_stepping.gait import GaitConfig, PhaseKind, Walk, schedule
 from reactive_stepping.lipm import Float2
-from reactive_stepping.params import param, validate_config
-from reactive_stepping.planner import HorizonPlan, PlannerConfig, SequentialPlanner, plan_horizon
+from reactive_stepping.params import config_from_mapping, load_node_params, param, validate_config
+from reactive_stepping.planner import (
+    HorizonPlan,
+    PlannerConfig,
+    ReplanFn,
+    SequentialPlanner,
+    plan_horizon,
+)
 from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
 from reactive_stepping.swing import SwingConfig, SwingTrajectory
 from reactive_stepping.types import Side, Support
@@ -1086,7 +1093,21 @@ class ReactiveStepper:
         )
 
 
-def make_reactive_replan(config: StepperConfig | None = None):  # type: ignore[no-untyped-def]
+STEPPER_SECTIONS = ("gait", "swing", "footstep", "compensation", "stepping")
+
+
+def load_stepper_config(path: str | Path, node_name: str = "planner_node") -> StepperConfig:
+    """The :class:`StepperConfig` sections of a parameter file (other keys ignored).
+
+    Raises:
+        ConfigError: malformed file, or a bad value in one of the sections (names the key).
+    """
+    raw = load_node_params(path, node_name)
+    mine = {k: v for k, v in raw.items() if k.split(".", 1)[0] in STEPPER_SECTIONS}
+    return config_from_mapping(StepperConfig, mine)
+
+
+def make_reactive_replan(config: StepperConfig | None = None) -> ReplanFn:
     """A ``replan`` hook for :func:`reactive_stepping.planner.simulate_walk` (``plan`` command).
 
     Each tick re-plans with the footstep QP and stores the moved footsteps in the

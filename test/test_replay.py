@@ -11,6 +11,7 @@ was recorded; the publishers' QoS is read from the ROS graph.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import signal
 import subprocess
@@ -44,8 +45,11 @@ from reactive_stepping.mcap_io import (
     read_channels,
 )
 from reactive_stepping.replay import (
+    DEFAULT_CLOCK_RATE,
     DEFAULT_DEPTH,
+    DEFAULT_RATE,
     NODE_NAME,
+    check_rates,
     load_recording,
     message_class,
     replay_qos,
@@ -289,6 +293,14 @@ def test_replay_qos_maps_the_recorded_offers() -> None:
     assert mixed.depth == max(QOS_STATUS.depth, QOS_POINT.depth)
 
 
+@pytest.mark.parametrize("rate", [0.0, -1.0, math.inf, math.nan])
+def test_check_rates_refuses_non_positive_or_non_finite(rate: float) -> None:
+    with pytest.raises(InvalidInputError, match="rate"):
+        check_rates(rate, DEFAULT_CLOCK_RATE)
+    with pytest.raises(InvalidInputError, match="clock_rate"):
+        check_rates(DEFAULT_RATE, rate)
+
+
 def test_load_recording_leaves_out_the_recorded_clock_only_when_generating(
     synthetic_mcap: Path,
 ) -> None:
@@ -310,8 +322,7 @@ def test_cli_refuses_bad_input_with_a_clear_message(
 ) -> None:
     for extra, needle in (
         (["--topics", "/nope"], "/nope"),
-        (["--rate", "0"], "rate"),
-        (["--rate", "nan"], "rate"),
+        (["--rate", "nan"], "rate = nan"),
     ):
         proc = subprocess.run(
             [CLI, "replay", str(synthetic_mcap), *extra],

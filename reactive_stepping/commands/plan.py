@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import math
 from pathlib import Path
 
@@ -68,6 +69,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dt", type=float, default=DEFAULT_DT, help=f"sampling period [s] (default {DEFAULT_DT})"
     )
+    parser.add_argument(
+        "--fixed-footsteps", action="store_true",
+        help="keep the foot placements: eq. (24) fluctuation only (default: the footstep QP "
+        "moves future footsteps, STEPS.csv holds them as executed)",
+    )
     parser.add_argument("--out", type=Path, required=True, metavar="PLAN.csv")
     parser.add_argument("--footsteps-out", type=Path, default=None, metavar="STEPS.csv")
 
@@ -104,12 +110,15 @@ def write_footsteps_csv(footsteps: list[Footstep], path: Path) -> None:
 
 
 def replan_for(args: argparse.Namespace, cfg: PlannerConfig) -> ReplanFn:
-    """The per-tick planning step: the analytic planner with the planned footsteps.
+    """The per-tick planning step: reactive (footstep QP, Section III) by default, or the
+    analytic planner with the planned footsteps with ``--fixed-footsteps``."""
+    if getattr(args, "fixed_footsteps", False):
+        return nominal_replan
+    from reactive_stepping.stepper import load_stepper_config, make_reactive_replan
 
-    (The reactive footstep adaptation plugs in here.)
-    """
-    del args, cfg
-    return nominal_replan
+    path = args.config if args.config is not None else config_path("planner.yaml")
+    stepper_cfg = dataclasses.replace(load_stepper_config(path), gait=cfg.gait)
+    return make_reactive_replan(stepper_cfg)
 
 
 def run(args: argparse.Namespace) -> int:

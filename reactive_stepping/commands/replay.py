@@ -18,6 +18,9 @@ import threading
 from pathlib import Path
 from types import FrameType
 
+# DDS discovery on loopback unless the caller chose otherwise (before rclpy initializes).
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``replay``."""
@@ -73,12 +76,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Play the recording; print what was published."""
     from reactive_stepping.errors import InvalidInputError
+    from reactive_stepping.replay import check_rates
 
+    check_rates(args.rate, args.clock_rate)
     if args.wait_for_subscribers < 0:
         raise InvalidInputError("--wait-for-subscribers", args.wait_for_subscribers, "must be >= 0")
     if not args.mcap.is_file():
         raise FileNotFoundError(f"no such recording: {args.mcap}")
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # before rclpy loads
 
     import rclpy
     from rclpy.context import Context
