@@ -27,8 +27,9 @@ Timing
     A recorded ``/clock`` channel is then **not** republished: two publishers
     of ``/clock`` with different values would make time jump back and forth.
     In a recording made with ``use_sim_time`` (``reactive-stepping run``) the
-    log times are the recorder's simulated time, so the generated clock
-    follows the recorded one up to the recorder's receive lag. With
+    log times are the recorder's simulated time when it received each
+    message, so the generated clock is the recorded one delayed by the
+    recorder's receive latency (a stand run: median 5 ms, at most 70 ms). With
     ``clock=False`` nothing is generated and a recorded ``/clock`` is
     republished as an ordinary topic (exactly one ``/clock`` either way). The
     generated ``/clock`` uses the recorded ``/clock`` QoS when there is one,
@@ -37,9 +38,14 @@ Timing
     time source).
 
 Before playing, the player can wait until every publisher has
-``wait_for_subscribers`` matched subscriptions (discovery takes 1-2 s); after
-the last message it waits (bounded) until reliable subscribers acknowledged
-everything, so a short replay is not cut off by the process exiting.
+``wait_for_subscribers`` matched subscriptions (discovery takes 1-2 s) and,
+after the first instant, until reliable subscribers acknowledged it (a matched
+count only proves that the player found the readers, not that they found the
+player: see :meth:`Player.play`); the schedule starts after that handshake.
+After the last message it waits (bounded) for the acknowledgements, so a short
+replay is not cut off by the process exiting. Limitations: the recording is
+held in memory; messages of non-``cdr`` channels or of types that do not import
+are skipped with a warning.
 """
 
 from __future__ import annotations

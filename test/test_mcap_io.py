@@ -184,10 +184,12 @@ def _recorded(path: Path) -> dict[str, list]:
     return out
 
 
-def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_sigint(
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
+def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_signal(
     ros_node: tuple[Node, SingleThreadedExecutor],
-    start_node,
-    tmp_path: Path,  # type: ignore[no-untyped-def]
+    start_node,  # type: ignore[no-untyped-def]
+    tmp_path: Path,
+    stop_signal: signal.Signals,
 ) -> None:
     node, executor = ros_node
     latched = QoSProfile(
@@ -209,7 +211,8 @@ def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_sigint(
             pub_str.publish(String(data=f"s{i}"))
         time.sleep(0.001)
     time.sleep(0.5)  # let the reliable samples drain before the stop signal
-    assert rec.stop() == 0, rec.log()
+    rec.proc.send_signal(stop_signal)
+    assert rec.proc.wait(10) == 0, rec.log()
     recorded = _recorded(out)
     assert [m.position[0] for m in recorded["/joint_states"]] == [float(i) for i in range(n)]
     assert [m.data for m in recorded["/status"]] == [f"s{i}" for i in range(0, n, 10)]

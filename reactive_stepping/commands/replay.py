@@ -89,7 +89,13 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    from reactive_stepping.replay import HANDSHAKE_TIMEOUT, NODE_NAME, Player, load_recording
+    from reactive_stepping.replay import (
+        ACK_TIMEOUT,
+        HANDSHAKE_TIMEOUT,
+        NODE_NAME,
+        Player,
+        load_recording,
+    )
 
     recording = load_recording(args.mcap, topics=args.topics, clock=args.clock)
     stop = threading.Event()
@@ -116,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
             handshake = HANDSHAKE_TIMEOUT
         stats = player.play(loop=args.loop, stop=stop, handshake_timeout=handshake)
         if not stop.is_set():
-            player.wait_for_acks()
+            player.wait_for_acks(ACK_TIMEOUT, stop)
         print(
             f"{'stopped' if stop.is_set() else 'done'}: {sum(stats.published.values())} messages "
             f"{stats.published}, {stats.clock_ticks} /clock, {stats.passes} pass(es), "
