@@ -349,6 +349,14 @@ def reactive_plan(
         new_steps[kk] = dataclasses.replace(
             f, position=(float(sol.footsteps[c, 0]), float(sol.footsteps[c, 1]), f.position[2])
         )
+    if sol.status == "fallback":
+        # Clamped footsteps (inside reach, swing speed) with the analytic fluctuation of
+        # eq. (24): the terminal condition holds; only the ZMP bound may be exceeded.
+        plan = plan_horizon(
+            walk, new_steps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg,
+            current_p4=current_p4, check=False,
+        )
+        return plan, tuple(new_steps), sol
     pos = K @ sol.footsteps + pp.offset  # eq. (29)
     for q, j in enumerate(shifts):
         pos[j] += sol.shift[q]  # pass point moved inside its sole

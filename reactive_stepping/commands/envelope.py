@@ -83,6 +83,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--iterations", type=int, default=DEFAULT_ITERATIONS, help="bisection steps per value"
     )
+    parser.add_argument(
+        "--dv-max", type=float, default=DV_MAX, help="upper end of the bisection bracket [m/s]"
+    )
 
 
 def lipm_config(base: StepperConfig | None = None, *, fixed: bool = False) -> StepperConfig:
@@ -233,9 +236,11 @@ def recovered(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> bool:
     return False
 
 
-def largest_push(sc: Scenario, direction: np.ndarray, cfg: StepperConfig, iterations: int) -> float:
+def largest_push(
+    sc: Scenario, direction: np.ndarray, cfg: StepperConfig, iterations: int, dv_max: float = DV_MAX
+) -> float:
     """Bisection of the largest recovered |Δv| [m/s] along ``direction``."""
-    lo, hi = 0.0, DV_MAX
+    lo, hi = 0.0, dv_max
     if recovered(sc, hi * direction, cfg):
         return hi
     for _ in range(iterations):
@@ -288,7 +293,9 @@ def run(args: argparse.Namespace) -> int:
         for a in angles:
             e = np.array([math.cos(a), math.sin(a)])
             for name, cfg in cfgs.items():
-                rows[name].append(largest_push(scs[name], e, cfg, int(args.iterations)))
+                rows[name].append(
+                    largest_push(scs[name], e, cfg, int(args.iterations), float(args.dv_max))
+                )
             rows["bound"].append(capture_bound(scs["reactive"], e, cfgs["reactive"]))
         for key in table:
             table[key].append(rows[key])
