@@ -21,7 +21,10 @@ lockstep ``/clock`` drive it) the node re-plans with
   ZMP and COG, every ``markers_period``;
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): every
   ``diagnostics_period``; cycle and update times p50/p99, QP statistics,
-  input counters;
+  input counters, the dead-zone thresholds (``threshold.position`` [m],
+  ``threshold.velocity`` [m/s]);
+* ``/planner/cycle_time`` (std_msgs/Float64): duration of each planner update
+  [us], while someone subscribes (for histograms);
 
 and subscribes ``/trunk_error`` (nav_msgs/Odometry, world frame,
 ``pose.pose.position`` = position error, ``twist.twist.linear`` = velocity
@@ -93,6 +96,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -433,6 +437,8 @@ class PlannerNode(Node):
         self._pub_swing = self.create_publisher(PoseStamped, "/reference/swing_foot", qos)
         self._pub_markers = self.create_publisher(MarkerArray, "/planner/markers", qos)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        # Duration of each planner update [us], for cycle-time histograms (report).
+        self._pub_cycle_time = self.create_publisher(Float64, "/planner/cycle_time", qos)
         self.create_subscription(Odometry, "/trunk_error", self._on_trunk_error, qos)
 
         period = 1.0 / self.config.control_rate  # [s]
@@ -562,7 +568,9 @@ class PlannerNode(Node):
             )
             self._cycle.stop()
             return
-        self._update.stop()
+        update_s = self._update.stop()
+        if self._pub_cycle_time.get_subscription_count():
+            self._pub_cycle_time.publish(Float64(data=update_s * 1e6))  # [s] -> [us]
         reference = self._to_node_time(planned)
         if not messages.is_finite_reference(reference):
             self.counters.nonfinite_references_skipped += 1
@@ -634,6 +642,9 @@ class PlannerNode(Node):
         }
         stats = self.stats_values()
         values.update(stats)
+        compensation = self._stepper.config.compensation
+        values["threshold.position"] = compensation.position_threshold  # [m], eq. (38)
+        values["threshold.velocity"] = compensation.velocity_threshold  # [m/s]
         # Never publish a NaN, not even in diagnostics: undefined statistics are left out.
         values = {
             k: v for k, v in values.items()
