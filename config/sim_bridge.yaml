@@ -3,6 +3,17 @@
 # the bridge node's own parameters sit next to it.
 sim_bridge_node:
   ros__parameters:
+    mode: lockstep                 # lockstep | realtime
+    command_timeout: 0.5           # [s] lockstep: wall time waited per tick; realtime: command age
+    hold_without_controller: true  # lockstep: no wait while nobody publishes /joint_commands
+    real_time_factor: 1.0          # realtime mode: simulated seconds per wall second
+    duration: 0.0                  # [s] simulated; 0: the scenario's, or run forever
+    scenario: ""                   # scenario name or YAML file
+    autostart: true                # false: wait for /sim/start
+    exit_when_done: true
+    diagnostics_period: 1.0        # [s] simulated
+    warn_throttle: 1.0             # [s] wall, per kind of warning
+    qos_depth: 1000                # history of the sensor publishers
     sim:
       timestep: 0.001            # [s] physics step
       control_period: 0.005      # [s] one step() = 5 physics steps (HRP-2's 200 Hz)
