@@ -31,11 +31,17 @@ class CompensationConfig:
     """Dead-zone thresholds of eqs. (37)–(38)."""
 
     position_threshold: float = param(
-        0.02, unit="m", low=0.0, high=0.5,
+        0.02,
+        unit="m",
+        low=0.0,
+        high=0.5,
         description="dead zone of the trunk position error before it moves the plan (eq. 38)",
     )
     velocity_threshold: float = param(
-        0.05, unit="m/s", low=0.0, high=2.0,
+        0.05,
+        unit="m/s",
+        low=0.0,
+        high=2.0,
         description="dead zone of the trunk velocity error before it moves the plan (eq. 38)",
     )
     enabled: bool = param(True, description="reflect trunk errors into the plan at all")
@@ -57,11 +63,6 @@ class Compensation:
     def is_zero(self) -> bool:
         """True when nothing is compensated (everything inside the dead zone)."""
         return not (np.any(self.position) or np.any(self.velocity))
-
-    def magnitude(self) -> float:
-        """Size used to trigger on-demand stepping: |x_cmp| + |xdot_cmp| / omega is left to the
-        caller; this returns max(|x_cmp|, |xdot_cmp|) in mixed units only for logging."""
-        return float(max(np.max(np.abs(self.position)), np.max(np.abs(self.velocity))))
 
 
 ZERO_COMPENSATION = Compensation(np.zeros(N_PLANES), np.zeros(N_PLANES))

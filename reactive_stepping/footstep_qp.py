@@ -12,7 +12,10 @@ much fluctuation as needed:
 Decision vector (both planes stacked, same section timing and omega, so the
 composition matrices are shared)::
 
-    s = [u_x (n_u), f_x (m), u_y (n_u), f_y (m)]
+    s = [u_x (n_u), f_x (m), o_x (n_o), u_y (n_u), f_y (m), o_y (n_o)]
+
+with optional shifts ``o`` of single-support pass points inside their sole (the
+ZMP offsets v_i, v_f of eqs. 25–26 as decisions within the sole; ``shifts``).
 
 where ``f_j = P4_j dT_j^4 / 16`` is the *ZMP fluctuation amplitude* of section j
 [m]: adding P4 with the section's boundary ZMP fixed (eq. 14) adds
@@ -67,70 +70,115 @@ class FootstepQPConfig:
     """Weights and limits of the footstep QP (eq. 31)."""
 
     q1: float = param(
-        1.0, unit="1/m^2", low=1e-6, high=1e6,
+        1.0,
+        unit="1/m^2",
+        low=1e-6,
+        high=1e6,
         description="Q1: weight on moving a footstep away from its reference (eq. 31)",
     )
     q2: float = param(
-        20.0, unit="1/m^2", low=1e-6, high=1e6,
+        20.0,
+        unit="1/m^2",
+        low=1e-6,
+        high=1e6,
         description="Q2: weight on the ZMP fluctuation amplitude of each section (eq. 31)",
     )
     reach_forward: float = param(
-        0.40, unit="m", low=0.0, high=1.0,
+        0.40,
+        unit="m",
+        low=0.0,
+        high=1.0,
         description="largest forward step, in the previous foothold's frame",
     )
     reach_backward: float = param(
-        0.30, unit="m", low=0.0, high=1.0,
+        0.30,
+        unit="m",
+        low=0.0,
+        high=1.0,
         description="largest backward step, in the previous foothold's frame",
     )
     reach_outward: float = param(
-        0.20, unit="m", low=0.0, high=1.0,
+        0.20,
+        unit="m",
+        low=0.0,
+        high=1.0,
         description="largest lateral distance added to the nominal foot separation",
     )
     reach_inward: float = param(
-        0.10, unit="m", low=0.0, high=1.0,
+        0.10,
+        unit="m",
+        low=0.0,
+        high=1.0,
         description="largest lateral distance removed from the nominal foot separation",
     )
     min_foot_separation: float = param(
-        0.14, unit="m", low=0.0, high=1.0,
+        0.14,
+        unit="m",
+        low=0.0,
+        high=1.0,
         description="no leg crossing: smallest lateral distance between the feet (stance frame)",
     )
     max_fluctuation_x: float = param(
-        0.085, unit="m", low=0.0, high=0.5,
+        0.085,
+        unit="m",
+        low=0.0,
+        high=0.5,
         description="admissible ZMP fluctuation amplitude in x, single-support sections",
     )
     max_fluctuation_y: float = param(
-        0.05, unit="m", low=0.0, high=0.5,
+        0.05,
+        unit="m",
+        low=0.0,
+        high=0.5,
         description="admissible ZMP fluctuation amplitude in y, single-support sections",
     )
     max_fluctuation_double_x: float = param(
-        0.10, unit="m", low=0.0, high=0.5,
+        0.10,
+        unit="m",
+        low=0.0,
+        high=0.5,
         description="admissible ZMP fluctuation amplitude in x, double-support sections",
     )
     max_fluctuation_double_y: float = param(
-        0.10, unit="m", low=0.0, high=0.5,
+        0.10,
+        unit="m",
+        low=0.0,
+        high=0.5,
         description="admissible ZMP fluctuation amplitude in y, double-support sections",
     )
     eps_abs: float = param(
-        1e-9, low=1e-14, high=1e-3, description="proxsuite absolute tolerance",
+        1e-9,
+        low=1e-14,
+        high=1e-3,
+        description="proxsuite absolute tolerance",
     )
     max_iter: int = param(
-        100, low=1, high=100000, description="proxsuite iteration limit",
+        100,
+        low=1,
+        high=100000,
+        description="proxsuite iteration limit",
     )
     q3: float = param(
-        20.0, unit="1/m^2", low=1e-6, high=1e6,
+        20.0,
+        unit="1/m^2",
+        low=1e-6,
+        high=1e6,
         description="weight on shifting a single-support ZMP pass point inside its sole",
     )
     shift_pass_point: bool = param(
-        True, description="let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) "
+        True,
+        description="let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) "
         "move inside their sole",
     )
     footstep_cost: str = param(
-        "relative", choices=("absolute", "relative"),
+        "relative",
+        choices=("absolute", "relative"),
         description="Q1 on each foothold's deviation (absolute) or on each step's "
         "displacement deviation from the previous foothold (relative)",
     )
     terminal: str = param(
-        "capture_point", choices=("rest", "capture_point"),
+        "capture_point",
+        choices=("rest", "capture_point"),
         description="terminal condition of a moved plan before the end of the walk: COG at "
         "rest over the last pass point, or only its capture point there",
     )
@@ -138,8 +186,9 @@ class FootstepQPConfig:
     def check(self) -> None:
         """Cross-field rules."""
         if self.reach_forward + self.reach_backward <= 0.0:
-            raise ConfigError("footstep.reach_forward", self.reach_forward,
-                              "forward + backward reach must be > 0")
+            raise ConfigError(
+                "footstep.reach_forward", self.reach_forward, "forward + backward reach must be > 0"
+            )
 
 
 @dataclass(frozen=True)
@@ -197,7 +246,7 @@ class FootstepQP:
     previous_foothold: np.ndarray = field(default_factory=lambda: np.zeros(2))
     previous_yaw: float = 0.0
     n_o: int = 0
-    shift_index: int = -1
+    shifts: tuple[int, ...] = ()
 
     @property
     def k(self) -> int:
@@ -224,7 +273,7 @@ class FootstepQP:
         return np.stack([s[a:b], s[k + a : k + b]], axis=1)
 
     def shift_of(self, s: np.ndarray) -> np.ndarray:
-        """(n_o, 2) shifts [m] of pass point ``shift_index`` inside its sole."""
+        """(n_o, 2) shifts [m] of the pass points ``shifts`` inside their soles."""
         k, b = self.k, self.n_u + self.m
         return np.stack([s[b:k], s[k + b :]], axis=1)
 
@@ -251,7 +300,7 @@ class FootstepSolution:
             "fallback" (QP failed: clamped closed form).
         iterations: proxsuite iterations (0 when not called).
         equality_residual: max |M s - N| [m, m/s].
-        shift: (n_o, 2) shift of the end-of-support ZMP pass point inside the sole [m].
+        shift: (n_o, 2) shifts of single-support ZMP pass points inside their soles [m].
     """
 
     s: np.ndarray
@@ -294,8 +343,16 @@ class FootstepSolverState:
         dims = (qp.n, qp.A_eq.shape[0], qp.C_in.shape[0])
         if self._qp is not None and dims == self._dims:
             self._qp.update(
-                H=qp.H, g=qp.g, A=qp.A_eq, b=qp.b_eq, C=qp.C_in, l=qp.l_in, u=qp.u_in,
-                l_box=qp.lb, u_box=qp.ub, update_preconditioner=True,
+                H=qp.H,
+                g=qp.g,
+                A=qp.A_eq,
+                b=qp.b_eq,
+                C=qp.C_in,
+                l=qp.l_in,
+                u=qp.u_in,
+                l_box=qp.lb,
+                u_box=qp.ub,
+                update_preconditioner=True,
             )
             return self._qp
         solver = proxqp.dense.QP(dims[0], dims[1], dims[2], True, proxqp.dense.HessianType.Dense)
@@ -390,7 +447,6 @@ def build_footstep_qp(
     fluctuation_limits: np.ndarray | None = None,
     n_fixed: int = 0,
     capture_omega: float | None = None,
-    pass_shift: tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
     shifts: Sequence[int] = (),
     extra_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> FootstepQP:
@@ -432,14 +488,9 @@ def build_footstep_qp(
             plane (default: ``config.max_fluctuation_x/y`` everywhere).
         n_fixed: Leading sections whose fluctuation is fixed at ``fluctuation_ref``
             (sections too short to carry any, see ``planner.plan_horizon``).
-        pass_shift: Optional (j, G (r, 2), lo (r,), hi (r,), Z (n_zmp, 2)): the fixed pass
-            point j (the end of the current single support, on the stance sole) may
-            shift by o (2,) with ``lo <= G o <= hi`` (it stays in the sole), weighted by
-            ``config.q3``; Z are the coefficients of o in the ``first_section_zmp`` rows
-            (the fluctuation-free ZMP of the section ends at the shifted point).
         shifts: Pass points (rows of K) that may shift inside their sole: one shift
             variable per plane each, after the fluctuation (layout: u, f, o per plane),
-            weighted by ``config.q3``. Exclusive with ``pass_shift``.
+            weighted by ``config.q3``.
         extra_rows: Optional (G (r, 2 k), lo (r,), hi (r,)) general rows on s in this
             layout (k = n_u + m + n_shifts), e.g. the ZMP of every single-support
             section inside its sole and the shifts' own bounds.
@@ -456,7 +507,7 @@ def build_footstep_qp(
     if B_hat.shape != (2, 2 * (m + 1)):
         raise InvalidInputError("B_hat", B_hat.shape, f"expected (2, {2 * (m + 1)})")
     _check_finite("com_state", com_state)
-    n_o = len(shifts) if pass_shift is None else 1
+    n_o = len(shifts)
     k = n_u + m + n_o
     B_pos = B_hat[:, 0::2]  # B_i and B_p columns (position of each pass point)
     B_vel = B_hat[:, 1::2]  # B_v
@@ -467,8 +518,6 @@ def build_footstep_qp(
     M[:, :n_u] = B_pos @ K
     M[0, :n_u] -= terminal_weights  # X_T depends on u: moved from N into M
     M[:, n_u : n_u + m] = C_hat / scale  # C_hat P4 = (C_hat / scale) f
-    if pass_shift is not None:
-        M[:, n_u + m] = B_pos[:, pass_shift[0]]  # the shifted pass point's column
     for q, j in enumerate(shifts):
         M[:, n_u + m + q] = B_pos[:, j]
         if j == m:  # the terminal target sits on the last pass point: it shifts too
@@ -540,8 +589,8 @@ def build_footstep_qp(
     lb[fx] = -ub[fx]
     lb[fy] = -ub[fy]
     for j in range(min(n_fixed, m)):
-        for idx in (n_u + j, k + n_u + j):
-            lb[idx] = ub[idx] = s_ref[idx]
+        for i_fix in (n_u + j, k + n_u + j):
+            lb[i_fix] = ub[i_fix] = s_ref[i_fix]
     if swing_box is not None and n_u > 0:
         lo, hi = swing_box
         lb[0], ub[0] = lo[0], hi[0]
@@ -551,9 +600,8 @@ def build_footstep_qp(
     lateral_low = max(nominal_separation - config.reach_inward, config.min_foot_separation)
     lateral_high = max(nominal_separation + config.reach_outward, lateral_low)
     n_zmp = 0 if first_section_zmp is None else first_section_zmp[0].shape[0]
-    n_sh = 0 if pass_shift is None else pass_shift[1].shape[0]
     n_extra = 0 if extra_rows is None else extra_rows[0].shape[0]
-    n_in = 2 * n_u + n_zmp + n_sh + n_extra
+    n_in = 2 * n_u + n_zmp + n_extra
     C_in = np.zeros((n_in, N_PLANES * k))
     l_in = np.empty(n_in)
     u_in = np.empty(n_in)
@@ -569,16 +617,6 @@ def build_footstep_qp(
         C_in[e0:] = extra_rows[0]
         l_in[e0:] = extra_rows[1]
         u_in[e0:] = extra_rows[2]
-    if pass_shift is not None:
-        _j, G_o, lo_o, hi_o, Z = pass_shift
-        o0 = z0 + n_zmp
-        C_in[o0 : o0 + n_sh, k - 1] = G_o[:, 0]
-        C_in[o0 : o0 + n_sh, 2 * k - 1] = G_o[:, 1]
-        l_in[o0 : o0 + n_sh] = lo_o
-        u_in[o0 : o0 + n_sh] = hi_o
-        if n_zmp:
-            C_in[z0 : z0 + n_zmp, k - 1] = Z[:, 0]
-            C_in[z0 : z0 + n_zmp, 2 * k - 1] = Z[:, 1]
     prev_pos = np.asarray(previous_foothold, dtype=float)
     prev_yaw = previous_yaw
     for i, fs in enumerate(footsteps):
@@ -602,11 +640,28 @@ def build_footstep_qp(
             u_in[r] = hi_r + off
         prev_yaw = fs.yaw
     return FootstepQP(
-        n_u=n_u, m=m, scale=scale, M=M, N=N, Q=Q, Q_inv=Q_inv, s_ref=s_ref, H=H, g=g,
-        A_eq=A_eq, b_eq=b_eq, C_in=C_in, l_in=l_in, u_in=u_in, lb=lb, ub=ub,
-        footsteps=tuple(footsteps), previous_foothold=prev_pos.copy(),
-        previous_yaw=previous_yaw, n_o=n_o,
-        shift_index=pass_shift[0] if pass_shift is not None else (shifts[0] if shifts else -1),
+        n_u=n_u,
+        m=m,
+        scale=scale,
+        M=M,
+        N=N,
+        Q=Q,
+        Q_inv=Q_inv,
+        s_ref=s_ref,
+        H=H,
+        g=g,
+        A_eq=A_eq,
+        b_eq=b_eq,
+        C_in=C_in,
+        l_in=l_in,
+        u_in=u_in,
+        lb=lb,
+        ub=ub,
+        footsteps=tuple(footsteps),
+        previous_foothold=prev_pos.copy(),
+        previous_yaw=previous_yaw,
+        n_o=n_o,
+        shifts=tuple(shifts),
     )
 
 
@@ -625,9 +680,14 @@ def _solution(qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0) -
         float(np.max(np.abs(qp.M @ s[k:] - qp.N[:, 1]))),
     )
     return FootstepSolution(
-        s=s, footsteps=qp.footsteps_of(s), fluctuation=fluct,
-        p4=fluct / qp.scale[:, None], status=status, iterations=iterations,
-        equality_residual=res, shift=qp.shift_of(s),
+        s=s,
+        footsteps=qp.footsteps_of(s),
+        fluctuation=fluct,
+        p4=fluct / qp.scale[:, None],
+        status=status,
+        iterations=iterations,
+        equality_residual=res,
+        shift=qp.shift_of(s),
     )
 
 
@@ -640,10 +700,12 @@ def solve_closed_form(qp: FootstepQP) -> FootstepSolution:
     k = qp.k
     Qinv = qp.Q_inv
     try:
-        s = np.concatenate([
-            _equality_ls(qp.M, Qinv, qp.s_ref[:k], qp.N[:, 0]),
-            _equality_ls(qp.M, Qinv, qp.s_ref[k:], qp.N[:, 1]),
-        ])
+        s = np.concatenate(
+            [
+                _equality_ls(qp.M, Qinv, qp.s_ref[:k], qp.N[:, 0]),
+                _equality_ls(qp.M, Qinv, qp.s_ref[k:], qp.N[:, 1]),
+            ]
+        )
     except np.linalg.LinAlgError as exc:
         raise SolverError(f"eq. (32): M Q^-1 M^T is singular: {exc}") from exc
     if not np.all(np.isfinite(s)):
@@ -739,7 +801,8 @@ def solve_footstep_qp(
         solver_state.last_warning = now
         log.warning(
             "footstep QP failed (%s); clamped closed form used (%d fallbacks so far)",
-            status, solver_state.fallbacks,
+            status,
+            solver_state.fallbacks,
         )
     base = closed.footsteps if closed is not None else qp.footsteps_of(qp.s_ref)
     try:

@@ -13,12 +13,23 @@ Every tick (Fig. 3, Section III):
 2. The trunk error (desired − measured) becomes the dead-zone compensation
    x_cmp (eqs. 37–38, :mod:`reactive_stepping.compensation`); the plan restarts
    from x_cmd + x_cmp.
-3. The next N steps are re-planned analytically (:func:`planner.plan_horizon`)
-   and, unless ``stepping.fixed_footsteps``, the footstep QP (eqs. 29–36,
-   :mod:`reactive_stepping.footstep_qp`) moves the future footholds and spreads
-   only as much ZMP fluctuation as the bounds allow: reach, no leg crossing,
-   swing-speed feasibility of the current swing foot (eq. 42) and the ZMP of
-   the current single-support section inside the stance foot.
+3. The next N steps are re-planned analytically (:func:`planner.plan_horizon`,
+   eq. 24) and, unless ``stepping.fixed_footsteps``, checked against the bounds
+   of the footstep QP (eqs. 29–36, :mod:`reactive_stepping.footstep_qp`): the
+   ZMP of every single-support section inside its sole (sampled), the
+   fluctuation of double-support sections, reach and no leg crossing. The
+   analytic plan is the QP's reference s_ref = (u_ref, eq. 24 fluctuation); it
+   satisfies eq. (30) by construction, so when it is inside every bound it *is*
+   the optimum (eq. 32's correction vanishes) and nothing moves. Otherwise the
+   QP moves the future footholds, redistributes the fluctuation and shifts the
+   single-support ZMP pass points inside their soles, with the swing-speed
+   bound (eq. 42) on the current swing foot; before the end of the walk the
+   terminal condition is the capture point over the last pass point
+   (``footstep.terminal``). Q1 weighs each step's displacement from the
+   previous foothold (``footstep.footstep_cost``), so the later steps follow a
+   moved one. If the QP is infeasible it is retried with only the executing
+   section's ZMP bounds; if that fails too, the footholds are clamped into
+   reach and the analytic plan (eq. 24) is used with them (counted).
 4. The swing foot is retargeted mid-swing (:meth:`SwingTrajectory.retarget`).
 
 Modes:
@@ -49,7 +60,7 @@ import inspect
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -71,7 +82,7 @@ from reactive_stepping.footstep_qp import (
     build_footstep_qp,
     solve_footstep_qp,
 )
-from reactive_stepping.gait import GaitConfig, PhaseKind, Walk, schedule
+from reactive_stepping.gait import GaitConfig, Phase, PhaseKind, Walk, schedule
 from reactive_stepping.lipm import Float2
 from reactive_stepping.params import config_from_mapping, load_node_params, param, validate_config
 from reactive_stepping.planner import (
@@ -88,7 +99,11 @@ from reactive_stepping.types import Side, Support
 log = logging.getLogger(__name__)
 
 MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its first plan "moved"
-ZMP_SAMPLES = (0.25, 0.5, 0.75)  # fractions of a single-support section where the ZMP is kept in the sole
+ZMP_SAMPLES = (
+    0.25,
+    0.5,
+    0.75,
+)  # fractions of a single-support section where the ZMP is kept in the sole
 EARLY_SAMPLES = (0.005, 0.015, 0.04, 0.1)  # [s] extra samples at the start of the current section
 
 
@@ -98,6 +113,8 @@ def _sample_times(d: float, tau0: float, first: bool) -> list[float]:
     if first:
         taus += [tau0 + e for e in EARLY_SAMPLES if tau0 + e < taus[0]]
     return taus
+
+
 CAPTURE_SIDE_EPS = 1e-6  # [m] below this lateral capture offset the default first swing is used
 WARNING_PERIOD = 1.0  # [s] rate limit of planner-failure warnings
 CHANGE_TOLERANCE = 1e-12  # [m] smaller footstep updates are rounding, not modifications
@@ -114,11 +131,16 @@ class SteppingConfig:
         True, description="while standing, a compensation beyond the dead zone starts stepping"
     )
     quiet_steps: int = param(
-        2, low=0, high=50,
+        2,
+        low=0,
+        high=50,
         description="landings without compensation before returning to standing",
     )
     min_section_duration: float = param(
-        0.01, unit="s", low=1e-4, high=0.1,
+        1e-3,
+        unit="s",
+        low=1e-4,
+        high=0.1,
         description="a remainder of the current phase shorter than this merges into the next",
     )
     foot_length: float = param(
@@ -128,11 +150,17 @@ class SteppingConfig:
         0.13, unit="m", low=0.02, high=1.0, description="sole width (ZMP support region)"
     )
     zmp_margin: float = param(
-        0.005, unit="m", low=0.0, high=0.2,
+        0.005,
+        unit="m",
+        low=0.0,
+        high=0.2,
         description="the planned single-support ZMP is kept this far inside the sole edges",
     )
     on_demand_double_support: float = param(
-        0.1, unit="s", low=0.02, high=2.0,
+        0.1,
+        unit="s",
+        low=0.02,
+        high=2.0,
         description="double support before the first on-demand step",
     )
 
@@ -141,7 +169,9 @@ class SteppingConfig:
         from reactive_stepping.errors import ConfigError
 
         if 2.0 * self.zmp_margin >= min(self.foot_length, self.foot_width):
-            raise ConfigError("stepping.zmp_margin", self.zmp_margin, "must be < half the sole size")
+            raise ConfigError(
+                "stepping.zmp_margin", self.zmp_margin, "must be < half the sole size"
+            )
 
 
 @dataclass(frozen=True)
@@ -156,7 +186,9 @@ class StepperConfig:
 
     def planner_config(self) -> PlannerConfig:
         """The analytic planner's configuration."""
-        return PlannerConfig(gait=self.gait, min_section_duration=self.stepping.min_section_duration)
+        return PlannerConfig(
+            gait=self.gait, min_section_duration=self.stepping.min_section_duration
+        )
 
 
 @dataclass(frozen=True)
@@ -174,7 +206,9 @@ class WalkCommand:
     first_side: Side | None = None
 
     @classmethod
-    def to_distance(cls, distance: float, step_length: float, first_side: Side | None = None) -> WalkCommand:
+    def to_distance(
+        cls, distance: float, step_length: float, first_side: Side | None = None
+    ) -> WalkCommand:
         """Enough steps of ``step_length`` [m] to advance ``distance`` [m] (then close the feet)."""
         if not (math.isfinite(distance) and math.isfinite(step_length)) or step_length <= 0.0:
             raise InvalidInputError("step_length", step_length, "must be finite and > 0 [m]")
@@ -223,8 +257,10 @@ def _hermite(p0: Float2, p1: Float2, d: float, tau: float) -> float:
     s2 = s * s
     s3 = s2 * s
     return (
-        (2 * s3 - 3 * s2 + 1) * p0[0] + (s3 - 2 * s2 + s) * d * p0[1]
-        + (-2 * s3 + 3 * s2) * p1[0] + (s3 - s2) * d * p1[1]
+        (2 * s3 - 3 * s2 + 1) * p0[0]
+        + (s3 - 2 * s2 + s) * d * p0[1]
+        + (-2 * s3 + 3 * s2) * p1[0]
+        + (s3 - s2) * d * p1[1]
     )
 
 
@@ -240,7 +276,9 @@ def reactive_plan(
     qp_cfg: FootstepQPConfig,
     solver: FootstepSolverState,
     *,
-    swing_box: tuple[np.ndarray, np.ndarray] | None = None,
+    swing_box: tuple[np.ndarray, np.ndarray]
+    | Callable[[], tuple[np.ndarray, np.ndarray]]
+    | None = None,
     sole_half_extents: tuple[float, float] | None = None,
     current_p4: Float2 | None = None,
 ) -> tuple[HorizonPlan, tuple[Footstep, ...], FootstepSolution | None]:
@@ -251,7 +289,8 @@ def reactive_plan(
             :func:`reactive_stepping.planner.plan_horizon` (footsteps = current plan).
         qp_cfg: Weights and limits.
         solver: Warm-start memory.
-        swing_box: Landing box of the current swing foot (eq. 42), world [m].
+        swing_box: Landing box of the current swing foot (eq. 42), world [m], or a
+            function computing it (called only when the QP is needed).
         sole_half_extents: (half length, half width) [m] of the region of the stance
             sole the ZMP must stay in while the first section is (or ends with) a
             single support; None: only the amplitude bounds.
@@ -263,8 +302,16 @@ def reactive_plan(
         footstep is free).
     """
     base = plan_horizon(
-        walk, footsteps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg,
-        current_p4=current_p4, check=False,
+        walk,
+        footsteps,
+        t,
+        com_x,
+        com_y,
+        zmp_x,
+        zmp_y,
+        planner_cfg,
+        current_p4=current_p4,
+        check=False,
     )
     pp = base.pass_points
     free = pp.free_steps
@@ -276,6 +323,8 @@ def reactive_plan(
         solver.closed_form_solves += 1
         solver.last_status = "closed_form"
         return base, tuple(footsteps), None
+    if callable(swing_box):
+        swing_box = swing_box()
     comp = base.composition
     K = pp.K
     col = {kk: c for c, kk in enumerate(free)}
@@ -295,36 +344,72 @@ def reactive_plan(
         shifts: tuple[int, ...] = ()
         extra = None
         ss_sections: list[int] = []
+        ds_rows = None
         if sole_half_extents is not None:
             ss_sections = _single_sections(base, walk)
             if sections_filter:  # relaxed retry: only the section being executed
                 ss_sections = [j for j in ss_sections if j == 0]
             if ss_sections:
                 shifts, extra = _sole_rows(
-                    base, walk, footsteps, free, t, ss_sections, sole_half_extents,
+                    base,
+                    walk,
+                    footsteps,
+                    free,
+                    t,
+                    ss_sections,
+                    sole_half_extents,
                     shift=qp_cfg.shift_pass_point,
                 )
+            ds_rows = _double_support_rows(
+                base, walk, footsteps, free, t, sole_half_extents, shifts
+            )
+            if ds_rows is not None:
+                if extra is None:
+                    extra = ds_rows
+                else:
+                    extra = (
+                        np.vstack([extra[0], ds_rows[0]]),
+                        np.concatenate([extra[1], ds_rows[1]]),
+                        np.concatenate([extra[2], ds_rows[2]]),
+                    )
         limits = np.empty((len(durations), 2))
         for j, q in enumerate(base.end_phases):
             single = q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE
             limits[j] = (
-                (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y) if single
+                (qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y)
+                if single
                 else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
             )
             if sections_filter and j > 0:
                 limits[j] = math.inf
         for j in ss_sections:
             limits[j] = math.inf  # the sole rows bound the whole ZMP, not only the fluctuation
+        if ds_rows is not None:
+            limits[0] = math.inf  # the hull rows bound the double-support ZMP
         qp = build_footstep_qp(
-            A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat, durations=durations,
-            com_state=com_state, K=K, pass_offset=pp.offset, pass_velocity=pp.velocity,
-            terminal_weights=K[-1], terminal_offset=term_off,
+            A_hat=comp.A_hat,
+            B_hat=comp.B_hat,
+            C_hat=comp.C_hat,
+            durations=durations,
+            com_state=com_state,
+            K=K,
+            pass_offset=pp.offset,
+            pass_velocity=pp.velocity,
+            terminal_weights=K[-1],
+            terminal_offset=term_off,
             terminal_velocity=np.asarray(planner_cfg.terminal_com_velocity, dtype=float),
-            footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
-            previous_yaw=prev.yaw, nominal_separation=walk.config.step_width, config=qp_cfg,
+            footsteps=decisions,
+            previous_foothold=np.array(prev.position[:2]),
+            previous_yaw=prev.yaw,
+            nominal_separation=walk.config.step_width,
+            config=qp_cfg,
             swing_box=swing_box if col.get(free[0]) == 0 else None,
-            fluctuation_ref=f_ref, fluctuation_limits=limits, n_fixed=base.n_fixed,
-            capture_omega=capture_omega, shifts=shifts, extra_rows=extra,
+            fluctuation_ref=f_ref,
+            fluctuation_limits=limits,
+            n_fixed=0,  # the QP may change what a short section executes (its ZMP is bounded)
+            capture_omega=capture_omega,
+            shifts=shifts,
+            extra_rows=extra,
         )
         return qp, shifts
 
@@ -353,8 +438,16 @@ def reactive_plan(
         # Clamped footsteps (inside reach, swing speed) with the analytic fluctuation of
         # eq. (24): the terminal condition holds; only the ZMP bound may be exceeded.
         plan = plan_horizon(
-            walk, new_steps, t, com_x, com_y, zmp_x, zmp_y, planner_cfg,
-            current_p4=current_p4, check=False,
+            walk,
+            new_steps,
+            t,
+            com_x,
+            com_y,
+            zmp_x,
+            zmp_y,
+            planner_cfg,
+            current_p4=current_p4,
+            check=False,
         )
         return plan, tuple(new_steps), sol
     pos = K @ sol.footsteps + pp.offset  # eq. (29)
@@ -368,8 +461,13 @@ def reactive_plan(
     end = pos[-1] + np.array([ox, oy])
     tv = planner_cfg.terminal_com_velocity
     plan = _with_solution(
-        base, p4_x=p4_x, p4_y=p4_y, p_hat_x=p_hat_x, p_hat_y=p_hat_y,
-        com_end_x=(float(end[0]), tv[0]), com_end_y=(float(end[1]), tv[1]),
+        base,
+        p4_x=p4_x,
+        p4_y=p4_y,
+        p_hat_x=p_hat_x,
+        p_hat_y=p_hat_y,
+        com_end_x=(float(end[0]), tv[0]),
+        com_end_y=(float(end[1]), tv[1]),
     )
     return plan, tuple(new_steps), sol
 
@@ -387,10 +485,12 @@ def _analytic_plan_feasible(
     tol = 1e-9  # [m]
     phases = walk.phases
     for j, (q, d) in enumerate(zip(base.end_phases, base.durations, strict=True)):
-        if sole_half_extents is not None and q >= 0 and phases[q].kind is PhaseKind.SINGLE:
+        if (
+            sole_half_extents is not None
+            and q >= 0
+            and (j == 0 or phases[q].kind is PhaseKind.SINGLE)
+        ):
             continue  # checked on the ZMP itself below
-        if j < base.n_fixed:
-            continue
         single = q >= 0 and phases[q].kind is PhaseKind.SINGLE
         lx = qp_cfg.max_fluctuation_x if single else qp_cfg.max_fluctuation_double_x
         ly = qp_cfg.max_fluctuation_y if single else qp_cfg.max_fluctuation_double_y
@@ -406,15 +506,42 @@ def _analytic_plan_feasible(
             c, s = math.cos(stance.yaw), math.sin(stance.yaw)
             px, py = base.p_hat_x, base.p_hat_y
             i = 2 * j
+            p0x, v0x, p1x, v1x = px[i], px[i + 1], px[i + 2], px[i + 3]
+            p0y, v0y, p1y, v1y = py[i], py[i + 1], py[i + 2], py[i + 3]
+            q4x, q4y = base.p4_x[j], base.p4_y[j]
+            sx0, sy0 = stance.position[0], stance.position[1]
+            hl, hw = sole_half_extents[0] + tol, sole_half_extents[1] + tol
             for tau in _sample_times(d, tau0, j == 0):
-                bump = tau * tau * (d - tau) * (d - tau)
-                zx = _hermite((px[i], px[i + 1]), (px[i + 2], px[i + 3]), d, tau) + base.p4_x[j] * bump
-                zy = _hermite((py[i], py[i + 1]), (py[i + 2], py[i + 3]), d, tau) + base.p4_y[j] * bump
-                dx = zx - stance.position[0]
-                dy = zy - stance.position[1]
-                if abs(c * dx + s * dy) > sole_half_extents[0] + tol:
+                u = tau / d
+                u2 = u * u
+                u3 = u2 * u
+                h00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
+                h10 = (u3 - 2.0 * u2 + u) * d
+                h01 = 1.0 - h00
+                h11 = (u3 - u2) * d
+                bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
+                dx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x + q4x * bump - sx0
+                dy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y + q4y * bump - sy0
+                if abs(c * dx + s * dy) > hl or abs(-s * dx + c * dy) > hw:
                     return False
-                if abs(-s * dx + c * dy) > sole_half_extents[1] + tol:
+        q0 = base.end_phases[0]
+        feet = _double_support_feet(walk, footsteps, q0) if q0 >= 0 else None
+        if feet is not None:
+            normals, offsets = _support_hull(feet, sole_half_extents)
+            d = base.durations[0]
+            px, py = base.p_hat_x, base.p_hat_y
+            for tau in _sample_times(d, 0.0, True):
+                u = tau / d
+                u2 = u * u
+                u3 = u2 * u
+                h00 = 2.0 * u3 - 3.0 * u2 + 1.0
+                h10 = (u3 - 2.0 * u2 + u) * d
+                h01 = 1.0 - h00
+                h11 = (u3 - u2) * d
+                bump = tau * tau * (d - tau) * (d - tau)
+                zx = h00 * px[0] + h10 * px[1] + h01 * px[2] + h11 * px[3] + base.p4_x[0] * bump
+                zy = h00 * py[0] + h10 * py[1] + h01 * py[2] + h11 * py[3] + base.p4_y[0] * bump
+                if np.any(normals @ np.array([zx, zy]) > offsets + tol):
                     return False
     width = walk.config.step_width
     lat_lo = max(width - qp_cfg.reach_inward, qp_cfg.min_foot_separation)
@@ -450,11 +577,112 @@ def _with_solution(base: HorizonPlan, **overrides: object) -> HorizonPlan:
     return HorizonPlan(**kwargs)  # type: ignore[arg-type]
 
 
+def _double_support_feet(
+    walk: Walk, footsteps: Sequence[Footstep], q: int
+) -> tuple[Footstep, Footstep] | None:
+    """The two landed feet of double-support phase ``q`` (None for a single support)."""
+    phase = walk.phases[q]
+    if phase.kind is PhaseKind.SINGLE:
+        return None
+    if phase.kind is PhaseKind.INITIAL:
+        return footsteps[0], walk.initial_swing_foot
+    k = phase.step
+    return footsteps[k], footsteps[k - 1]
+
+
+def _support_hull(
+    feet: tuple[Footstep, Footstep], half: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Half-planes ``N p <= c`` of the convex hull of both soles (shrunk to ``half``)."""
+    pts = []
+    for f in feet:
+        c, s = math.cos(f.yaw), math.sin(f.yaw)
+        for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+            dx, dy = sx * half[0], sy * half[1]
+            pts.append((f.position[0] + c * dx - s * dy, f.position[1] + s * dx + c * dy))
+    p = sorted(set(pts))
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    for q in p:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
+            lower.pop()
+        lower.append(q)
+    upper: list[tuple[float, float]] = []
+    for q in reversed(p):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
+            upper.pop()
+        upper.append(q)
+    hull = lower[:-1] + upper[:-1]  # counter-clockwise
+    normals = []
+    offsets = []
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        n = np.array([b[1] - a[1], a[0] - b[0]])  # outward for a counter-clockwise hull
+        n /= np.linalg.norm(n)
+        normals.append(n)
+        offsets.append(float(n @ np.array(a)))
+    return np.array(normals), np.array(offsets)
+
+
+def _double_support_rows(
+    base: HorizonPlan,
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    free: tuple[int, ...],
+    t: float,
+    half: tuple[float, float],
+    shifts: tuple[int, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """ZMP of the first section inside both soles' hull when it is a double support."""
+    q0 = base.end_phases[0]
+    if q0 < 0:
+        return None
+    feet = _double_support_feet(walk, footsteps, q0)
+    if feet is None:
+        return None
+    normals, offsets = _support_hull(feet, half)
+    pp = base.pass_points
+    K, off, vel = pp.K, pp.offset, pp.velocity
+    n_u, m = len(free), base.m
+    k = n_u + m + len(shifts)
+    o1 = n_u + m + shifts.index(1) if 1 in shifts else -1
+    d = base.durations[0]
+    x = np.array(_sample_times(d, 0.0, True)) / d
+    x2, x3 = x * x, x * x * x
+    h00 = 2 * x3 - 3 * x2 + 1
+    h10 = (x3 - 2 * x2 + x) * d
+    h01 = 1.0 - h00
+    h11 = (x3 - x2) * d
+    b = 16.0 * x2 * (1.0 - x) ** 2
+    coef_u = np.outer(h00, K[0]) + np.outer(h01, K[1])  # (n_s, n_u)
+    fixed = (
+        np.outer(h00, off[0])
+        + np.outer(h01, off[1])
+        + np.outer(h10, vel[0])
+        + np.outer(h11, vel[1])
+    )  # (n_s, 2)
+    n_s, n_e = x.size, normals.shape[0]
+    g = np.zeros((n_s, n_e, 2 * k))
+    for plane in (0, 1):
+        n_p = normals[:, plane]
+        c0 = plane * k
+        g[:, :, c0 : c0 + n_u] = coef_u[:, None, :] * n_p[None, :, None]
+        g[:, :, c0 + n_u] = b[:, None] * n_p[None, :]
+        if o1 >= 0:
+            g[:, :, c0 + o1] = h01[:, None] * n_p[None, :]
+    hi = offsets[None, :] - fixed @ normals.T  # (n_s, n_e)
+    return g.reshape(n_s * n_e, 2 * k), np.full(n_s * n_e, -math.inf), hi.ravel()
+
+
 def _single_sections(base: HorizonPlan, walk: Walk) -> list[int]:
-    """Sections of the horizon that end a single support and carry fluctuation."""
+    """Sections of the horizon that end a single support (their ZMP must stay in the sole;
+    the leading ``n_fixed`` ones keep the fluctuation they execute, see ``plan_horizon``)."""
     out = []
     for j, q in enumerate(base.end_phases):
-        if j >= base.n_fixed and q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE:
+        if q >= 0 and walk.phases[q].kind is PhaseKind.SINGLE:
             out.append(j)
     return out
 
@@ -497,57 +725,64 @@ def _sole_rows(
     n_o = len(shifted)
     k = n_u + m + n_o
     o_col = {r: n_u + m + q for q, r in enumerate(shifted)}
-    rows: list[np.ndarray] = []
-    lo: list[float] = []
-    hi: list[float] = []
+    blocks: list[np.ndarray] = []
+    lo_parts: list[np.ndarray] = []
+    hi_parts: list[np.ndarray] = []
+    half_arr = np.array(half)
     for j in sections:
         phase = walk.phases[base.end_phases[j]]
         s_k = phase.step - 1  # stance footstep of this single support
         stance = footsteps[s_k]
         c, sn = math.cos(stance.yaw), math.sin(stance.yaw)
-        axes = ((c, sn), (-sn, c))
+        axes = np.array([[c, sn], [-sn, c]])  # sole forward, lateral (rows)
         fixed_center = np.zeros(2) if s_k in col else np.array(stance.position[:2])
         d = base.durations[j]
         tau0 = max(phase.t_start - t, 0.0) if j == 0 else 0.0
-        for tau in _sample_times(d, tau0, j == 0):
-            x = tau / d
-            x2, x3 = x * x, x * x * x
-            h00, h10 = 2 * x3 - 3 * x2 + 1, (x3 - 2 * x2 + x) * d
-            h01, h11 = -2 * x3 + 3 * x2, (x3 - x2) * d
-            b = 16.0 * x2 * (1.0 - x) * (1.0 - x)
-            coef_u = h00 * K[j] + h01 * K[j + 1]
-            if s_k in col:
-                coef_u = coef_u.copy()
-                coef_u[col[s_k]] -= 1.0
-            fixed = h00 * off[j] + h01 * off[j + 1] + h10 * vel[j] + h11 * vel[j + 1] - fixed_center
-            for ax, hv in zip(axes, half, strict=True):
-                g = np.zeros(2 * k)
-                for plane in (0, 1):
-                    base_col = plane * k
-                    g[base_col : base_col + n_u] += ax[plane] * coef_u
-                    g[base_col + n_u + j] = ax[plane] * b
-                    if j in o_col:
-                        g[base_col + o_col[j]] += ax[plane] * h00
-                    if j + 1 in o_col:
-                        g[base_col + o_col[j + 1]] += ax[plane] * h01
-                val = ax[0] * fixed[0] + ax[1] * fixed[1]
-                rows.append(g)
-                lo.append(-hv - val)
-                hi.append(hv - val)
+        x = np.array(_sample_times(d, tau0, j == 0)) / d
+        x2, x3 = x * x, x * x * x
+        h00 = 2 * x3 - 3 * x2 + 1  # cubic Hermite basis (P4 = 0, eq. 14)
+        h10 = (x3 - 2 * x2 + x) * d
+        h01 = 1.0 - h00
+        h11 = (x3 - x2) * d
+        b = 16.0 * x2 * (1.0 - x) ** 2  # fluctuation bump, peak 1 at mid-section
+        coef_u = np.outer(h00, K[j]) + np.outer(h01, K[j + 1])  # (n_s, n_u)
+        if s_k in col:
+            coef_u[:, col[s_k]] -= 1.0  # relative to the (moving) sole: cancels
+        fixed = (
+            np.outer(h00, off[j])
+            + np.outer(h01, off[j + 1])
+            + np.outer(h10, vel[j])
+            + np.outer(h11, vel[j + 1])
+            - fixed_center
+        )  # (n_s, 2)
+        n_s = x.size
+        g = np.zeros((n_s, 2, 2 * k))  # sample, sole axis, decision
+        for plane in (0, 1):
+            a_p = axes[:, plane]  # (2,) component of each sole axis on this plane
+            c0 = plane * k
+            g[:, :, c0 : c0 + n_u] += coef_u[:, None, :] * a_p[None, :, None]
+            g[:, :, c0 + n_u + j] = b[:, None] * a_p[None, :]
+            if j in o_col:
+                g[:, :, c0 + o_col[j]] += h00[:, None] * a_p[None, :]
+            if j + 1 in o_col:
+                g[:, :, c0 + o_col[j + 1]] += h01[:, None] * a_p[None, :]
+        val = fixed @ axes.T  # (n_s, 2)
+        blocks.append(g.reshape(2 * n_s, 2 * k))
+        lo_parts.append((-half_arr[None, :] - val).ravel())
+        hi_parts.append((half_arr[None, :] - val).ravel())
         # the shifted pass points stay inside this sole
         for r in (j, j + 1):
             if r not in o_col:
                 continue
-            rel = off[r] - fixed_center  # v_bar of the point (sole frame rotated)
-            for ax, hv in zip(axes, half, strict=True):
-                g = np.zeros(2 * k)
-                g[o_col[r]] = ax[0]
-                g[k + o_col[r]] = ax[1]
-                val = ax[0] * rel[0] + ax[1] * rel[1]
-                rows.append(g)
-                lo.append(-hv - val)
-                hi.append(hv - val)
-    return tuple(shifted), (np.array(rows), np.array(lo), np.array(hi))
+            rel = off[r] - fixed_center  # v_bar of the point
+            gs = np.zeros((2, 2 * k))
+            gs[:, o_col[r]] = axes[:, 0]
+            gs[:, k + o_col[r]] = axes[:, 1]
+            v = axes @ rel
+            blocks.append(gs)
+            lo_parts.append(-half_arr - v)
+            hi_parts.append(half_arr - v)
+    return tuple(shifted), (np.vstack(blocks), np.concatenate(lo_parts), np.concatenate(hi_parts))
 
 
 def _stance_zmp_rows(
@@ -571,10 +806,12 @@ def _stance_zmp_rows(
     for a in ZMP_SAMPLES:
         tau = tau0 + a * (d - tau0)
         frac = tau / d
-        h = np.array([
-            _hermite((px[0], px[1]), (px[2], px[3]), d, tau),
-            _hermite((py[0], py[1]), (py[2], py[3]), d, tau),
-        ])
+        h = np.array(
+            [
+                _hermite((px[0], px[1]), (px[2], px[3]), d, tau),
+                _hermite((py[0], py[1]), (py[2], py[3]), d, tau),
+            ]
+        )
         b = 16.0 * frac * frac * (1.0 - frac) * (1.0 - frac)
         h01 = -2.0 * frac**3 + 3.0 * frac**2
         for axis, half in zip(axes, (half_l, half_w), strict=True):
@@ -586,26 +823,17 @@ def _stance_zmp_rows(
     return np.array(rows), np.array(lo), np.array(hi), np.array(rows_o)
 
 
-def _shift_rows(
-    base: HorizonPlan, stance_sole: tuple[np.ndarray, float, float, float]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rows keeping the shifted end pass point of the first section inside the sole."""
-    center, yaw, half_l, half_w = stance_sole
-    p_nom = np.array([base.p_hat_x[2], base.p_hat_y[2]])
-    axes = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]])
-    off = axes @ (p_nom - center)
-    half = np.array([half_l, half_w])
-    return axes, -half - off, half - off
-
-
 def _is_finite(ref: Reference) -> bool:
-    """Cheap finiteness check of a reference (NaN and inf propagate through a sum)."""
-    total = (
-        ref.com_position.sum() + ref.com_velocity.sum() + ref.com_acceleration.sum()
-        + ref.zmp.sum() + ref.zmp_velocity.sum() + ref.t + ref.phase_elapsed
-    )
+    """Finiteness of what :meth:`ReactiveStepper._reference` did not check already: the
+    swing foot's sample (the plan sample is checked there; stance feet are validated
+    inputs or landed swing targets)."""
+    total = ref.t + ref.phase_elapsed
     for f in (ref.left_foot, ref.right_foot):
-        total += f.position.sum() + f.velocity.sum() + f.acceleration.sum() + f.yaw + f.yaw_rate
+        if not f.in_contact:
+            p, v, a = f.position, f.velocity, f.acceleration
+            total += (
+                p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + a[0] + a[1] + a[2] + f.yaw + f.yaw_rate
+            )
     return math.isfinite(float(total))
 
 
@@ -750,8 +978,14 @@ class ReactiveStepper:
 
     # ------------------------------------------------------------------ walks
     def _start_walk(
-        self, t: float, n_steps: int, step_length: float | None, first: Side | None,
-        *, commanded: bool, initial_ds: float | None = None,
+        self,
+        t: float,
+        n_steps: int,
+        step_length: float | None,
+        first: Side | None,
+        *,
+        commanded: bool,
+        initial_ds: float | None = None,
     ) -> None:
         gait = self._cfg.gait
         if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
@@ -761,7 +995,8 @@ class ReactiveStepper:
         if not math.isfinite(length):
             raise InvalidInputError("walk.step_length", step_length, "must be finite [m]")
         self._gait_walk = dataclasses.replace(
-            gait, first_swing=first.value,
+            gait,
+            first_swing=first.value,
             initial_double_support_duration=(
                 gait.initial_double_support_duration if initial_ds is None else initial_ds
             ),
@@ -796,13 +1031,24 @@ class ReactiveStepper:
         self._fs = list(self._footsteps_tuple(phases))
         self._walk = Walk(self._gait_walk, phases, tuple(self._fs), self._initial_swing)
 
-    def _footsteps_tuple(self, phases: Sequence[object] | None = None) -> tuple[Footstep, ...]:
-        assert self._walk is not None or phases is not None
-        ph = phases if phases is not None else self._walk.phases  # type: ignore[union-attr]
+    def _footsteps_tuple(self, phases: Sequence[Phase] | None = None) -> tuple[Footstep, ...]:
+        if phases is not None:
+            ph = phases
+        else:
+            assert self._walk is not None
+            ph = self._walk.phases
         out = []
         for k, s in enumerate(self._steps):
-            t_land = self._walk_t0 if k == 0 else ph[2 * k - 1].t_end  # type: ignore[attr-defined]
-            out.append(Footstep(k, s.side, t_land, (float(s.position[0]), float(s.position[1]), float(s.position[2])), s.yaw))
+            t_land = self._walk_t0 if k == 0 else ph[2 * k - 1].t_end
+            out.append(
+                Footstep(
+                    k,
+                    s.side,
+                    t_land,
+                    (float(s.position[0]), float(s.position[1]), float(s.position[2])),
+                    s.yaw,
+                )
+            )
         return tuple(out)
 
     def _future_footsteps(self, count: int) -> list[Footstep]:
@@ -859,12 +1105,19 @@ class ReactiveStepper:
             return
         i = walk.phase_index_at(t)
         phase = walk.phases[i]
-        if phase.kind is PhaseKind.SINGLE and (self._swing is None or self._swing_step != phase.step):
+        if phase.kind is PhaseKind.SINGLE and (
+            self._swing is None or self._swing_step != phase.step
+        ):
             k = phase.step
             step = self._steps[k]
             start_pos, start_yaw = self._feet[step.side]
             self._swing = SwingTrajectory.plan(
-                start_pos, start_yaw, step.position, step.yaw, phase.t_start, phase.duration,
+                start_pos,
+                start_yaw,
+                step.position,
+                step.yaw,
+                phase.t_start,
+                phase.duration,
                 self._cfg.swing,
             )
             self._swing_step = k
@@ -879,7 +1132,9 @@ class ReactiveStepper:
         self._feet[step.side] = (step.position.copy(), step.yaw)
         t_land = walk.phases[2 * k - 1].t_end
         p = step.position
-        self._fs[k] = Footstep(k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw)
+        self._fs[k] = Footstep(
+            k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw
+        )
         self._executed.append(
             Footstep(k, step.side, t_land, tuple(float(v) for v in step.position), step.yaw)  # type: ignore[arg-type]
         )
@@ -964,7 +1219,11 @@ class ReactiveStepper:
                 first = Side.RIGHT if capture_y > 0.0 else Side.LEFT  # stand on the pushed side
             n = cfg.gait.n_steps_ahead + 1
             self._start_walk(
-                t, n, 0.0, first, commanded=False,
+                t,
+                n,
+                0.0,
+                first,
+                commanded=False,
                 initial_ds=cfg.stepping.on_demand_double_support,
             )
             for s in self._steps[1:]:
@@ -980,7 +1239,9 @@ class ReactiveStepper:
         self._plan = plan
         return self._reference(t)
 
-    def _standing_plan(self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2) -> HorizonPlan:
+    def _standing_plan(
+        self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2
+    ) -> HorizonPlan:
         """Hold the COG over the middle of the feet: a one-step-free settle horizon."""
         gait = self._cfg.gait
         cfg = self._planner_cfg
@@ -989,7 +1250,8 @@ class ReactiveStepper:
         stance = Footstep(0, Side.RIGHT, t, tuple(float(v) for v in b[0]), b[1])  # type: ignore[arg-type]
         other = Footstep(1, Side.LEFT, t, tuple(float(v) for v in a[0]), a[1])  # type: ignore[arg-type]
         g = dataclasses.replace(
-            gait, initial_double_support_duration=cfg.min_section_duration,
+            gait,
+            initial_double_support_duration=cfg.min_section_duration,
             single_support_duration=cfg.min_section_duration,
             final_double_support_duration=cfg.min_section_duration,
         )
@@ -997,30 +1259,53 @@ class ReactiveStepper:
         walk = Walk(g, phases, (stance, other), stance)
         return plan_horizon(walk, walk.footsteps, t, com_x, com_y, zx, zy, cfg, check=False)
 
-    def _walking_plan(self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2) -> HorizonPlan:
+    def _walking_plan(
+        self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2
+    ) -> HorizonPlan:
         walk = self._walk
         assert walk is not None
         cfg = self._cfg
         footsteps = self._fs
         if cfg.stepping.fixed_footsteps:
             return plan_horizon(
-                walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg,
-                current_p4=self._current_p4(t), check=False,
+                walk,
+                footsteps,
+                t,
+                com_x,
+                com_y,
+                zx,
+                zy,
+                self._planner_cfg,
+                current_p4=self._current_p4(t),
+                check=False,
             )
         i = walk.phase_index_at(t)
         phase = walk.phases[i]
         swing_box = None
-        if phase.kind is PhaseKind.SINGLE and self._swing is not None:
-            swing_box = self._swing.reachable_box(t)
+        swing = self._swing
+        if phase.kind is PhaseKind.SINGLE and swing is not None:
+            swing_box = lambda: swing.reachable_box(t)  # noqa: E731 - only if the QP runs
         plan, new_steps, _sol = reactive_plan(
-            walk, footsteps, t, com_x, com_y, zx, zy, self._planner_cfg, cfg.footstep,
-            self._solver, swing_box=swing_box, sole_half_extents=self._sole_half_extents(),
+            walk,
+            footsteps,
+            t,
+            com_x,
+            com_y,
+            zx,
+            zy,
+            self._planner_cfg,
+            cfg.footstep,
+            self._solver,
+            swing_box=swing_box,
+            sole_half_extents=self._sole_half_extents(),
             current_p4=self._current_p4(t),
         )
         self._apply_footsteps(t, plan, new_steps)
         return plan
 
-    def _apply_footsteps(self, t: float, plan: HorizonPlan, new_steps: tuple[Footstep, ...]) -> None:
+    def _apply_footsteps(
+        self, t: float, plan: HorizonPlan, new_steps: tuple[Footstep, ...]
+    ) -> None:
         """Store the QP's footholds, retarget the swing foot, carry the tail along."""
         free = plan.pass_points.free_steps
         if not free:
@@ -1057,12 +1342,11 @@ class ReactiveStepper:
     def _reference(self, t: float) -> Reference:
         plan = self._plan
         assert plan is not None
-        s = plan.sample(t)
-        com = s.com_position.copy()
-        com[2] = self._com_z
-        zmp = np.array([s.zmp_position[0], s.zmp_position[1], self._ground_z])
-        zmp_vel = np.array([s.zmp_velocity[0], s.zmp_velocity[1], 0.0])
-        feet: dict[Side, FootReference] = {}
+        (x, xd), (y, yd), (px, pxd), (py, pyd) = plan.com_zmp_xy(t)
+        w2 = plan.omega * plan.omega
+        ax, ay = w2 * (x - px), w2 * (y - py)  # eq. (1)
+        if not math.isfinite(x + xd + y + yd + px + pxd + py + pyd):
+            raise InvalidInputError("plan", (x, xd, y, yd, px, py), "non-finite plan sample")
         support = Support.DOUBLE
         elapsed = t - self._t_phase0
         duration = 0.0
@@ -1071,16 +1355,31 @@ class ReactiveStepper:
             support = phase.support
             elapsed = t - phase.t_start
             duration = phase.duration
+        feet: dict[Side, FootReference] = {}
         for side in (Side.LEFT, Side.RIGHT):
             if support.stance is side.other and self._swing is not None:
                 feet[side] = self._swing.foot_reference(t)
             else:
                 pos, yaw = self._feet[side]
-                feet[side] = FootReference(position=pos.copy(), yaw=yaw, in_contact=True)
+                feet[side] = FootReference(
+                    position=pos.copy(),
+                    yaw=yaw,
+                    velocity=np.zeros(3),
+                    acceleration=np.zeros(3),
+                    in_contact=True,
+                )
         return Reference(
-            t=t, com_position=com, com_velocity=s.com_velocity, com_acceleration=s.com_acceleration,
-            zmp=zmp, zmp_velocity=zmp_vel, left_foot=feet[Side.LEFT], right_foot=feet[Side.RIGHT],
-            support=support, phase_elapsed=elapsed, phase_duration=duration,
+            t=t,
+            com_position=np.array([x, y, self._com_z]),
+            com_velocity=np.array([xd, yd, 0.0]),
+            com_acceleration=np.array([ax, ay, 0.0]),
+            zmp=np.array([px, py, self._ground_z]),
+            zmp_velocity=np.array([pxd, pyd, 0.0]),
+            left_foot=feet[Side.LEFT],
+            right_foot=feet[Side.RIGHT],
+            support=support,
+            phase_elapsed=elapsed,
+            phase_duration=duration,
             footsteps=self._future_footsteps(self._cfg.gait.n_steps_ahead),
         )
 
@@ -1096,7 +1395,8 @@ class ReactiveStepper:
             return dataclasses.replace(self._last_ref, t=t)
         mid = self._stand_point
         return Reference(
-            t=t, com_position=np.array([self._cmd[0][0], self._cmd[1][0], self._com_z]),
+            t=t,
+            com_position=np.array([self._cmd[0][0], self._cmd[1][0], self._com_z]),
             zmp=np.array([mid[0], mid[1], self._ground_z]),
         )
 
@@ -1137,8 +1437,18 @@ def make_reactive_replan(config: StepperConfig | None = None) -> ReplanFn:
         st = cfg.stepping
         half = (0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin)
         plan, steps, _ = reactive_plan(
-            planner.walk, planner.footsteps, t, cx, cy, zx, zy, planner.cfg, cfg.footstep,
-            solver, sole_half_extents=half, current_p4=planner.current_p4(t),
+            planner.walk,
+            planner.footsteps,
+            t,
+            cx,
+            cy,
+            zx,
+            zy,
+            planner.cfg,
+            cfg.footstep,
+            solver,
+            sole_half_extents=half,
+            current_p4=planner.current_p4(t),
         )
         planner.footsteps = steps
         planner.plan = plan

@@ -14,6 +14,8 @@ topic                   type                             content
 ``/right_foot/wrench``  geometry_msgs/WrenchStamped      ground reaction at/in ``right_sole_link``
 ``/sim/ground_truth``   nav_msgs/Odometry                evaluation only: base pose in ``world``,
                                                          twist in ``base_link`` (ROS convention)
+``/sim/ground_truth/``  geometry_msgs/PointStamped       evaluation only: the robot's centre of
+``com``                                                  mass [m] in ``world``
 ``/sim/events``         diagnostic_msgs/DiagnosticArray  one DiagnosticStatus per event (below)
 ``/diagnostics``        diagnostic_msgs/DiagnosticArray  command counters, every diagnostics_period
 ======================  ===============================  =========================================
@@ -80,7 +82,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
@@ -116,11 +118,19 @@ TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_IMU = "/imu"
 TOPIC_WRENCHES = ("/left_foot/wrench", "/right_foot/wrench")
 TOPIC_GROUND_TRUTH = "/sim/ground_truth"
+TOPIC_TRUE_COM = "/sim/ground_truth/com"  # evaluation only (sim_bridge.evaluation)
 TOPIC_EVENTS = "/sim/events"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_COMMANDS = "/joint_commands"
 # Topics published once per tick (the ones "duration x rate" counts).
-TICK_TOPICS = (TOPIC_CLOCK, TOPIC_JOINT_STATES, TOPIC_IMU, *TOPIC_WRENCHES, TOPIC_GROUND_TRUTH)
+TICK_TOPICS = (
+    TOPIC_CLOCK,
+    TOPIC_JOINT_STATES,
+    TOPIC_IMU,
+    *TOPIC_WRENCHES,
+    TOPIC_GROUND_TRUTH,
+    TOPIC_TRUE_COM,
+)
 
 
 @dataclass(frozen=True)
@@ -403,6 +413,7 @@ class SimBridgeNode(Node):
             self.create_publisher(WrenchStamped, t, sensor_qos) for t in TOPIC_WRENCHES
         )
         self._pub_truth = self.create_publisher(Odometry, TOPIC_GROUND_TRUTH, sensor_qos)
+        self._pub_true_com = self.create_publisher(PointStamped, TOPIC_TRUE_COM, sensor_qos)
         self._pub_events = self.create_publisher(DiagnosticArray, TOPIC_EVENTS, latched)
         self._pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
         command_qos = QoSProfile(
@@ -560,6 +571,11 @@ class SimBridgeNode(Node):
         t.linear.x, t.linear.y, t.linear.z = vx, vy, vz
         t.angular.x, t.angular.y, t.angular.z = wx, wy, wz
         self._pub_truth.publish(odom)
+        com = PointStamped()
+        com.header.stamp = stamp
+        com.header.frame_id = WORLD_FRAME
+        com.point.x, com.point.y, com.point.z = (float(c) for c in gt.com)
+        self._pub_true_com.publish(com)
         for topic in TICK_TOPICS:
             self._published[topic] += 1
 

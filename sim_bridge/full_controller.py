@@ -21,13 +21,19 @@ Scenario ``gait`` section (all optional; absent -> stand)::
       trunk_error_feedback: true  # feed the measured trunk error to the stepper (eqs. 37-38);
                                   # false: the nominal plan only (no reactive compensation)
 
-Ground truth is read only for the evaluation figures of :meth:`summary_extra`
-(``com_tracking_rms``: RMS of reference minus true COM, horizontal;
-``distance_travelled``: base displacement along x; ``steps_taken``).
+Scenario top-level ``reactive: true|false`` (default true; ``reactive-stepping run
+--reactive on|off`` sets it, :func:`with_reactive`): false is the planner's
+``stepping.fixed_footsteps`` mode and the only thing that differs between the
+two arms of the A/B (:func:`stepper_config_of` applies it here and, through the
+planner's parameter file, in :mod:`sim_bridge.full_ros`).
+
+Ground truth is read only for the evaluation log (:attr:`FullController.evaluation`,
+figures defined in :mod:`sim_bridge.evaluation`), never fed back.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Mapping
@@ -38,19 +44,80 @@ import pinocchio as pin
 
 from reactive_stepping.errors import ConfigError
 from reactive_stepping.estimator import ImuSample, WrenchSample
-from reactive_stepping.params import config_from_mapping, load_config, replace_config
+from reactive_stepping.params import (
+    config_from_mapping,
+    flatten_mapping,
+    load_config,
+    replace_config,
+)
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import RobotModel, load_talos
 from reactive_stepping.stabilizer import Stabilizer, StabilizerConfig
 from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.types import Side
+from sim_bridge.evaluation import EvaluationLog, EvaluationSettings, settings_from_stepper
 from sim_bridge.observation import Observation, SimInfo
 
 LOG = logging.getLogger(__name__)
 
 STABILIZER_NODE = "stabilizer_node"
 GAIT_KEYS = ("n_steps", "step_length", "distance", "stepper", "stabilizer", "trunk_error_feedback")
+REACTIVE_KEY = "reactive"  # scenario top-level section: footstep modification on/off
+
+
+def scenario_reactive(scenario: Any) -> bool:
+    """The scenario's ``reactive`` flag (absent: true)."""
+    sections: Mapping[str, Any] = getattr(scenario, "sections", None) or {}
+    value = sections.get(REACTIVE_KEY, True)
+    if not isinstance(value, bool):
+        raise ConfigError(REACTIVE_KEY, value, "expected true or false")
+    return value
+
+
+def with_reactive(scenario: Any, reactive: bool | None) -> Any:
+    """A copy of ``scenario`` with ``reactive`` set (None: unchanged)."""
+    if reactive is None:
+        return scenario
+    sections = dict(getattr(scenario, "sections", None) or {})
+    sections[REACTIVE_KEY] = bool(reactive)
+    return dataclasses.replace(scenario, sections=sections)
+
+
+def stepper_overrides_of(scenario: Any) -> dict[str, Any]:
+    """Dotted StepperConfig overrides of a scenario: ``gait.stepper`` + the reactive flag."""
+    gait: Mapping[str, Any] = dict(getattr(scenario, "gait", None) or {})
+    overrides = flatten_mapping(dict(gait.get("stepper") or {}))
+    overrides["stepping.fixed_footsteps"] = not scenario_reactive(scenario)
+    return overrides
+
+
+def half_sitting_stance(robot: RobotModel) -> tuple[np.ndarray, dict[Side, np.ndarray], float]:
+    """COM [m], sole positions [m] and COG height above the soles [m] of half-sitting.
+
+    The controller's world frame: half-sitting with the base above the origin (the
+    pose the bridge spawns the robot in), so the initial soles are known.
+    """
+    data = robot.model.createData()
+    q0 = robot.q_half_sitting
+    pin.framesForwardKinematics(robot.model, data, q0)
+    com = np.array(pin.centerOfMass(robot.model, data, q0), dtype=float)
+    feet = {s: np.array(data.oMf[robot.sole_frame_id[s]].translation, dtype=float) for s in Side}
+    sole_z = 0.5 * float(feet[Side.LEFT][2] + feet[Side.RIGHT][2])
+    return com, feet, float(com[2]) - sole_z
+
+
+def stepper_config_of(scenario: Any, com_height: float | None = None) -> StepperConfig:
+    """The StepperConfig both transports run for ``scenario``.
+
+    ``com_height`` [m]: the LIPM height z~ (eq. 3) from the robot's half-sitting
+    COG (:func:`half_sitting_stance`), unless the scenario sets one; None keeps the
+    configured one.
+    """
+    overrides = stepper_overrides_of(scenario)
+    if com_height is not None and "gait.com_height" not in overrides:
+        overrides["gait.com_height"] = com_height
+    return config_from_mapping(StepperConfig, overrides)
 
 
 def load_stabilizer_config(overrides: Mapping[str, Any] | None = None) -> StabilizerConfig:
@@ -85,16 +152,17 @@ class FullController:
         self.walk = walk_from_gait(gait)
         self.robot: RobotModel = load_talos()
         self.stabilizer = Stabilizer(self.robot, load_stabilizer_config(gait.get("stabilizer")))
-        stepper_cfg = StepperConfig()
-        if gait.get("stepper"):
-            stepper_cfg = config_from_mapping(StepperConfig, gait["stepper"])
+        self._com0, self._feet0, com_height = half_sitting_stance(self.robot)
+        stepper_cfg = stepper_config_of(scenario, com_height)
+        self.reactive = not stepper_cfg.stepping.fixed_footsteps
         self.stepper = ReactiveStepper(stepper_cfg)
+        self.evaluation = EvaluationLog()
+        self.evaluation_settings: EvaluationSettings = settings_from_stepper(
+            stepper_cfg, self.reactive
+        )
         self._to_model: np.ndarray | None = None  # sim order -> model order
         self._to_sim: np.ndarray | None = None  # model order -> sim order
         self._trunk_error: TrunkError | None = None
-        self._start_x = 0.0
-        self._last_x = 0.0
-        self._errors_sq: list[float] = []
         self.last_reference: Reference | None = None
         feedback = gait.get("trunk_error_feedback", True)
         if not isinstance(feedback, bool):
@@ -110,18 +178,10 @@ class FullController:
         if len(info.joint_names) != robot.n_joints:
             raise ConfigError("joint_names", len(info.joint_names), f"expected {robot.n_joints}")
         self._to_model = to_model
-        # The world frame of the controller: half-sitting with the base above the origin
-        # (the pose the robot starts in), so the initial soles are known.
-        data = robot.model.createData()
-        q0 = robot.q_half_sitting
-        pin.framesForwardKinematics(robot.model, data, q0)
-        com = pin.centerOfMass(robot.model, data, q0)
-        feet = {s: data.oMf[robot.sole_frame_id[s]].translation.copy() for s in Side}
+        com, feet = self._com0, self._feet0
         self.stepper.reset(obs.t, com, (feet[Side.LEFT], 0.0), (feet[Side.RIGHT], 0.0), self.walk)
         self._trunk_error = None
-        self._start_x = float(obs.ground_truth.base_pos[0])
-        self._last_x = self._start_x
-        self._errors_sq = []
+        self.evaluation = EvaluationLog()
 
     def step(self, obs: Observation) -> np.ndarray:
         """Joint command [rad] in the simulator's joint order."""
@@ -137,19 +197,18 @@ class FullController:
         right = WrenchSample(obs.right_wrench.force, obs.right_wrench.torque)
         out = self.stabilizer.update(obs.t, q, dq, imu, left, right, ref)
         self._trunk_error = out.trunk_error
-        # Evaluation only (never fed back): tracking of the reference by the true COM.
-        err = ref.com_position[:2] - obs.ground_truth.com[:2]
-        self._errors_sq.append(float(err @ err))
-        self._last_x = float(obs.ground_truth.base_pos[0])
+        # Evaluation only (never fed back): the same row the ROS runner reads from run.mcap.
+        gt = obs.ground_truth
+        self.evaluation.append(obs.t, ref, gt.com, gt.base_pos, out.trunk_error)
+        stats = self.stepper.stats
+        self.evaluation.set_stepper_counters(
+            stats.footsteps_modified, stats.largest_footstep_change
+        )
         return out.q_des[self._to_sim]
 
     def summary_extra(self) -> dict[str, Any]:
-        """Evaluation figures for ``summary.json``."""
-        rms = math.sqrt(sum(self._errors_sq) / len(self._errors_sq)) if self._errors_sq else 0.0
+        """Controller counters for ``summary.json`` (evaluation figures: the runner)."""
         return {
-            "com_tracking_rms": rms,
-            "distance_travelled": self._last_x - self._start_x,
-            "steps_taken": max(len(self.stepper.executed_footsteps) - 2, 0),
             "stabilizer": {
                 k: v for k, v in self.stabilizer.counters.items() if isinstance(v, (int, float))
             },

@@ -12,7 +12,12 @@ Both nodes get a parameter file written next to the run (``DIR/planner_params.ya
 as the bridge spawns it (base above the world origin), the walk is
 ``walk.n_steps`` / ``walk.step_length``, ``gait.stepper`` overrides go to the
 planner, ``gait.stabilizer`` overrides to the stabilizer, and
-``trunk_error_feedback: false`` becomes ``compensation.enabled: false``.
+``trunk_error_feedback: false`` becomes ``compensation.enabled: false``, and the
+scenario's ``reactive: false`` (``run --reactive off``) becomes
+``stepping.fixed_footsteps: true`` — through the same
+:func:`~sim_bridge.full_controller.stepper_overrides_of` as in-process. The planner
+publishes ``/diagnostics`` every :data:`PLANNER_DIAGNOSTICS_PERIOD` so the
+footstep counters the runner reads from the recording are at most that old.
 """
 
 from __future__ import annotations
@@ -21,18 +26,24 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import pinocchio as pin
 import yaml
 
 from reactive_stepping.params import flatten_mapping
 from reactive_stepping.robot_model import load_talos
 from reactive_stepping.types import Side
-from sim_bridge.full_controller import walk_from_gait
+from sim_bridge.evaluation import settings_from_stepper
+from sim_bridge.full_controller import (
+    half_sitting_stance,
+    stepper_config_of,
+    stepper_overrides_of,
+    walk_from_gait,
+)
 from sim_bridge.ros_runner import ControllerPlan, NodeSpec, RunContext
 
 PLANNER_NODE = "planner_node"
 STABILIZER_NODE = "stabilizer_node"
 NODE_ARGS = ("--ros-args", "-p", "use_sim_time:=true")
+PLANNER_DIAGNOSTICS_PERIOD = 0.1  # [s] simulated time between the planner's /diagnostics
 
 
 def _plain(value: Any) -> Any:
@@ -44,28 +55,26 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def planner_parameters(gait: Mapping[str, Any]) -> dict[str, Any]:
-    """``planner_node`` parameters of a scenario's ``gait`` section."""
-    robot = load_talos()
-    data = robot.model.createData()
-    q0 = robot.q_half_sitting
-    pin.framesForwardKinematics(robot.model, data, q0)
-    com = pin.centerOfMass(robot.model, data, q0)
-    feet = {s: data.oMf[robot.sole_frame_id[s]].translation for s in Side}
-    sole_z = 0.5 * float(feet[Side.LEFT][2] + feet[Side.RIGHT][2])
+def planner_parameters(scenario: Any) -> dict[str, Any]:
+    """``planner_node`` parameters of a scenario (its ``gait`` section and ``reactive`` flag)."""
+    gait: Mapping[str, Any] = dict(scenario.gait or {})
+    com, feet, com_height = half_sitting_stance(load_talos())
     params: dict[str, Any] = {
         "initial.com_xy": [float(com[0]), float(com[1])],
         "initial.left_foot_position": [float(v) for v in feet[Side.LEFT]],
         "initial.right_foot_position": [float(v) for v in feet[Side.RIGHT]],
-        "gait.com_height": float(com[2]) - sole_z,
+        "gait.com_height": com_height,
+        "diagnostics_period": PLANNER_DIAGNOSTICS_PERIOD,
     }
     walk = walk_from_gait(gait)
     if walk is not None:
         params["walk.n_steps"] = walk.n_steps
         if walk.step_length is not None:
             params["walk.step_length"] = float(walk.step_length)
-    for key, value in flatten_mapping(dict(gait.get("stepper") or {})).items():
+    for key, value in stepper_overrides_of(scenario).items():
         params[key] = _plain(value)
+    # z~ exactly as the in-process controller's stepper_config_of(scenario, com_height).
+    params["gait.com_height"] = stepper_config_of(scenario, com_height).gait.com_height
     if gait.get("trunk_error_feedback", True) is False:
         params["compensation.enabled"] = False
     return params
@@ -80,8 +89,9 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
     """Processes and parameters of the ``full`` controller for one run."""
     gait: Mapping[str, Any] = dict(ctx.scenario.gait or {})
     walk_from_gait(gait)  # refuse a bad gait section before anything starts
+    stepper_cfg = stepper_config_of(ctx.scenario, half_sitting_stance(load_talos())[2])
     planner_file = _write(
-        ctx.out_dir / "planner_params.yaml", PLANNER_NODE, planner_parameters(gait)
+        ctx.out_dir / "planner_params.yaml", PLANNER_NODE, planner_parameters(ctx.scenario)
     )
     stabilizer_overrides = flatten_mapping(dict(gait.get("stabilizer") or {}))
     stabilizer_file = _write(
@@ -103,4 +113,5 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
         ),
         subscribes=("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench"),
         hold_without_controller=False,
+        evaluation=settings_from_stepper(stepper_cfg, not stepper_cfg.stepping.fixed_footsteps),
     )

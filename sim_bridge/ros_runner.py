@@ -19,8 +19,10 @@
    controllers and finalizes the MCAP file;
 6. returns the bridge's summary (``DIR/summary.json``, plus ``recording``:
    messages in run.mcap and the number lost, 0 unless the recorder fell
-   behind); with ``--video`` the bridge rendered ``DIR/run.mp4`` from its
-   recorded frames after the loop.
+   behind, plus the evaluation keys of :mod:`sim_bridge.evaluation` computed
+   from run.mcap with the same function as the in-process runner); with
+   ``--video`` the bridge rendered ``DIR/run.mp4`` from its recorded frames
+   after the loop.
 
 A controller is a factory ``(RunContext) -> ControllerPlan`` registered with
 :func:`register_controller`: the plan lists the node processes to start
@@ -60,6 +62,14 @@ import yaml
 from reactive_stepping.errors import ConfigError, ReactiveSteppingError
 from reactive_stepping.resources import config_path
 from sim_bridge.config import NODE_NAME, Scenario, load_scenario
+from sim_bridge.evaluation import (
+    NO_STEPPER,
+    EvaluationLog,
+    EvaluationSettings,
+    evaluate,
+    evaluation_log_from_mcap,
+    impact_time_of,
+)
 
 LOG = logging.getLogger(__name__)
 
@@ -69,6 +79,7 @@ VIDEO_NAME = "run.mp4"
 STARTUP_TIMEOUT = 60.0  # [s] wall: processes up, discovery complete
 DRAIN_TIMEOUT = 15.0  # [s] wall: recorder catching up after the bridge's last tick
 STOP_TIMEOUT = 10.0  # [s] wall: a node process exits after SIGINT
+SIGINT_GRACE = 3.0  # [s] wall: then SIGTERM (a node blocked in rcl may ignore SIGINT)
 MIN_REAL_TIME_FACTOR = 0.02  # bounds the wall-time budget of a run: duration / this
 VIDEO_BUDGET = 600.0  # [s] wall: extra time allowed for rendering the video
 POLL = 0.02  # [s]
@@ -81,6 +92,7 @@ BRIDGE_TOPICS = (
     "/left_foot/wrench",
     "/right_foot/wrench",
     "/sim/ground_truth",
+    "/sim/ground_truth/com",
     "/sim/events",
     "/diagnostics",
 )
@@ -114,6 +126,8 @@ class ControllerPlan:
     subscribes: tuple[str, ...] = ("/joint_states",)  # the nodes listen here before tick 0
     hold_without_controller: bool = True  # bridge: don't wait for commands nobody sends
     bridge_params: Mapping[str, Any] = field(default_factory=dict)
+    # Thresholds of the evaluation figures (None: no stepper, nothing to evaluate).
+    evaluation: EvaluationSettings | None = None
 
 
 ControllerPlanFactory = Callable[[RunContext], ControllerPlan]
@@ -217,15 +231,22 @@ class _Process:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
+    def interrupt(self) -> None:
+        """Send SIGINT (non-blocking; :meth:`stop` waits)."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
+        """SIGINT, then SIGTERM after SIGINT_GRACE, then SIGKILL; returns the exit code."""
+        self.interrupt()
+        for sig, wait in ((signal.SIGTERM, SIGINT_GRACE), (signal.SIGKILL, timeout)):
             try:
-                self.proc.wait(timeout)
+                self.proc.wait(wait)
+                break
             except subprocess.TimeoutExpired:
-                LOG.warning("%s did not stop on SIGINT; killing it", self.cmd[0])
-                self.proc.kill()
-                self.proc.wait(timeout)
+                LOG.warning("%s did not stop; sending %s", Path(self.cmd[0]).name, sig.name)
+                self.proc.send_signal(sig)
+        self.proc.wait(timeout)
         self._log.close()
         return int(self.proc.returncode)
 
@@ -396,6 +417,8 @@ def run_ros(
         LOG.warning("interrupted: stopping the nodes, finalizing %s", out_dir / MCAP_NAME)
     finally:
         for p in reversed(processes):
+            p.interrupt()  # all at once: the waits below overlap
+        for p in reversed(processes):
             p.stop()  # the bridge writes the summary of what it simulated
         if interrupted:
             recorded, lost = session.recorder.counts(), None
@@ -405,10 +428,26 @@ def run_ros(
     summary: dict[str, Any] = json.loads(summary_path.read_text())
     # What the recording holds: every tick message the bridge published, or the count lost.
     summary["recording"] = {"mcap": MCAP_NAME, "messages": sum(recorded.values()), "lost": lost}
+    summary.update(
+        _evaluation(plan, out_dir / MCAP_NAME, summary, sc.sim_config().control_period)
+    )
     if interrupted:
         summary["interrupted"] = True
     summary_path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
+
+
+def _evaluation(
+    plan: ControllerPlan, mcap: Path, summary: Mapping[str, Any], control_period: float
+) -> dict[str, Any]:
+    """The evaluation keys from the recording (same function as the in-process runner)."""
+    settings = plan.evaluation if plan.evaluation is not None else NO_STEPPER
+    log = EvaluationLog()
+    if plan.evaluation is not None and mcap.exists():
+        log = evaluation_log_from_mcap(mcap, control_period)
+    return evaluate(
+        log, settings, impact_time=impact_time_of(summary), fall_time=summary.get("fall_time")
+    )
 
 
 class _RecorderSession:

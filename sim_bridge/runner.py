@@ -14,8 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from sim_bridge.config import Scenario, SimConfig
-from sim_bridge.controllers import make_controller
-from sim_bridge.sim import TalosSim
+from sim_bridge.controllers import Controller, make_controller
+from sim_bridge.evaluation import NO_STEPPER, EvaluationLog, evaluate
+from sim_bridge.sim import RunLog, TalosSim
 from sim_bridge.summary import build_summary, write_summary
 
 LOG = logging.getLogger(__name__)
@@ -23,12 +24,32 @@ LOG = logging.getLogger(__name__)
 TRANSPORT_INPROC = "inproc"
 
 
+def evaluation_extra(ctrl: Controller, log: RunLog) -> dict[str, Any]:
+    """The evaluation keys (:mod:`sim_bridge.evaluation`) of an in-process run."""
+    evaluation = getattr(ctrl, "evaluation", None)
+    settings = getattr(ctrl, "evaluation_settings", NO_STEPPER)
+    if not isinstance(evaluation, EvaluationLog):
+        evaluation = EvaluationLog()
+    push = log.pushes[0] if log.pushes else None
+    extra = evaluate(
+        evaluation,
+        settings,
+        impact_time=None if push is None else push.contact_time,
+        fall_time=log.fall_time,
+    )
+    summary_extra = getattr(ctrl, "summary_extra", None)
+    if callable(summary_extra):
+        extra.update(summary_extra())
+    return extra
+
+
 @dataclass
 class InprocResult:
-    """The summary and the simulation (for video, inspection in tests)."""
+    """The summary, the simulation and the controller (for video, inspection in tests)."""
 
     summary: dict[str, Any]
     sim: TalosSim
+    controller: Controller | None = None
 
 
 def simulate(
@@ -66,6 +87,7 @@ def simulate(
         transport=TRANSPORT_INPROC,
         controller=name,
         real_time_factor=rtf,
+        extra=evaluation_extra(ctrl, sim.log),
     )
     LOG.info(
         "%s / %s: fell=%s, %.2f s simulated at %.1fx real time",
@@ -75,7 +97,7 @@ def simulate(
         sim.log.sim_time,
         rtf,
     )
-    return InprocResult(summary=summary, sim=sim)
+    return InprocResult(summary=summary, sim=sim, controller=ctrl)
 
 
 def run_inproc(

@@ -43,7 +43,9 @@ def test_capture_bound_matches_the_koolen_recursion() -> None:
     assert math.isclose(capture_bound(sc, np.array([1.0, 0.0]), cfg), w * (d - xi), rel_tol=1e-12)
     # more time left in the swing means a smaller bound (the capture point runs away)
     later = _scenario(0.2, (xi, 0.0), Side.LEFT)
-    assert capture_bound(later, np.array([1.0, 0.0]), cfg) > capture_bound(sc, np.array([1.0, 0.0]), cfg)
+    assert capture_bound(later, np.array([1.0, 0.0]), cfg) > capture_bound(
+        sc, np.array([1.0, 0.0]), cfg
+    )
     # inward (toward the stance side): the no-crossing limit makes it the smallest
     out = capture_bound(sc, np.array([0.0, -1.0]), cfg)  # right foot steps outward
     inward = capture_bound(sc, np.array([0.0, 1.0]), cfg)
@@ -72,10 +74,29 @@ def test_envelope_command_reduced(tmp_path: Path) -> None:
     """A reduced run of the real command: JSON contract, plot, reactive above fixed."""
     plot = tmp_path / "envelope.png"
     out = subprocess.run(
-        [sys.executable, "-m", "reactive_stepping.cli", "envelope", "--model", "lipm", "--json",
-         "--directions", "4", "--phases", "0.5", "--iterations", "3", "--dv-max", "0.8",
-         "--plot", str(plot)],
-        capture_output=True, text=True, timeout=300, check=True,
+        [
+            sys.executable,
+            "-m",
+            "reactive_stepping.cli",
+            "envelope",
+            "--model",
+            "lipm",
+            "--json",
+            "--directions",
+            "4",
+            "--phases",
+            "0.5",
+            "--iterations",
+            "3",
+            "--dv-max",
+            "0.8",
+            "--plot",
+            str(plot),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
     )
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert set(result) >= {"min_ratio_to_bound", "per_direction"}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -22,15 +23,23 @@ from reactive_stepping.gait import GaitConfig, nominal_walk
 from reactive_stepping.planner import HorizonPlan, PlannerConfig, plan_horizon
 
 LOOSE = FootstepQPConfig(
-    reach_forward=1.0, reach_backward=1.0, reach_outward=1.0, reach_inward=1.0,
-    min_foot_separation=0.0, max_fluctuation_x=0.5, max_fluctuation_y=0.5,
-    max_fluctuation_double_x=0.5, max_fluctuation_double_y=0.5,
+    reach_forward=1.0,
+    reach_backward=1.0,
+    reach_outward=1.0,
+    reach_inward=1.0,
+    min_foot_separation=0.0,
+    max_fluctuation_x=0.5,
+    max_fluctuation_y=0.5,
+    max_fluctuation_double_x=0.5,
+    max_fluctuation_double_y=0.5,
 )
 T_SINGLE = 1.0  # [s] a time inside the first single support of the nominal walk
 PUSH = (0.25, 0.15)  # [m/s] COG velocity offset of the pushed cases
 
 
-def horizon(t: float = T_SINGLE, push: tuple[float, float] = (0.0, 0.0)) -> tuple[HorizonPlan, list]:
+def horizon(
+    t: float = T_SINGLE, push: tuple[float, float] = (0.0, 0.0)
+) -> tuple[HorizonPlan, list]:
     """An analytic plan of the nominal walk at ``t``, from the nominal state plus a push."""
     cfg = PlannerConfig(gait=GaitConfig())
     walk = nominal_walk(cfg.gait, 6)
@@ -57,15 +66,28 @@ def build(base: HorizonPlan, footsteps: list, cfg: FootstepQPConfig, **kw: objec
         for k in free
     ]
     prev = footsteps[free[0] - 1]
-    com = np.array([[base.com_start_x[0], base.com_start_y[0]], [base.com_start_x[1], base.com_start_y[1]]])
+    com = np.array(
+        [[base.com_start_x[0], base.com_start_y[0]], [base.com_start_x[1], base.com_start_y[1]]]
+    )
     comp = base.composition
     return build_footstep_qp(
-        A_hat=comp.A_hat, B_hat=comp.B_hat, C_hat=comp.C_hat,
-        durations=np.asarray(base.durations), com_state=com, K=pp.K,
-        pass_offset=pp.offset, pass_velocity=pp.velocity, terminal_weights=pp.K[-1],
-        terminal_offset=pp.offset[-1], terminal_velocity=np.zeros(2),
-        footsteps=decisions, previous_foothold=np.array(prev.position[:2]),
-        previous_yaw=prev.yaw, nominal_separation=GaitConfig().step_width, config=cfg, **kw,  # type: ignore[arg-type]
+        A_hat=comp.A_hat,
+        B_hat=comp.B_hat,
+        C_hat=comp.C_hat,
+        durations=np.asarray(base.durations),
+        com_state=com,
+        K=pp.K,
+        pass_offset=pp.offset,
+        pass_velocity=pp.velocity,
+        terminal_weights=pp.K[-1],
+        terminal_offset=pp.offset[-1],
+        terminal_velocity=np.zeros(2),
+        footsteps=decisions,
+        previous_foothold=np.array(prev.position[:2]),
+        previous_yaw=prev.yaw,
+        nominal_separation=GaitConfig().step_width,
+        config=cfg,
+        **kw,  # type: ignore[arg-type]
     )
 
 
@@ -85,15 +107,19 @@ def terminal_residual(base: HorizonPlan, qp: FootstepQP, s: np.ndarray) -> float
     return worst
 
 
-def test_no_bound_active_qp_equals_closed_form() -> None:
+@pytest.mark.parametrize(("cost", "tol"), [("absolute", 1e-8), ("relative", 1e-7)])
+def test_no_bound_active_qp_equals_closed_form(cost: str, tol: float) -> None:
+    """Paper's diagonal Q1 to 1e-8; the step-displacement Q1 is worse conditioned."""
     base, steps = horizon(push=PUSH)
-    qp = build(base, steps, LOOSE)  # paper's s_ref = [u_ref; 0], eq. (33)
+    qp = build(
+        base, steps, dataclasses.replace(LOOSE, footstep_cost=cost)
+    )  # paper's s_ref = [u_ref; 0], eq. (33)
     closed = solve_closed_form(qp)
     assert qp.violation(closed.s) == 0.0  # truly no bound active
     state = FootstepSolverState(FootstepQPConfig(eps_abs=1e-12))
     sol = solve_footstep_qp(qp, state, skip_qp_when_inactive=False)
     assert sol.status == "qp"
-    np.testing.assert_allclose(sol.s, closed.s, atol=1e-8, rtol=0.0)  # eq. (32)
+    np.testing.assert_allclose(sol.s, closed.s, atol=tol, rtol=0.0)  # eq. (32)
     assert closed.equality_residual < 1e-8  # eq. (30) as assembled (entries ~ e^{omega T})
     assert terminal_residual(base, qp, closed.s) < 1e-8  # eq. (30) from the composition
     # The push moved footsteps (it is not the trivial solution).
@@ -122,15 +148,21 @@ def kkt_residuals(qp: FootstepQP, x: np.ndarray, y: np.ndarray, z: np.ndarray) -
     stat = qp.H @ x + qp.g + qp.A_eq.T @ y + qp.C_in.T @ z_in + z_box
     cx = qp.C_in @ x
     # complementarity: positive multipliers at upper bounds, negative at lower ones
-    comp_in = np.where(z_in > 0, z_in * (qp.u_in - cx), np.where(z_in < 0, z_in * (qp.l_in - cx), 0.0))
+    comp_in = np.where(
+        z_in > 0, z_in * (qp.u_in - cx), np.where(z_in < 0, z_in * (qp.l_in - cx), 0.0)
+    )
     finite_ub = np.where(np.isfinite(qp.ub), qp.ub, x)
     finite_lb = np.where(np.isfinite(qp.lb), qp.lb, x)
-    comp_box = np.where(z_box > 0, z_box * (finite_ub - x), np.where(z_box < 0, z_box * (finite_lb - x), 0.0))
+    comp_box = np.where(
+        z_box > 0, z_box * (finite_ub - x), np.where(z_box < 0, z_box * (finite_lb - x), 0.0)
+    )
     return {
         "stationarity": float(np.max(np.abs(stat))),
         "equality": float(np.max(np.abs(qp.A_eq @ x - qp.b_eq))),
         "inequality": qp.violation(x),
-        "complementarity": float(max(np.max(np.abs(comp_in), initial=0.0), np.max(np.abs(comp_box)))),
+        "complementarity": float(
+            max(np.max(np.abs(comp_in), initial=0.0), np.max(np.abs(comp_box)))
+        ),
     }
 
 
@@ -141,7 +173,9 @@ def test_bounds_active_kkt_and_bounds_respected(push: tuple[float, float]) -> No
     half = (0.095, 0.055)  # [m] stance sole minus margin
     sx = base.section_x(0)
     qp = build(
-        base, steps, tight,
+        base,
+        steps,
+        tight,
         swing_box=(np.array([0.05, 0.0]), np.array([0.30, 0.25])),
         first_section_zmp=_sole_rows(base, steps, half),
     )
@@ -158,8 +192,15 @@ def test_bounds_active_kkt_and_bounds_respected(push: tuple[float, float]) -> No
     assert res["complementarity"] < 1e-6, res
     # Same optimum from an independent solver (DAQP, active set).
     ref = qpsolvers.solve_qp(
-        qp.H, qp.g, np.vstack([qp.C_in, -qp.C_in]), np.concatenate([qp.u_in, -qp.l_in]),
-        qp.A_eq, qp.b_eq, qp.lb, qp.ub, solver="daqp",
+        qp.H,
+        qp.g,
+        np.vstack([qp.C_in, -qp.C_in]),
+        np.concatenate([qp.u_in, -qp.l_in]),
+        qp.A_eq,
+        qp.b_eq,
+        qp.lb,
+        qp.ub,
+        solver="daqp",
     )
     assert ref is not None
     np.testing.assert_allclose(sol.s, ref, atol=1e-6)
@@ -194,8 +235,12 @@ def test_stance_zmp_rows_keep_the_zmp_in_the_sole() -> None:
     d = base.durations[0]
     for plane, start, half_p in ((0, base.com_start_x, half[0]), (1, base.com_start_y, half[1])):
         sec = SectionTrajectory.from_boundary(
-            d, base.omega, start, (pos[0, plane], pp.velocity[0, plane]),
-            (pos[1, plane], pp.velocity[1, plane]), sol.p4[0, plane],
+            d,
+            base.omega,
+            start,
+            (pos[0, plane], pp.velocity[0, plane]),
+            (pos[1, plane], pp.velocity[1, plane]),
+            sol.p4[0, plane],
         )
         zmp = np.array([sec.zmp_position(tau) for tau in np.linspace(0.0, d, 201)])
         # sampled rows at 1/4, 1/2, 3/4: allow the small overshoot between samples
@@ -205,9 +250,14 @@ def test_stance_zmp_rows_keep_the_zmp_in_the_sole() -> None:
 def test_clamped_fallback_is_finite_and_meets_the_terminal_condition() -> None:
     base, steps = horizon(push=(0.6, 0.6))
     impossible = FootstepQPConfig(
-        reach_forward=0.05, reach_backward=0.0, reach_outward=0.0, reach_inward=0.0,
-        max_fluctuation_x=0.0, max_fluctuation_y=0.0,
-        max_fluctuation_double_x=0.0, max_fluctuation_double_y=0.0,
+        reach_forward=0.05,
+        reach_backward=0.0,
+        reach_outward=0.0,
+        reach_inward=0.0,
+        max_fluctuation_x=0.0,
+        max_fluctuation_y=0.0,
+        max_fluctuation_double_x=0.0,
+        max_fluctuation_double_y=0.0,
     )
     qp = build(base, steps, impossible)
     state = FootstepSolverState(impossible)

@@ -1,7 +1,10 @@
 # Morisawa et al., Sec. V: a pendulum strikes the robot (HRP-2: 7.5 kg at 4.3 m/s).
+# The robot steps in place (0.7 s single / 0.1 s double support from t = 0.7 s): the
+# bob strikes at 2.0 s, 0.5 s into the single support of the 2nd step (left foot stance).
+# `--controller posture` on the same file is the physical baseline (Fig. 7, no control).
 description: "the paper's push mass-scaled to Talos (7.5 kg x 90.3/58), from the front"
-duration: 5.0      # [s]
-controller: posture
+duration: 8.0      # [s] impact at 2 s + 5 s to recover + 1 s of steady stepping/standing
+controller: full
 push:
   mass: 11.676724   # [kg] 7.5 * 90.3 / 58
   speed: 4.3         # [m/s]
@@ -10,3 +13,12 @@ push:
   impact_time: 2.0   # [s]
   rod_length: 2.0    # [m]
   bob_radius: 0.08   # [m]
+gait:                # stepping in place when the bob strikes (issue 6)
+  n_steps: 6         # landings at 1.5, 2.3, ... 5.5 s; then standing
+  step_length: 0.0   # [m] in place
+  stepper:
+    gait:
+      single_support_duration: 0.7   # [s]
+      double_support_duration: 0.1   # [s]
+      initial_double_support_duration: 0.7  # [s] first lift-off at 0.7 s
+# reactive: true     # default; `--reactive off` = stepping.fixed_footsteps (paper Fig. 7)

@@ -21,7 +21,7 @@ from reactive_stepping.timing import percentiles_us
 DT = 5e-3  # [s] control tick (planner_node default rate, 200 Hz)
 WARMUP = 200  # [-] untimed ticks (imports, caches, first proxsuite init)
 PUSH_PERIOD = 1.6  # [s] one disturbance every two steps
-PUSH_VELOCITIES = ((0.15, 0.0), (0.0, 0.1), (-0.12, 0.0), (0.0, -0.1))  # [m/s]
+PUSH_VELOCITIES = ((0.3, 0.0), (0.0, 0.2), (-0.25, 0.0), (0.0, -0.2))  # [m/s]
 
 
 def _stepper(n_ticks: int) -> ReactiveStepper:
@@ -32,8 +32,10 @@ def _stepper(n_ticks: int) -> ReactiveStepper:
     stepper = ReactiveStepper(cfg)
     half = 0.5 * gait.step_width
     stepper.reset(
-        0.0, np.array([0.0, 0.0, gait.com_height]),
-        left_foot=(np.array([0.0, half, 0.0]), 0.0), right_foot=(np.array([0.0, -half, 0.0]), 0.0),
+        0.0,
+        np.array([0.0, 0.0, gait.com_height]),
+        left_foot=(np.array([0.0, half, 0.0]), 0.0),
+        right_foot=(np.array([0.0, -half, 0.0]), 0.0),
         walk=WalkCommand(n_steps),
     )
     return stepper

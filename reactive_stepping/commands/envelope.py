@@ -76,7 +76,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", type=Path, default=Path("envelope.png"), help="polar plot PNG")
     parser.add_argument(
-        "--phases", type=float, nargs="+", default=list(DEFAULT_PHASES),
+        "--phases",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_PHASES),
         help="fractions of the single support at which to push",
     )
     parser.add_argument("--directions", type=int, default=N_DIRECTIONS, help="push directions")
@@ -103,8 +106,10 @@ def _start(cfg: StepperConfig) -> ReactiveStepper:
     half = 0.5 * cfg.gait.step_width
     stepper = ReactiveStepper(cfg)
     stepper.reset(
-        0.0, np.array([0.0, 0.0, cfg.gait.com_height]),
-        left_foot=(np.array([0.0, half, 0.0]), 0.0), right_foot=(np.array([0.0, -half, 0.0]), 0.0),
+        0.0,
+        np.array([0.0, 0.0, cfg.gait.com_height]),
+        left_foot=(np.array([0.0, half, 0.0]), 0.0),
+        right_foot=(np.array([0.0, -half, 0.0]), 0.0),
         walk=WalkCommand(WALK_STEPS, step_length=0.0),
     )
     return stepper
@@ -178,11 +183,15 @@ def zmp_supported(ref: Reference, half: tuple[float, float], tol: float = ZMP_TO
         foot = ref.foot(stance)
         c, s = math.cos(foot.yaw), math.sin(foot.yaw)
         d = ref.zmp[:2] - foot.position[:2]
-        return abs(c * d[0] + s * d[1]) <= half[0] + tol and abs(-s * d[0] + c * d[1]) <= half[1] + tol
-    pts = np.vstack([
-        _sole_corners(ref.left_foot.position, ref.left_foot.yaw, half),
-        _sole_corners(ref.right_foot.position, ref.right_foot.yaw, half),
-    ])
+        return (
+            abs(c * d[0] + s * d[1]) <= half[0] + tol and abs(-s * d[0] + c * d[1]) <= half[1] + tol
+        )
+    pts = np.vstack(
+        [
+            _sole_corners(ref.left_foot.position, ref.left_foot.yaw, half),
+            _sole_corners(ref.right_foot.position, ref.right_foot.yaw, half),
+        ]
+    )
     return _inside_hull(ref.zmp[:2], pts, tol)
 
 
@@ -229,9 +238,9 @@ def recovered(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> bool:
             if t_stand is None:
                 t_stand = t
             if t - t_stand >= SETTLE_TIME:
-                return bool(np.linalg.norm(ref.com_velocity[:2]) < SETTLE_SPEED) and _footsteps_valid(
-                    stepper, cfg
-                )
+                return bool(
+                    np.linalg.norm(ref.com_velocity[:2]) < SETTLE_SPEED
+                ) and _footsteps_valid(stepper, cfg)
         t += DT
     return False
 
@@ -307,7 +316,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"LIPM push envelope, |dv| [m/s], min over phases {phases} of the 2nd single support")
     print(f"{'dir [deg]':>9} {'reactive':>9} {'fixed':>9} {'bound':>9} {'ratio':>7}")
-    for row in result["per_direction"]:
+    per_direction = result["per_direction"]
+    assert isinstance(per_direction, list)
+    for row in per_direction:
         print(
             f"{row['direction_deg']:9.1f} {row['reactive']:9.3f} {row['fixed']:9.3f}"
             f" {row['bound']:9.3f} {row['ratio_to_bound']:7.2f}"
@@ -330,18 +341,24 @@ def summarize(
     per_direction = []
     for i, a in enumerate(angles):
         j = int(np.argmin(ratio[:, i]))
-        per_direction.append({
-            "direction_deg": math.degrees(a),
-            "reactive": float(react[:, i].min()),
-            "fixed": float(fixed[:, i].min()),
-            "bound": float(bound[:, i].min()),
-            "ratio_to_bound": float(ratio[j, i]),
-            "worst_phase": phases[j],
-            "by_phase": {
-                f"{p:g}": {"reactive": float(react[k, i]), "fixed": float(fixed[k, i]), "bound": float(bound[k, i])}
-                for k, p in enumerate(phases)
-            },
-        })
+        per_direction.append(
+            {
+                "direction_deg": math.degrees(a),
+                "reactive": float(react[:, i].min()),
+                "fixed": float(fixed[:, i].min()),
+                "bound": float(bound[:, i].min()),
+                "ratio_to_bound": float(ratio[j, i]),
+                "worst_phase": phases[j],
+                "by_phase": {
+                    f"{p:g}": {
+                        "reactive": float(react[k, i]),
+                        "fixed": float(fixed[k, i]),
+                        "bound": float(bound[k, i]),
+                    }
+                    for k, p in enumerate(phases)
+                },
+            }
+        )
     finite = ratio[np.isfinite(ratio)]
     return {
         "model": "lipm",
@@ -362,12 +379,12 @@ def plot(path: Path, angles: Sequence[float], result: dict[str, object]) -> None
 
     rows = result["per_direction"]
     assert isinstance(rows, list)
-    th = list(angles) + [angles[0]]
+    th = [*angles, angles[0]]
     fig = plt.figure(figsize=(6, 6))
     ax = fig.add_subplot(111, projection="polar")
     for key, style in (("bound", "k--"), ("reactive", "b-o"), ("fixed", "r-s")):
         vals = [r[key] for r in rows]
-        ax.plot(th, vals + [vals[0]], style, label=key, markersize=3)
+        ax.plot(th, [*vals, vals[0]], style, label=key, markersize=3)
     ax.set_title("largest recovered push |dv| [m/s] (ideal LIPM)")
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, -0.1))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -376,8 +393,14 @@ def plot(path: Path, angles: Sequence[float], result: dict[str, object]) -> None
 
 
 __all__ = [
-    "Scenario", "capture_bound", "largest_push", "lipm_config", "recovered", "scenario",
-    "summarize", "zmp_supported",
+    "Scenario",
+    "capture_bound",
+    "largest_push",
+    "lipm_config",
+    "recovered",
+    "scenario",
+    "summarize",
+    "zmp_supported",
 ]
 
 _ = Support  # re-exported vocabulary for callers that inspect references

@@ -1,0 +1,172 @@
+"""The A/B of issue 6 at CI size: the paper's push from the front, reactive stepping on vs off.
+
+Three node processes (sim_bridge_node, planner_node, stabilizer_node) over real
+topics in lockstep, recorded to MCAP and read back:
+
+* reactive on: no fall, at least one footstep modified — checked both in the
+  summary (the stepper's counters) and in the recording (a landing on
+  ``/reference`` moved from where it was first planned);
+* reactive off on the same push: the robot falls;
+* the two runs differ only in ``stepping.fixed_footsteps`` (parameter files
+  compared key by key), and ``inproc`` reaches the same outcomes.
+
+Reduced duration: the bob strikes at 2 s; 4 s covers the fall of the off arm.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from reactive_stepping.mcap_io import iter_messages, read_channels
+from reactive_stepping.messages import reference_from_msg
+from sim_bridge.config import load_scenario
+from sim_bridge.full_controller import with_reactive
+from sim_bridge.runner import simulate
+
+CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
+SCENARIO = "paper_push_front"
+DURATION = 4.0  # [s] impact at 2.0 s
+RUN_TIMEOUT = 300.0  # [s] wall
+MOVED = 0.01  # [m] a landing this far from its first plan was modified
+EXPECTED_TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/imu": "sensor_msgs/msg/Imu",
+    "/left_foot/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/right_foot/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/sim/ground_truth": "nav_msgs/msg/Odometry",
+    "/sim/ground_truth/com": "geometry_msgs/msg/PointStamped",
+    "/sim/events": "diagnostic_msgs/msg/DiagnosticArray",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/joint_commands": "sensor_msgs/msg/JointState",
+    "/reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    "/reference/com": "geometry_msgs/msg/PointStamped",
+    "/reference/zmp": "geometry_msgs/msg/PointStamped",
+    "/reference/footsteps": "nav_msgs/msg/Path",
+    "/trunk_error": "nav_msgs/msg/Odometry",
+    "/stabilizer/com": "geometry_msgs/msg/PointStamped",
+    "/stabilizer/zmp": "geometry_msgs/msg/PointStamped",
+}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Path]]:
+    """Both arms over ROS, once for the module (own DDS domain, loopback only)."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() * 11 + 5) % 99)
+    env["PYTHONUNBUFFERED"] = "1"
+    root = tmp_path_factory.mktemp("ab")
+    out: dict[str, Path] = {}
+    for arm in ("on", "off"):
+        out[arm] = root / arm
+        cmd = [CLI, "run", "--scenario", SCENARIO, "--controller", "full", "--reactive", arm,
+               "--transport", "ros", "--duration", str(DURATION), "--out", str(out[arm])]
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    yield out
+
+
+def _summary(run_dir: Path) -> dict:
+    summary: dict = json.loads((run_dir / "summary.json").read_text())
+    return summary
+
+
+def largest_foothold_displacement(mcap: Path) -> float:
+    """Largest distance [m] of a support foot on /reference from its initial position.
+
+    The scenario steps in place, so every nominal landing is the initial foothold of
+    its side: a support foot elsewhere is a modified footstep (read from the
+    recording, independently of the stepper's counters).
+    """
+    initial: dict[str, np.ndarray] = {}
+    largest = 0.0
+    for rec in iter_messages(mcap, ["/reference"]):
+        ref = reference_from_msg(rec.decoded)
+        for side, foot in (("left", ref.left_foot), ("right", ref.right_foot)):
+            pos = np.array(foot.position[:2])
+            initial.setdefault(side, pos)
+            if foot.in_contact:
+                largest = max(largest, float(np.linalg.norm(pos - initial[side])))
+    return largest
+
+
+def test_reactive_on_keeps_talos_up_and_modifies_a_footstep(runs: dict[str, Path]) -> None:
+    s = _summary(runs["on"])
+    assert s["transport"] == "ros" and s["controller"] == "full" and s["reactive"] is True
+    assert s["push"]["speed"] == pytest.approx(4.3, rel=0.02)
+    assert s["push"]["contact_time"] is not None and s["push"]["contact_time"] < DURATION
+    assert s["fell"] is False, s
+    assert s["footsteps_modified"]["count"] >= 1
+    assert s["footsteps_modified"]["largest_change"] > MOVED
+    # Lockstep over three processes: every tick answered by stabilizer_node.
+    ticks = round(DURATION / 5e-3)
+    assert s["ticks"] == ticks and s["commands"]["timeouts"] == 0
+    assert s["recording"]["lost"] == 0
+    assert largest_foothold_displacement(runs["on"] / "run.mcap") > MOVED
+
+
+def test_the_mcap_reads_back_with_every_expected_topic(runs: dict[str, Path]) -> None:
+    mcap = runs["on"] / "run.mcap"
+    channels = {c.topic: c for c in read_channels(mcap)}
+    for topic, type_name in EXPECTED_TOPICS.items():
+        assert topic in channels, f"{topic} missing from {sorted(channels)}"
+        assert channels[topic].type_name == type_name
+        assert channels[topic].message_count > 0, topic
+    ticks = round(DURATION / 5e-3)
+    for topic in ("/clock", "/joint_states", "/sim/ground_truth/com", "/joint_commands"):
+        assert channels[topic].message_count == ticks, topic
+    # Every message decodes; the /reference ones into finite references.
+    n = 0
+    for rec in iter_messages(mcap, ["/reference"]):
+        assert reference_from_msg(rec.decoded).is_finite()
+        n += 1
+    assert n >= ticks - 1  # the planner's first reference answers t_1 at the latest
+
+
+def test_reactive_off_falls_on_the_same_push(runs: dict[str, Path]) -> None:
+    s = _summary(runs["off"])
+    assert s["reactive"] is False
+    assert s["footsteps_modified"] == {"count": 0, "largest_change": 0.0}
+    assert s["fell"] is True, s
+    assert s["fall_time"] > s["push"]["contact_time"]
+    assert s["time_to_recover"] is None
+    assert largest_foothold_displacement(runs["off"] / "run.mcap") < 1e-3  # [m] truly fixed
+
+
+def test_on_and_off_differ_only_in_fixed_footsteps(runs: dict[str, Path]) -> None:
+    def params(run_dir: Path, name: str) -> dict:
+        doc = yaml.safe_load((run_dir / f"{name}_params.yaml").read_text())
+        result: dict = next(iter(doc.values()))["ros__parameters"]
+        return result
+
+    for name in ("stabilizer", "sim_bridge"):
+        on, off = params(runs["on"], name), params(runs["off"], name)
+        on.pop("summary_path", None), off.pop("summary_path", None)
+        on.pop("scenario", None), off.pop("scenario", None)
+        assert on == off, name
+    planner_on, planner_off = params(runs["on"], "planner"), params(runs["off"], "planner")
+    differ = {k for k in planner_on.keys() | planner_off.keys()
+              if planner_on.get(k) != planner_off.get(k)}
+    assert differ == {"stepping.fixed_footsteps"}
+    assert planner_on["stepping.fixed_footsteps"] is False
+    assert planner_off["stepping.fixed_footsteps"] is True
+
+
+def test_inproc_reaches_the_same_outcomes(runs: dict[str, Path]) -> None:
+    scenario = load_scenario(SCENARIO).with_duration(DURATION)
+    for arm, reactive in (("on", True), ("off", False)):
+        inproc = simulate(with_reactive(scenario, reactive)).summary
+        ros = _summary(runs[arm])
+        assert inproc["reactive"] is reactive
+        assert inproc["fell"] == ros["fell"], (arm, inproc["fell"], ros["fell"])
+        assert (inproc["footsteps_modified"]["count"] > 0) == reactive
