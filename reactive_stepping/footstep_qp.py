@@ -14,24 +14,28 @@ composition matrices are shared)::
 
     s = [u_x (n_u), f_x (m), o_x (n_o), u_y (n_u), f_y (m), o_y (n_o)]
 
-with optional shifts ``o`` of single-support pass points inside their sole (the
-ZMP offsets v_i, v_f of eqs. 25–26 as decisions within the sole; ``shifts``).
-
 where ``f_j = P4_j dT_j^4 / 16`` is the *ZMP fluctuation amplitude* of section j
 [m]: adding P4 with the section's boundary ZMP fixed (eq. 14) adds
 ``P4 tau^2 (tau - dT)^2`` to the ZMP, whose peak is ``P4 dT^4 / 16``. This
 diagonal change of variables of eq. (33) makes Q2 and the admissible-fluctuation
 bounds physical (1/m^2 and m) and keeps the QP well conditioned when a section is
-short. :attr:`FootstepSolution.p4` gives the P4 coefficients back.
+short. :attr:`FootstepSolution.p4` gives the P4 coefficients back. The optional
+``o`` shift single-support pass points inside their sole (the ZMP offsets v_i,
+v_f of eqs. 25–26 become decisions within the sole; argument ``shifts``),
+weighted by Q3.
 
 Pass points (eq. 29): every ZMP pass point position is either fixed or
-``u_k + v_bar_j`` for one decision footstep k (``K`` of eq. 29 is the 0/1
-matrix of these dependencies). The terminal condition is the COG at rest over
-a point that may itself depend on a decision footstep (ERRATA, terminal
-condition): that dependence is moved into M, so
+``sum_k w_k u_k + v_bar_j`` over decision footsteps (``K`` of eq. 29; the final
+point between two feet has weights 1/2, 1/2). The terminal condition is the COG
+at rest over a point that may itself depend on a decision footstep (ERRATA,
+terminal condition): that dependence is moved into M, so
 
     M = [B_p K - E K_T,  C_hat S]           E = [1, 0]^T              eq. (34)
     N = X_T,fixed - A_hat X1 - B_p v_bar - B_i p_ini - B_v p_vel      eq. (35)
+
+Optionally (``capture_omega``) only the terminal capture point is constrained,
+one row per plane instead of two. Q1 is ``q1 I`` (the paper) or ``q1 D^T D`` on
+the step displacements (``FootstepQPConfig.footstep_cost``).
 
 Build the problem with :func:`build_footstep_qp`, solve it with
 :func:`solve_footstep_qp` (proxsuite dense, warm-started from the previous tick;

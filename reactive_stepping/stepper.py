@@ -1404,14 +1404,23 @@ class ReactiveStepper:
 STEPPER_SECTIONS = ("gait", "swing", "footstep", "compensation", "stepping")
 
 
-def load_stepper_config(path: str | Path, node_name: str = "planner_node") -> StepperConfig:
+def load_stepper_config(
+    path: str | Path,
+    node_name: str = "planner_node",
+    sections: tuple[str, ...] = STEPPER_SECTIONS,
+) -> StepperConfig:
     """The :class:`StepperConfig` sections of a parameter file (other keys ignored).
+
+    Args:
+        path: ROS 2 parameter YAML.
+        node_name: Its section.
+        sections: The StepperConfig sections to read (the rest keeps the defaults).
 
     Raises:
         ConfigError: malformed file, or a bad value in one of the sections (names the key).
     """
     raw = load_node_params(path, node_name)
-    mine = {k: v for k, v in raw.items() if k.split(".", 1)[0] in STEPPER_SECTIONS}
+    mine = {k: v for k, v in raw.items() if k.split(".", 1)[0] in sections}
     return config_from_mapping(StepperConfig, mine)
 
 

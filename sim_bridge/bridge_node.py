@@ -46,6 +46,11 @@ Lockstep protocol (``mode: lockstep``, the default):
 3. it applies the command for one control period (``sim.control_period``) and
    goes to tick k+1.
 
+With ``lockstep_reference_topic`` set (a geometry_msgs/PointStamped topic, e.g.
+``/reference/com`` of ``planner_node``), step 2 also waits, from tick 1 on, for a
+message on it stamped t_k: the planner then never falls behind the simulated
+clock (the runner of the ``full`` controller sets it; a robot driver would not).
+
 A command stamped earlier than t_k is stale and refused; a command with a zero
 stamp is "unstamped" (after tick 0): applied from the next tick on, without
 answering tick k.
@@ -153,6 +158,12 @@ class BridgeConfig:
     )
     hold_without_controller: bool = param(
         True, description="lockstep: do not wait when no publisher of /joint_commands is matched"
+    )
+    lockstep_reference_topic: str = param(
+        "",
+        description="lockstep: also wait for a PointStamped stamped t_k on this topic from tick 1"
+        " (e.g. /reference/com: the planner keeps pace); empty: commands only",
+        dynamic=False,
     )
     real_time_factor: float = param(
         1.0, description="realtime mode: simulated seconds per wall second", low=0.01, high=100.0
@@ -382,6 +393,7 @@ class SimBridgeNode(Node):
         self._q_cmd = self._q_nominal.copy()
         self._tick = 0
         self._answered = -1  # last tick whose command arrived
+        self._reference_ns = -1  # [ns] latest stamp on lockstep_reference_topic
         self._last_cmd_wall = time.monotonic()
         self._pending_reset = False
         self._last_hold_spin = 0.0
@@ -422,6 +434,10 @@ class SimBridgeNode(Node):
         self._sub_cmd = self.create_subscription(
             JointState, TOPIC_COMMANDS, self._on_command, command_qos
         )
+        if self.cfg.lockstep_reference_topic:
+            self.create_subscription(
+                PointStamped, self.cfg.lockstep_reference_topic, self._on_reference, command_qos
+            )
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/push", self._on_push)
         self.create_service(Trigger, "/sim/start", self._on_start)
@@ -496,6 +512,18 @@ class SimBridgeNode(Node):
         self._last_cmd_wall = time.monotonic()
         if stamp == self._tick_ns():  # t_0 = 0 too: a zero stamp answers tick 0 only
             self._answered = self._tick
+
+    def _on_reference(self, msg: PointStamped) -> None:
+        self._reference_ns = max(self._reference_ns, ns_of(msg.header.stamp))
+
+    def _tick_complete(self) -> bool:
+        """Lockstep: the command of this tick (and the reference, if awaited) arrived."""
+        if self._answered != self._tick:
+            return False
+        if not self.cfg.lockstep_reference_topic or self._tick == 0:
+            return True
+        # Stamps from float seconds may be 1 ns off the tick: half a period of slack.
+        return self._reference_ns >= self._tick_ns() - self._period_ns // 2
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._pending_reset = True
@@ -633,7 +661,7 @@ class SimBridgeNode(Node):
     def _await_command(self) -> None:
         """Lockstep: wait for the command of the current tick (or the timeout)."""
         deadline = time.monotonic() + self.cfg.command_timeout
-        while self._answered != self._tick and not self._stop:
+        while not self._tick_complete() and not self._stop:
             if self.cfg.hold_without_controller and self._sub_cmd.get_publisher_count() == 0:
                 # No controller: hold. Serve services and stray commands, at most every
                 # HOLD_SPIN_PERIOD of wall time (one executor pass costs more than a tick).

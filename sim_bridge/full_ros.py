@@ -106,12 +106,18 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
         ),
         record_topics=(
             "/reference",
+            "/reference/com",
             "/joint_commands",
             "/trunk_error",
             "/stabilizer/com",
             "/stabilizer/zmp",
         ),
-        subscribes=("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench"),
+        # Listened to by a node and the recorder before tick 0 (/reference/com: the bridge).
+        subscribes=(
+            "/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench", "/reference/com"
+        ),
         hold_without_controller=False,
+        # Lockstep with the planner too: tick k+1 waits for the reference of t_k.
+        bridge_params={"lockstep_reference_topic": "/reference/com"},
         evaluation=settings_from_stepper(stepper_cfg, not stepper_cfg.stepping.fixed_footsteps),
     )

@@ -14,8 +14,13 @@ Keys (issue 4; later issues pass theirs through ``extra``)::
   robot|; plus ``speed_requested`` and ``contact_time``;
 * ``real_time_factor``: simulated time / wall-clock time of the loop.
 
-``extra`` entries are merged last and may add keys (``com_tracking_rms``,
-``reactive`` ...) but not silently replace the issue-4 ones.
+``extra`` entries are merged last and may add keys but not silently replace the
+issue-4 ones. Both runners add the evaluation keys of issues 5 and 6, computed by
+the one function :func:`sim_bridge.evaluation.evaluate` (definitions there):
+``com_tracking_rms`` [m], ``distance_travelled`` [m], ``steps_taken``,
+``reactive`` (bool), ``footsteps_modified`` {``count``, ``largest_change`` [m]},
+``time_to_recover`` [s] or null. The ROS runner also adds ``ticks``,
+``commands`` (the bridge's command counters) and ``recording``.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from reactive_stepping.timing import percentiles_us
 DT = 5e-3  # [s] control tick (planner_node default rate, 200 Hz)
 WARMUP = 200  # [-] untimed ticks (imports, caches, first proxsuite init)
 PUSH_PERIOD = 1.6  # [s] one disturbance every two steps
-PUSH_VELOCITIES = ((0.3, 0.0), (0.0, 0.2), (-0.25, 0.0), (0.0, -0.2))  # [m/s]
+PUSH_VELOCITIES = ((0.25, 0.0), (0.0, 0.18), (-0.2, 0.0), (0.0, -0.18))  # [m/s]
 
 
 def _stepper(n_ticks: int) -> ReactiveStepper:
@@ -42,9 +42,14 @@ def _stepper(n_ticks: int) -> ReactiveStepper:
 
 
 def run(n: int) -> dict[str, dict[str, float]]:
-    """Time ``n`` full updates; returns ``{"full_update_us": {p50, p99, max, n, qp_ticks}}``."""
+    """Time ``n`` full updates.
+
+    Returns ``{"full_update_us": {p50, p99, max, n, qp_ticks, qp_tick_p50, qp_tick_p99,
+    qp_fallbacks}}``: percentiles over every tick, and over the ticks that ran proxsuite.
+    """
     stepper = _stepper(n)
     samples: list[float] = []
+    qp_samples: list[float] = []
     push_k = 0
     next_push = 1.0  # [s]
     qp_ticks = 0
@@ -62,8 +67,13 @@ def run(n: int) -> dict[str, dict[str, float]]:
         elapsed = time.perf_counter() - t0
         if i >= WARMUP:
             samples.append(elapsed)
-            qp_ticks += stepper.stats.qp_solves != before
+            if stepper.stats.qp_solves != before:
+                qp_ticks += 1
+                qp_samples.append(elapsed)
     out: dict[str, float] = dict(percentiles_us(samples))
     out["qp_ticks"] = float(qp_ticks)
+    qp = percentiles_us(qp_samples)
+    out["qp_tick_p50"] = qp["p50"]
+    out["qp_tick_p99"] = qp["p99"]
     out["qp_fallbacks"] = float(stepper.stats.qp_fallbacks)
     return {"full_update_us": out}

@@ -117,7 +117,8 @@ def replan_for(args: argparse.Namespace, cfg: PlannerConfig) -> ReplanFn:
     from reactive_stepping.stepper import load_stepper_config, make_reactive_replan
 
     path = args.config if args.config is not None else config_path("planner.yaml")
-    stepper_cfg = dataclasses.replace(load_stepper_config(path), gait=cfg.gait)
+    own = load_stepper_config(path, sections=("footstep", "stepping"))  # QP weights, limits
+    stepper_cfg = dataclasses.replace(own, gait=cfg.gait)
     return make_reactive_replan(stepper_cfg)
 
 
