@@ -334,6 +334,7 @@ class FootstepSolverState:
         self.fallbacks = 0
         self.closed_form_solves = 0
         self.relaxed_solves = 0
+        self.held_solutions = 0
         self.last_status = "none"
         self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
 

@@ -27,9 +27,12 @@ Every tick (Fig. 3, Section III):
    terminal condition is the capture point over the last pass point
    (``footstep.terminal``). Q1 weighs each step's displacement from the
    previous foothold (``footstep.footstep_cost``), so the later steps follow a
-   moved one. If the QP is infeasible it is retried with only the executing
-   section's ZMP bounds; if that fails too, the footholds are clamped into
-   reach and the analytic plan (eq. 24) is used with them (counted).
+   moved one. While nothing disturbs the plan again, the QP's plan is held
+   (its continuation is the same trajectory) as long as it respects every
+   bound, so the QP runs only in the ticks that need a new solution. If the QP
+   is infeasible it is retried with only the executing section's ZMP bounds;
+   if that fails too, the footholds are clamped into reach and the analytic
+   plan (eq. 24) is used with them (counted).
 4. The swing foot is retargeted mid-swing (:meth:`SwingTrajectory.retarget`).
 
 Modes:
@@ -225,6 +228,7 @@ class StepperStats:
     closed_form_solves: int = 0
     qp_fallbacks: int = 0
     relaxed_solves: int = 0
+    held_solutions: int = 0
     last_qp_status: str = "none"
     footsteps_modified: int = 0
     largest_footstep_change: float = 0.0  # [m]
@@ -281,6 +285,7 @@ def reactive_plan(
     | None = None,
     sole_half_extents: tuple[float, float] | None = None,
     current_p4: Float2 | None = None,
+    previous_qp_plan: HorizonPlan | None = None,
 ) -> tuple[HorizonPlan, tuple[Footstep, ...], FootstepSolution | None]:
     """One reactive re-plan: eq. (24) plan for the structure, then the footstep QP.
 
@@ -294,8 +299,11 @@ def reactive_plan(
         sole_half_extents: (half length, half width) [m] of the region of the stance
             sole the ZMP must stay in while the first section is (or ends with) a
             single support; None: only the amplitude bounds.
-        current_p4: (x, y) P4 being executed (see ``plan_horizon``): leading sections
-            too short to carry fluctuation keep it; they are fixed in the QP too.
+        current_p4: (x, y) P4 being executed (see ``plan_horizon``).
+        previous_qp_plan: The previous tick's QP plan, when nothing disturbed the plan
+            since: if the horizon has the same sections, its continuation is the same
+            trajectory (same P4 and pass points from the current ZMP on); while it still
+            respects every bound it is kept and the QP is not solved again.
 
     Returns:
         (plan, footsteps with the QP's placements, solution or None when no
@@ -323,6 +331,13 @@ def reactive_plan(
         solver.closed_form_solves += 1
         solver.last_status = "closed_form"
         return base, tuple(footsteps), None
+    held = _continue_plan(previous_qp_plan, base)
+    if held is not None and _analytic_plan_feasible(
+        held, walk, footsteps, t, qp_cfg, sole_half_extents
+    ):
+        solver.held_solutions += 1
+        solver.last_status = "held"
+        return held, tuple(footsteps), None
     if callable(swing_box):
         swing_box = swing_box()
     comp = base.composition
@@ -470,6 +485,37 @@ def reactive_plan(
         com_end_y=(float(end[1]), tv[1]),
     )
     return plan, tuple(new_steps), sol
+
+
+HOLD_TOLERANCE = 1e-6  # [m, m/s] a held plan must still meet its terminal condition
+
+
+def _continue_plan(previous: HorizonPlan | None, base: HorizonPlan) -> HorizonPlan | None:
+    """The previous QP plan continued from ``base``'s start, or None if the horizon changed.
+
+    Same sections (end phases) and the same COG/ZMP start as the previous plan at this
+    time: the continuation is the same trajectory, so eq. (30) still holds (checked).
+    """
+    if previous is None or previous.end_phases != base.end_phases:
+        return None
+    p_hat_x = list(previous.p_hat_x)
+    p_hat_y = list(previous.p_hat_y)
+    p_hat_x[0:2] = base.p_hat_x[0:2]  # the current ZMP (the previous plan's, at this time)
+    p_hat_y[0:2] = base.p_hat_y[0:2]
+    held = _with_solution(
+        base,
+        p4_x=previous.p4_x,
+        p4_y=previous.p4_y,
+        p_hat_x=p_hat_x,
+        p_hat_y=p_hat_y,
+        com_end_x=previous.com_end_x,
+        com_end_y=previous.com_end_y,
+    )
+    for states, end in ((held.com_x, previous.com_end_x), (held.com_y, previous.com_end_y)):
+        x_end, v_end = states[-1]
+        if abs(x_end + v_end / held.omega - (end[0] + end[1] / held.omega)) > HOLD_TOLERANCE:
+            return None  # terminal capture point no longer met (numerical drift)
+    return held
 
 
 def _analytic_plan_feasible(
@@ -858,6 +904,7 @@ class ReactiveStepper:
         self._quiet = 0
         self._disturbed = False
         self._plan: HorizonPlan | None = None
+        self._plan_from_qp = False
         self._stand_point = np.zeros(2)
         self._com_z = 0.0
         self._ground_z = 0.0
@@ -895,6 +942,7 @@ class ReactiveStepper:
         s.closed_form_solves = self._solver.closed_form_solves
         s.qp_fallbacks = self._solver.fallbacks
         s.relaxed_solves = self._solver.relaxed_solves
+        s.held_solutions = self._solver.held_solutions
         s.last_qp_status = self._solver.last_status
         return s
 
@@ -1029,6 +1077,7 @@ class ReactiveStepper:
         phases = schedule(self._gait_walk, n, self._walk_t0)
         assert self._initial_swing is not None
         self._fs = list(self._footsteps_tuple(phases))
+        self._plan_from_qp = False
         self._walk = Walk(self._gait_walk, phases, tuple(self._fs), self._initial_swing)
 
     def _footsteps_tuple(self, phases: Sequence[Phase] | None = None) -> tuple[Footstep, ...]:
@@ -1234,8 +1283,9 @@ class ReactiveStepper:
             self._extend_for_disturbance(t)
         if self._walk is None:
             plan = self._standing_plan(t, com_x, com_y, zx, zy)
+            self._plan_from_qp = False
         else:
-            plan = self._walking_plan(t, com_x, com_y, zx, zy)
+            plan = self._walking_plan(t, com_x, com_y, zx, zy, disturbed)
         self._plan = plan
         return self._reference(t)
 
@@ -1260,13 +1310,14 @@ class ReactiveStepper:
         return plan_horizon(walk, walk.footsteps, t, com_x, com_y, zx, zy, cfg, check=False)
 
     def _walking_plan(
-        self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2
+        self, t: float, com_x: Float2, com_y: Float2, zx: Float2, zy: Float2, disturbed: bool
     ) -> HorizonPlan:
         walk = self._walk
         assert walk is not None
         cfg = self._cfg
         footsteps = self._fs
         if cfg.stepping.fixed_footsteps:
+            self._plan_from_qp = False
             return plan_horizon(
                 walk,
                 footsteps,
@@ -1299,6 +1350,10 @@ class ReactiveStepper:
             swing_box=swing_box,
             sole_half_extents=self._sole_half_extents(),
             current_p4=self._current_p4(t),
+            previous_qp_plan=self._plan if (self._plan_from_qp and not disturbed) else None,
+        )
+        self._plan_from_qp = (_sol is not None and _sol.status != "fallback") or (
+            _sol is None and self._solver.last_status == "held"
         )
         self._apply_footsteps(t, plan, new_steps)
         return plan

@@ -47,9 +47,15 @@ Lockstep protocol (``mode: lockstep``, the default):
    goes to tick k+1.
 
 With ``lockstep_reference_topic`` set (a geometry_msgs/PointStamped topic, e.g.
-``/reference/com`` of ``planner_node``), step 2 also waits, from tick 1 on, for a
-message on it stamped t_k: the planner then never falls behind the simulated
-clock (the runner of the ``full`` controller sets it; a robot driver would not).
+``/reference/com`` of ``planner_node``), step 1 waits between ``/clock`` and the
+sensors, from tick 1 on, for a message on it stamped t_k (at most
+``command_timeout``, then counted in ``timeouts``): the planner, driven by
+``/clock``, has published the reference of t_k before the controller sees the
+sensors of t_k, as in the in-process loop, and never falls behind (the runner of
+the ``full`` controller sets it; a robot driver would not). Likewise
+``lockstep_feedback_topic`` (a nav_msgs/Odometry topic, e.g. ``/trunk_error``):
+step 2 waits for it stamped t_k too, so the controller's feedback for the
+planner is out before ``/clock`` moves to t_{k+1}.
 
 A command stamped earlier than t_k is stale and refused; a command with a zero
 stamp is "unstamped" (after tick 0): applied from the next tick on, without
@@ -161,8 +167,14 @@ class BridgeConfig:
     )
     lockstep_reference_topic: str = param(
         "",
-        description="lockstep: also wait for a PointStamped stamped t_k on this topic from tick 1"
-        " (e.g. /reference/com: the planner keeps pace); empty: commands only",
+        description="lockstep: between /clock and the sensors, wait for a PointStamped stamped "
+        "t_k on this topic from tick 1 (e.g. /reference/com: the planner keeps pace); empty: no",
+        dynamic=False,
+    )
+    lockstep_feedback_topic: str = param(
+        "",
+        description="lockstep: with the command of t_k, also wait for a nav_msgs/Odometry "
+        "stamped t_k on this topic (e.g. /trunk_error); empty: no",
         dynamic=False,
     )
     real_time_factor: float = param(
@@ -394,6 +406,7 @@ class SimBridgeNode(Node):
         self._tick = 0
         self._answered = -1  # last tick whose command arrived
         self._reference_ns = -1  # [ns] latest stamp on lockstep_reference_topic
+        self._feedback_ns = -1  # [ns] latest stamp on lockstep_feedback_topic
         self._last_cmd_wall = time.monotonic()
         self._pending_reset = False
         self._last_hold_spin = 0.0
@@ -437,6 +450,10 @@ class SimBridgeNode(Node):
         if self.cfg.lockstep_reference_topic:
             self.create_subscription(
                 PointStamped, self.cfg.lockstep_reference_topic, self._on_reference, command_qos
+            )
+        if self.cfg.lockstep_feedback_topic:
+            self.create_subscription(
+                Odometry, self.cfg.lockstep_feedback_topic, self._on_feedback, command_qos
             )
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/push", self._on_push)
@@ -516,14 +533,35 @@ class SimBridgeNode(Node):
     def _on_reference(self, msg: PointStamped) -> None:
         self._reference_ns = max(self._reference_ns, ns_of(msg.header.stamp))
 
-    def _tick_complete(self) -> bool:
-        """Lockstep: the command of this tick (and the reference, if awaited) arrived."""
+    def _on_feedback(self, msg: Odometry) -> None:
+        self._feedback_ns = max(self._feedback_ns, ns_of(msg.header.stamp))
+
+    def _answered_tick(self) -> bool:
+        """Lockstep: the command of t_k (and the feedback, if awaited) arrived."""
         if self._answered != self._tick:
             return False
-        if not self.cfg.lockstep_reference_topic or self._tick == 0:
-            return True
         # Stamps from float seconds may be 1 ns off the tick: half a period of slack.
-        return self._reference_ns >= self._tick_ns() - self._period_ns // 2
+        slack = self._period_ns // 2
+        return not self.cfg.lockstep_feedback_topic or self._feedback_ns >= self._tick_ns() - slack
+
+    def _await_reference(self) -> None:
+        """Lockstep with a planner: wait for its message stamped t_k (from tick 1 on)."""
+        if not self.cfg.lockstep_reference_topic or self._tick == 0:
+            return
+        # Stamps from float seconds may be 1 ns off the tick: half a period of slack.
+        wanted = self._tick_ns() - self._period_ns // 2
+        deadline = time.monotonic() + self.cfg.command_timeout
+        while self._reference_ns < wanted and not self._stop:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                self.counters.timeouts += 1
+                self._warn(
+                    "reference_timeout",
+                    f"nothing on {self.cfg.lockstep_reference_topic} for "
+                    f"t = {self._tick_ns() / NS_PER_S:.3f} s: publishing the sensors anyway",
+                )
+                return
+            self._spin_for(remaining)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._pending_reset = True
@@ -555,6 +593,8 @@ class SimBridgeNode(Node):
     def _publish_tick(self, obs: Observation) -> None:
         stamp = stamp_of(self._tick_ns())
         self._pub_clock.publish(Clock(clock=stamp))
+        if self.cfg.mode == "lockstep":
+            self._await_reference()
         js = JointState()
         js.header.stamp = stamp
         js.name = list(self.joint_names)
@@ -661,7 +701,7 @@ class SimBridgeNode(Node):
     def _await_command(self) -> None:
         """Lockstep: wait for the command of the current tick (or the timeout)."""
         deadline = time.monotonic() + self.cfg.command_timeout
-        while not self._tick_complete() and not self._stop:
+        while not self._answered_tick() and not self._stop:
             if self.cfg.hold_without_controller and self._sub_cmd.get_publisher_count() == 0:
                 # No controller: hold. Serve services and stray commands, at most every
                 # HOLD_SPIN_PERIOD of wall time (one executor pass costs more than a tick).

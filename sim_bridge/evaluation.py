@@ -17,14 +17,17 @@ stamp, and the planner's ``/diagnostics``). :func:`evaluate` turns it into the
 ``distance_travelled`` [m]
     True base x at the last tick minus at the first tick (world frame).
 ``steps_taken``
-    Landings: ticks whose reference support turns from single to double support.
+    Landings up to the fall (all without a fall): ticks whose reference support
+    turns from single to double support.
 ``reactive``
     Footstep modification enabled (``stepping.fixed_footsteps`` false).
 ``footsteps_modified``
     ``{"count", "largest_change" [m]}``: landings whose executed position differs
     from where the step was first planned, and the largest such horizontal
-    distance (the stepper's own counters, at the end of the run; over ROS the
-    planner's last ``/diagnostics``, at most its ``diagnostics_period`` old).
+    distance — the stepper's own counters, at the fall (at the end without a
+    fall: what the planner does while the robot lies on the floor is not
+    counted). In-process they are sampled every tick; over ROS they are the
+    planner's ``/diagnostics``, at most its ``diagnostics_period`` apart.
 ``time_to_recover`` [s]
     Time from the first bob contact to the first tick t_r from which, for
     :data:`RECOVERY_HOLD` (1 s) without interruption, (a) the trunk error lies
@@ -93,8 +96,8 @@ class EvaluationLog:
     support: list[Support] = field(default_factory=list)
     # (x, y, yaw) of each sole in contact in the reference: [m], [m], [rad]
     contact_soles: list[tuple[tuple[float, float, float], ...]] = field(default_factory=list)
-    footsteps_modified: int = 0
-    largest_footstep_change: float = 0.0  # [m]
+    # (t [s], footsteps modified, largest change [m]) samples of the stepper's counters
+    stepper_counters: list[tuple[float, int, float]] = field(default_factory=list)
 
     def append(
         self,
@@ -125,10 +128,18 @@ class EvaluationLog:
         )
         self.contact_soles.append(soles)
 
-    def set_stepper_counters(self, footsteps_modified: int, largest_change: float) -> None:
-        """The stepper's counters at the end of the run."""
-        self.footsteps_modified = int(footsteps_modified)
-        self.largest_footstep_change = float(largest_change)
+    def add_stepper_counters(self, t: float, footsteps_modified: int, largest: float) -> None:
+        """A sample of the stepper's counters at ``t`` [s] (``largest`` change [m])."""
+        self.stepper_counters.append((float(t), int(footsteps_modified), float(largest)))
+
+    def counters_at(self, t: float | None) -> tuple[int, float]:
+        """(footsteps modified, largest change [m]) of the last sample at or before ``t``."""
+        chosen = (0, 0.0)
+        for t_sample, count, largest in self.stepper_counters:
+            if t is not None and t_sample > t + 1e-9:
+                break
+            chosen = (count, largest)
+        return chosen
 
     def __len__(self) -> int:
         return len(self.t)
@@ -247,12 +258,10 @@ def evaluate(
     fall_time: float | None,
 ) -> dict[str, Any]:
     """The evaluation keys of ``summary.json`` (definitions in the module docstring)."""
+    count, largest = log.counters_at(fall_time)
     out: dict[str, Any] = {
         "reactive": bool(settings.reactive),
-        "footsteps_modified": {
-            "count": int(log.footsteps_modified),
-            "largest_change": float(log.largest_footstep_change),
-        },
+        "footsteps_modified": {"count": count, "largest_change": largest},
         "com_tracking_rms": None,
         "distance_travelled": None,
         "steps_taken": 0,
@@ -268,7 +277,8 @@ def evaluate(
     base = np.array(log.base_position)
     out["distance_travelled"] = float(base[-1, 0] - base[0, 0])
     single = np.array([s is not Support.DOUBLE for s in log.support])
-    out["steps_taken"] = int(np.count_nonzero(single[:-1] & ~single[1:]))
+    landed = single[:-1] & ~single[1:] & upto[1:]
+    out["steps_taken"] = int(np.count_nonzero(landed))
     if impact_time is not None and fall_time is None:
         out["time_to_recover"] = recovery_time(t, steady_mask(log, settings), impact_time)
     return out
@@ -305,7 +315,7 @@ def evaluation_log_from_mcap(path: str | Path, control_period: float) -> Evaluat
     com_true: dict[int, np.ndarray] = {}
     base: dict[int, np.ndarray] = {}
     errors: dict[int, TrunkError] = {}
-    counters: dict[str, str] = {}
+    samples: list[tuple[float, dict[str, str]]] = []
     period_ns = control_period * NS_PER_S
     topics = (
         TOPIC_REFERENCE, TOPIC_TRUE_COM, TOPIC_GROUND_TRUTH, TOPIC_TRUNK_ERROR, TOPIC_DIAGNOSTICS
@@ -317,7 +327,8 @@ def evaluation_log_from_mcap(path: str | Path, control_period: float) -> Evaluat
         if rec.topic == TOPIC_DIAGNOSTICS:
             for status in msg.status:
                 if status.name == PLANNER_DIAGNOSTIC:
-                    counters = {kv.key: kv.value for kv in status.values}
+                    values = {kv.key: kv.value for kv in status.values}
+                    samples.append((_stamp_ns(msg) / NS_PER_S, values))
             continue
         tick = round(_stamp_ns(msg) / period_ns)
         if rec.topic == TOPIC_REFERENCE:
@@ -333,9 +344,10 @@ def evaluation_log_from_mcap(path: str | Path, control_period: float) -> Evaluat
         log.append(
             tick * control_period, references[tick], com_true[tick], base[tick], errors.get(tick)
         )
-    count = _number(counters.get("footsteps_modified"))
-    largest = _number(counters.get("largest_footstep_change"))
-    log.set_stepper_counters(int(count or 0), float(largest or 0.0))
+    for t, values in sorted(samples, key=lambda sample: sample[0]):
+        count = _number(values.get("footsteps_modified"))
+        largest = _number(values.get("largest_footstep_change"))
+        log.add_stepper_counters(t, int(count or 0), float(largest or 0.0))
     return log
 
 

@@ -201,8 +201,8 @@ class FullController:
         gt = obs.ground_truth
         self.evaluation.append(obs.t, ref, gt.com, gt.base_pos, out.trunk_error)
         stats = self.stepper.stats
-        self.evaluation.set_stepper_counters(
-            stats.footsteps_modified, stats.largest_footstep_change
+        self.evaluation.add_stepper_counters(
+            obs.t, stats.footsteps_modified, stats.largest_footstep_change
         )
         return out.q_des[self._to_sim]
 

@@ -117,7 +117,11 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
             "/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench", "/reference/com"
         ),
         hold_without_controller=False,
-        # Lockstep with the planner too: tick k+1 waits for the reference of t_k.
-        bridge_params={"lockstep_reference_topic": "/reference/com"},
+        # Lockstep with the planner too: the sensors of t_k go out once the reference of
+        # t_k is; /clock moves on once the trunk error of t_k is out (as in-process).
+        bridge_params={
+            "lockstep_reference_topic": "/reference/com",
+            "lockstep_feedback_topic": "/trunk_error",
+        },
         evaluation=settings_from_stepper(stepper_cfg, not stepper_cfg.stepping.fixed_footsteps),
     )

@@ -170,3 +170,35 @@ def test_inproc_reaches_the_same_outcomes(runs: dict[str, Path]) -> None:
         assert inproc["reactive"] is reactive
         assert inproc["fell"] == ros["fell"], (arm, inproc["fell"], ros["fell"])
         assert (inproc["footsteps_modified"]["count"] > 0) == reactive
+
+
+def test_sweep_prints_the_ab_rows_with_their_commands(tmp_path: Path) -> None:
+    duration = 2.5  # [s] past the impact at 2.0 s
+    cmd = [CLI, "sweep", "--transport", "inproc", "--directions", "front", "--no-scaled",
+           "--duration", str(duration), "--out", str(tmp_path), "--json"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = json.loads(proc.stdout)
+    assert [(r["scenario"], r["reactive"]) for r in rows] == [
+        (SCENARIO, "off"), (SCENARIO, "on")
+    ]
+    for row in rows:
+        summary = _summary(tmp_path / SCENARIO / row["reactive"])
+        assert row["fell"] == summary["fell"]
+        assert row["footsteps_modified"] == summary["footsteps_modified"]["count"]
+        assert f"--reactive {row['reactive']}" in row["command"]
+        assert summary["reactive"] is (row["reactive"] == "on")
+    assert rows[0]["footsteps_modified"] == 0  # off never moves a footstep
+    from reactive_stepping.commands.sweep import markdown_table
+
+    table = markdown_table(rows).splitlines()
+    assert len(table) == 2 + len(rows) and table[0].startswith("| scenario | reactive | fell")
+
+
+def test_reactive_flag_is_refused_for_a_controller_without_stepper(tmp_path: Path) -> None:
+    cmd = [CLI, "run", "--scenario", SCENARIO, "--controller", "posture", "--reactive", "on",
+           "--transport", "inproc", "--out", str(tmp_path)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 2
+    assert "--reactive" in proc.stderr and "posture" in proc.stderr
+    assert not (tmp_path / "summary.json").exists()

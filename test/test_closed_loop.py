@@ -135,7 +135,7 @@ def test_evaluate_from_rows() -> None:
         com_true = np.array([0.003, 0.004, 0.86])  # 5 mm horizontal error
         error = TrunkError(np.array([0.03 if k < 250 else 0.0, 0.0, 0.0]), np.zeros(3), t)
         log.append(t, ref, com_true, np.array([0.01 * t, 0.0, 1.0]), error)
-    log.set_stepper_counters(2, 0.07)
+        log.add_stepper_counters(t, 1 if t < 1.5 else 2, 0.03 if t < 1.5 else 0.07)
     out = evaluate(log, SETTINGS, impact_time=0.5, fall_time=None)
     assert out["com_tracking_rms"] == pytest.approx(0.005)
     assert out["steps_taken"] == 1
@@ -144,6 +144,9 @@ def test_evaluate_from_rows() -> None:
     assert out["time_to_recover"] == pytest.approx(250 * dt - 0.5)
     fell = evaluate(log, SETTINGS, impact_time=0.5, fall_time=1.0)
     assert fell["time_to_recover"] is None
+    assert fell["steps_taken"] == 0  # the landing at 1.2 s came after the fall at 1.0 s
+    assert fell["com_tracking_rms"] == pytest.approx(0.005)
+    assert fell["footsteps_modified"] == {"count": 1, "largest_change": 0.03}  # at the fall
 
 
 # --------------------------------------------------------------------------- closed loop

@@ -4,8 +4,9 @@
 rate, with a trunk error every ``PUSH_PERIOD`` that moves the plan beyond the
 dead zone, so that the QP bounds (stance-sole ZMP, reach, swing speed) are
 active in some ticks and proxsuite runs warm-started; the other ticks take the
-closed-form path (the analytic plan already inside every bound). The result
-records, besides the percentiles, how many timed ticks ran proxsuite.
+closed-form path (the analytic plan already inside every bound) or hold the last
+QP plan. The result records, besides the percentiles over every tick, how many
+timed ticks ran proxsuite and their own percentiles.
 """
 
 from __future__ import annotations
