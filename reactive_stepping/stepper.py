@@ -59,6 +59,7 @@ Never NaN: when a tick fails, the last valid plan continues (counted in
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import logging
 import math
@@ -575,20 +576,19 @@ def _analytic_plan_feasible(
         if feet is not None:
             normals, offsets = _support_hull(feet, sole_half_extents)
             d = base.durations[0]
-            px, py = base.p_hat_x, base.p_hat_y
-            for tau in _sample_times(d, 0.0, True):
-                u = tau / d
-                u2 = u * u
-                u3 = u2 * u
-                h00 = 2.0 * u3 - 3.0 * u2 + 1.0
-                h10 = (u3 - 2.0 * u2 + u) * d
-                h01 = 1.0 - h00
-                h11 = (u3 - u2) * d
-                bump = tau * tau * (d - tau) * (d - tau)
-                zx = h00 * px[0] + h10 * px[1] + h01 * px[2] + h11 * px[3] + base.p4_x[0] * bump
-                zy = h00 * py[0] + h10 * py[1] + h01 * py[2] + h11 * py[3] + base.p4_y[0] * bump
-                if np.any(normals @ np.array([zx, zy]) > offsets + tol):
-                    return False
+            xs = np.array(_sample_times(d, 0.0, True)) / d
+            xs2, xs3 = xs * xs, xs * xs * xs
+            g00 = 2.0 * xs3 - 3.0 * xs2 + 1.0  # cubic Hermite basis, every sample at once
+            basis = np.stack([g00, (xs3 - 2.0 * xs2 + xs) * d, 1.0 - g00, (xs3 - xs2) * d])
+            bumps = (xs * d) ** 2 * (d - xs * d) ** 2
+            z = np.stack(
+                [
+                    np.array(base.p_hat_x[:4]) @ basis + base.p4_x[0] * bumps,
+                    np.array(base.p_hat_y[:4]) @ basis + base.p4_y[0] * bumps,
+                ]
+            )  # (2, n_samples)
+            if np.any(normals @ z > offsets[:, None] + tol):
+                return False
     width = walk.config.step_width
     lat_lo = max(width - qp_cfg.reach_inward, qp_cfg.min_foot_separation)
     lat_hi = max(width + qp_cfg.reach_outward, lat_lo)
@@ -640,12 +640,22 @@ def _support_hull(
     feet: tuple[Footstep, Footstep], half: tuple[float, float]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes ``N p <= c`` of the convex hull of both soles (shrunk to ``half``)."""
+    a, b = feet
+    return _support_hull_cached(
+        (a.position[0], a.position[1], a.yaw, b.position[0], b.position[1], b.yaw), half
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _support_hull_cached(
+    poses: tuple[float, float, float, float, float, float], half: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
     pts = []
-    for f in feet:
-        c, s = math.cos(f.yaw), math.sin(f.yaw)
+    for x0, y0, yaw in (poses[:3], poses[3:]):
+        c, s = math.cos(yaw), math.sin(yaw)
         for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
             dx, dy = sx * half[0], sy * half[1]
-            pts.append((f.position[0] + c * dx - s * dy, f.position[1] + s * dx + c * dy))
+            pts.append((x0 + c * dx - s * dy, y0 + s * dx + c * dy))
     p = sorted(set(pts))
 
     def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
