@@ -38,8 +38,8 @@ planner_node:
       footstep_cost: relative               # Q1 on each foothold's deviation (absolute) or on each step's displacement deviation from the previous foothold (relative)
       terminal: capture_point               # terminal condition of a moved plan before the end of the walk: COG at rest over the last pass point, or only its capture point there
     compensation:
-      position_threshold: 0.02              # [m] dead zone of the trunk position error before it moves the plan (eq. 38)
-      velocity_threshold: 0.05              # [m/s] dead zone of the trunk velocity error before it moves the plan (eq. 38)
+      position_threshold: 0.03              # [m] dead zone of the trunk position error before it moves the plan (eq. 38)
+      velocity_threshold: 0.15              # [m/s] dead zone of the trunk velocity error before it moves the plan (eq. 38)
       enabled: true                         # reflect trunk errors into the plan at all
     stepping:
       fixed_footsteps: false                # keep foot placements, use only eq. (24) fluctuation (paper Fig. 7)

@@ -28,17 +28,26 @@ N_PLANES = 2  # x, y: the planner's horizontal planes
 
 @dataclass(frozen=True)
 class CompensationConfig:
-    """Dead-zone thresholds of eqs. (37)–(38)."""
+    """Dead-zone thresholds of eqs. (37)–(38).
+
+    The paper's reason for the dead zone is that the trunk error also holds
+    modelling, estimation and tracking errors. The defaults sit above the
+    stabilizer's normal tracking error on Talos in MuJoCo (COG velocity error
+    p95 5.4 cm/s, max 7.6 cm/s laterally while stepping in place): with 0.02 m
+    and 0.05 m/s the planner chased that noise and stepping in place fell at
+    5.3 s; with 0.03 m and 0.15 m/s 20 steps in place and a 2 m walk stand, while
+    the paper's push (about 0.47 m/s of COG velocity) is well beyond it.
+    """
 
     position_threshold: float = param(
-        0.02,
+        0.03,
         unit="m",
         low=0.0,
         high=0.5,
         description="dead zone of the trunk position error before it moves the plan (eq. 38)",
     )
     velocity_threshold: float = param(
-        0.05,
+        0.15,
         unit="m/s",
         low=0.0,
         high=2.0,

@@ -101,7 +101,7 @@ def test_aim_above_the_robot_is_refused() -> None:
 
 
 def test_light_push_does_not_topple_posture() -> None:
-    result = simulate(load_scenario("push_light").with_duration(3.5))
+    result = simulate(load_scenario("push_light").with_duration(3.5), "posture")
     s = result.summary
     assert s["push"]["speed"] == pytest.approx(4.3, rel=0.02)
     assert not s["fell"] and s["fall_time"] is None
@@ -110,7 +110,7 @@ def test_light_push_does_not_topple_posture() -> None:
 
 def test_paper_push_topples_posture() -> None:
     """The physical baseline of the paper's Fig. 7: without stepping, Talos falls."""
-    result = simulate(load_scenario("paper_push_front"), stop_after_fall=0.0)
+    result = simulate(load_scenario("paper_push_front"), "posture", stop_after_fall=0.0)
     s = result.summary
     assert s["push"]["speed"] == pytest.approx(4.3, rel=0.02)
     assert s["fell"]
@@ -121,7 +121,7 @@ def test_paper_push_topples_posture() -> None:
 def test_fall_detected_by_a_body_touching_the_floor() -> None:
     """With tilt and height criteria disabled, the fall is caught by floor contact, later."""
     scenario = load_scenario("paper_push_front")
-    by_tilt = simulate(scenario, stop_after_fall=0.0).summary
+    by_tilt = simulate(scenario, "posture", stop_after_fall=0.0).summary
     only_contact = FallConfig(tilt_deg=90.0, height_ratio=0.0)
     sim = TalosSim(dataclasses.replace(SimConfig(), fall=only_contact), push=scenario.push)
     obs = sim.reset()

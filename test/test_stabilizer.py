@@ -29,6 +29,7 @@ from reactive_stepping.stabilizer import (
 from reactive_stepping.types import Side
 from sim_bridge.config import Scenario
 from sim_bridge.full_controller import FullController
+from sim_bridge.runner import simulate
 from sim_bridge.sim import TalosSim
 
 COM_RMS_LIMIT = 0.02  # [m] issue 5 acceptance
@@ -54,25 +55,15 @@ def assert_commands_valid(robot: RobotModel, q_des: list[np.ndarray]) -> None:
 
 
 def test_full_controller_stands_10_s(robot: RobotModel) -> None:
-    sim = TalosSim()
-    ctrl = FullController(scenario=Scenario(name="stand", duration=10.0))
-    obs = sim.reset()
-    ctrl.reset(obs, sim.info)
-    commands = []
-    while obs.t < 10.0 - 1e-9:
-        q = ctrl.step(obs)
-        commands.append(q)
-        obs = sim.step(q)
-        assert not obs.fallen
-    extra = ctrl.summary_extra()
-    assert extra["com_tracking_rms"] < COM_RMS_LIMIT
-    assert extra["steps_taken"] == 0
-    assert abs(extra["distance_travelled"]) < 0.02
-    q = np.array(commands)
-    assert np.isfinite(q).all() and np.all(q >= sim.lower) and np.all(q <= sim.upper)
-    assert sim.clamped_commands == 0
-    assert sim.log.max_tilt_deg < 2.0
-    assert ctrl.stabilizer.counters["held"] == 0
+    result = simulate(Scenario(name="stand", duration=10.0, controller="full"), "full")
+    summary, sim = result.summary, result.sim
+    assert not summary["fell"]
+    assert summary["com_tracking_rms"] < COM_RMS_LIMIT
+    assert summary["steps_taken"] == 0
+    assert abs(summary["distance_travelled"]) < 0.02
+    assert sim.clamped_commands == 0  # every command within the joint limits
+    assert summary["max_tilt_deg"] < 2.0
+    assert summary["stabilizer"]["held"] == 0
 
 
 def test_steps_in_place(robot: RobotModel) -> None:
@@ -190,25 +181,17 @@ def test_command_zmp_is_clamped_to_the_support_polygon() -> None:
 
 
 def test_full_controller_steps_in_place_with_the_reactive_stepper(robot: RobotModel) -> None:
-    """The product path: ReactiveStepper reference -> Stabilizer (nominal plan, no compensation)."""
+    """The product path: ReactiveStepper (trunk-error feedback on) -> Stabilizer -> MuJoCo."""
     scenario = Scenario(
-        name="steps",
-        duration=6.0,
-        gait={"n_steps": 6, "step_length": 0.0, "trunk_error_feedback": False},
+        name="steps", duration=6.0, controller="full", gait={"n_steps": 6, "step_length": 0.0}
     )
-    sim = TalosSim()
-    ctrl = FullController(scenario=scenario)
-    obs = sim.reset()
-    ctrl.reset(obs, sim.info)
-    while obs.t < scenario.duration - 1e-9:
-        q = ctrl.step(obs)
-        assert np.isfinite(q).all() and np.all(q >= sim.lower) and np.all(q <= sim.upper)
-        obs = sim.step(q)
-        assert not obs.fallen, f"fell at {obs.t:.3f} s"
-    extra = ctrl.summary_extra()
-    assert extra["steps_taken"] == 6
-    assert extra["com_tracking_rms"] < COM_RMS_LIMIT
-    assert abs(extra["distance_travelled"]) < 0.05
+    result = simulate(scenario, "full")
+    summary = result.summary
+    assert not summary["fell"], f"fell at {summary['fall_time']} s"
+    assert summary["steps_taken"] == 6
+    assert summary["com_tracking_rms"] < COM_RMS_LIMIT
+    assert abs(summary["distance_travelled"]) < 0.05
+    assert result.sim.clamped_commands == 0
 
 
 def test_config_file_matches_the_defaults() -> None:
