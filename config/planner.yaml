@@ -5,6 +5,23 @@
 # e.g. p4_method) and ignores the sections of other components.
 planner_node:
   ros__parameters:
+    # planner_node's own parameters (reactive_stepping.planner_node)
+    control_rate: 200.0          # [Hz] re-planning and /reference rate
+    trunk_error_timeout: 0.05    # [s] trunk errors older than this (by stamp) are dropped
+    diagnostics_period: 1.0      # [s] period of /diagnostics
+    markers_period: 0.05         # [s] period of /planner/markers (0: every tick)
+    executor: events             # events | single_threaded
+    log_throttle: 1.0            # [s] minimum interval between repeated warnings
+    initial:                     # initial stance (Talos half-sitting soles)
+      com_xy: [0.0, 0.0]                      # [m]
+      left_foot_position: [0.0, 0.085, 0.0]   # [m]
+      left_foot_yaw: 0.0                      # [rad]
+      right_foot_position: [0.0, -0.085, 0.0] # [m]
+      right_foot_yaw: 0.0                     # [rad]
+    walk:                        # a walk started at the first tick (n_steps 0: stand)
+      n_steps: 0
+      step_length: 0.2           # [m]
+      first_side: default        # default | left | right
     gait:
       single_support_duration: 0.7          # [s]
       double_support_duration: 0.1          # [s]

@@ -116,11 +116,25 @@ def extract_series(path: str | Path) -> RunSeries:
     for key, r in rows.items():
         arr = np.asarray(r, dtype=float)
         out.arrays[key] = arr[np.argsort(arr[:, 0], kind="stable")]  # file order -> time order
-    if "swing" in out.arrays and len(out.arrays["swing"]) > 2:
-        s = out.arrays["swing"]
-        vel = np.gradient(s[:, 1:4], s[:, 0], axis=0)
-        out.arrays["swing_velocity"] = np.column_stack([s[:, 0], vel])
+    if "swing" in out.arrays:
+        s = _last_sample_per_stamp(out.arrays["swing"])
+        if len(s) > 2:
+            vel = np.gradient(s[:, 1:4], s[:, 0], axis=0)  # [m/s]
+            out.arrays["swing_velocity"] = np.column_stack([s[:, 0], vel])
     return out
+
+
+def _last_sample_per_stamp(rows: np.ndarray) -> np.ndarray:
+    """Rows sorted by time (column 0) with repeated stamps dropped, keeping the last one.
+
+    A stamp published twice (a re-plan within one tick) would make a zero time step
+    in :func:`numpy.gradient` (division by zero); the later sample is the current one.
+    """
+    if len(rows) == 0:
+        return rows
+    t = rows[:, 0]  # [s]
+    last_of_stamp = np.append(t[1:] != t[:-1], True)
+    return rows[last_of_stamp]
 
 
 def _foot_polygon(x: float, y: float, yaw: float) -> np.ndarray:

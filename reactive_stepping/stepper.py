@@ -906,6 +906,8 @@ class ReactiveStepper:
         self._executed: list[Footstep] = []
         self._walk: Walk | None = None
         self._steps: list[_Step] = []
+        self._fs: list[Footstep] = []
+        self._fs_tuple: tuple[Footstep, ...] | None = None  # snapshot of _fs (None: stale)
         self._initial_swing: Footstep | None = None
         self._feet: dict[Side, tuple[np.ndarray, float]] = {}
         self._swing: SwingTrajectory | None = None
@@ -1087,6 +1089,7 @@ class ReactiveStepper:
         phases = schedule(self._gait_walk, n, self._walk_t0)
         assert self._initial_swing is not None
         self._fs = list(self._footsteps_tuple(phases))
+        self._fs_tuple = None
         self._plan_from_qp = False
         self._walk = Walk(self._gait_walk, phases, tuple(self._fs), self._initial_swing)
 
@@ -1194,6 +1197,7 @@ class ReactiveStepper:
         self._fs[k] = Footstep(
             k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw
         )
+        self._fs_tuple = None
         self._executed.append(
             Footstep(k, step.side, t_land, tuple(float(v) for v in step.position), step.yaw)  # type: ignore[arg-type]
         )
@@ -1325,7 +1329,10 @@ class ReactiveStepper:
         walk = self._walk
         assert walk is not None
         cfg = self._cfg
-        footsteps = self._fs
+        # An immutable snapshot: plan_horizon caches its per-phase skeleton by identity.
+        footsteps = self._fs_tuple
+        if footsteps is None:
+            footsteps = self._fs_tuple = tuple(self._fs)
         if cfg.stepping.fixed_footsteps:
             self._plan_from_qp = False
             return plan_horizon(
@@ -1402,6 +1409,7 @@ class ReactiveStepper:
             self._fs[k] = Footstep(
                 k, st.side, phases[2 * k - 1].t_end, (float(p[0]), float(p[1]), float(p[2])), st.yaw
             )
+        self._fs_tuple = None
 
     # --------------------------------------------------------------- reference
     def _reference(self, t: float) -> Reference:

@@ -1,34 +1,37 @@
-"""``reactive-stepping report``: figures from a recording; plotted series equal the recorded values."""
+"""``reactive-stepping report``: figures from a recording; plotted series equal the recorded
+values."""
 
 from __future__ import annotations
 
 import math
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from geometry_msgs.msg import PointStamped, PoseStamped  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
-from mcap_ros2.decoder import DecoderFactory  # noqa: E402
-from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64
 
-from reactive_stepping.mcap_io import Ros2McapWriter  # noqa: E402
-from reactive_stepping.report import FIGURES, write_report  # noqa: E402
+from reactive_stepping.mcap_io import Ros2McapWriter
+from reactive_stepping.report import FIGURES, extract_series, write_report
 
 RATE = 200.0  # [Hz]
 DURATION = 2.0  # [s]
 
 
 def _stamp(msg: object, t: float) -> None:
-    msg.header.stamp.sec = int(math.floor(t))  # type: ignore[attr-defined]
-    msg.header.stamp.nanosec = int(round((t - math.floor(t)) * 1e9))  # type: ignore[attr-defined]
+    msg.header.stamp.sec = math.floor(t)  # type: ignore[attr-defined]
+    msg.header.stamp.nanosec = round((t - math.floor(t)) * 1e9)  # type: ignore[attr-defined]
     msg.header.frame_id = "world"  # type: ignore[attr-defined]
 
 
@@ -51,7 +54,7 @@ def _record(path: Path, modified: bool) -> dict[str, np.ndarray]:
         n = int(DURATION * RATE)
         for k in range(n):
             t = k / RATE
-            ns = int(round(t * 1e9))
+            ns = round(t * 1e9)
             com = [0.02 * math.sin(2 * math.pi * t), 0.05 * math.sin(math.pi * t), 0.87]
             meas = [c + 1e-3 * rng.standard_normal() for c in com[:2]] + [0.87]
             for topic, value, key in (("/reference/com", com, "ref_com"),
@@ -145,3 +148,27 @@ def test_report_cli(tmp_path: Path) -> None:
     bad = subprocess.run([str(exe), "report", str(tmp_path / "missing.mcap")],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "missing.mcap" in bad.stderr
+
+
+def test_swing_velocity_ignores_repeated_stamps(tmp_path: Path) -> None:
+    """A stamp published twice keeps its last sample: no zero time step in the derivative."""
+    rec = tmp_path / "repeated.mcap"
+    speed = 0.2  # [m/s] swing foot x velocity
+    with Ros2McapWriter(rec) as w:
+        w.add_topic("/reference/swing_foot", "geometry_msgs/msg/PoseStamped")
+        for k in range(int(DURATION * RATE)):
+            t = k / RATE  # [s]
+            for x in (-1.0, speed * t):  # a superseded sample, then the current one
+                s = PoseStamped()
+                _stamp(s, t)
+                s.pose.position.x = x
+                s.pose.orientation.w = 1.0
+                w.write("/reference/swing_foot", serialize_message(s), round(t * 1e9))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a division by zero in np.gradient fails the test
+        series = extract_series(rec)
+    vel = series.arrays["swing_velocity"]
+    assert len(vel) == int(DURATION * RATE)
+    np.testing.assert_allclose(np.diff(vel[:, 0]), 1.0 / RATE, atol=1e-9)
+    np.testing.assert_allclose(vel[:, 1], speed, atol=1e-6)
+    np.testing.assert_allclose(vel[:, 2:], 0.0, atol=1e-12)
