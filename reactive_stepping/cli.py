@@ -17,11 +17,15 @@ from reactive_stepping.errors import ReactiveSteppingError
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "plan": ("reactive_stepping.commands.plan", "simulate the planner along a walk, write PLAN.csv"),
+    "plan": (
+        "reactive_stepping.commands.plan", "simulate the planner along a walk, write PLAN.csv"
+    ),
     "bench": ("reactive_stepping.commands.bench", "time the planner, QP, baseline MPC, stabilizer"),
     "envelope": ("reactive_stepping.commands.envelope", "push-recovery envelope on the ideal LIPM"),
     "run": ("reactive_stepping.commands.run", "run a MuJoCo scenario (bridge + controllers)"),
-    "replay": ("reactive_stepping.commands.replay", "republish an MCAP recording, like ros2 bag play"),
+    "replay": (
+        "reactive_stepping.commands.replay", "republish an MCAP recording, like ros2 bag play"
+    ),
     "report": ("reactive_stepping.commands.report", "plots and a summary from an MCAP recording"),
     "demo": ("reactive_stepping.commands.demo", "the paper's push, reactive off then on"),
     "sweep": ("reactive_stepping.commands.sweep", "A/B over every push direction"),

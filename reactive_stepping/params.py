@@ -265,6 +265,23 @@ def _run_checks(cfg: Any) -> None:
         check()
 
 
+def read_yaml(path: str | Path) -> Any:
+    """The parsed YAML document of a file.
+
+    Malformed YAML raises :class:`ConfigError` naming the file and the line; an
+    unreadable file, naming the file.
+    """
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "unknown position"
+        raise ConfigError(str(path), where, f"malformed YAML: {exc}") from exc
+    except OSError as exc:
+        raise ConfigError(str(path), None, f"cannot read: {exc}") from exc
+
+
 def load_node_params(path: str | Path, node_name: str) -> dict[str, Any]:
     """Read ``node_name: ros__parameters:`` from a ROS 2 parameter YAML file.
 
@@ -273,14 +290,7 @@ def load_node_params(path: str | Path, node_name: str) -> dict[str, Any]:
     names the file and the key.
     """
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "unknown position"
-        raise ConfigError(str(path), where, f"malformed YAML: {exc}") from exc
-    except OSError as exc:
-        raise ConfigError(str(path), None, f"cannot read: {exc}") from exc
+    doc = read_yaml(path)
     if not isinstance(doc, Mapping):
         raise ConfigError(str(path), type(doc).__name__, "expected a mapping of node names")
     merged: dict[str, Any] = {}
@@ -303,7 +313,9 @@ def load_node_params(path: str | Path, node_name: str) -> dict[str, Any]:
     return merged
 
 
-def load_config(cls: type[T], path: str | Path, node_name: str, *, ignore: tuple[str, ...] = ()) -> T:
+def load_config(
+    cls: type[T], path: str | Path, node_name: str, *, ignore: tuple[str, ...] = ()
+) -> T:
     """Load a config dataclass from a node's section of a parameter YAML file.
 
     ``ignore`` lists keys that belong to the node but not to this dataclass

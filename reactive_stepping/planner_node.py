@@ -76,26 +76,22 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import signal
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_type_hints
 
 import numpy as np
 import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -105,12 +101,17 @@ from reactive_stepping.errors import ConfigError, InvalidInputError, ReactiveSte
 from reactive_stepping.params import (
     config_from_mapping,
     flatten_config,
-    load_node_params,
     param,
     validate_config,
 )
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
+from reactive_stepping.ros_node import (
+    RosLogHandler,
+    gather_node_params,
+    parameter_overrides,
+    run_node,
+)
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.timing import CycleStats
@@ -118,9 +119,7 @@ from reactive_stepping.types import Side
 
 NODE_NAME = "planner_node"
 DEFAULT_CONFIG = "planner.yaml"
-EXIT_CONFIG_ERROR = 2  # process exit status when the configuration is refused
 QUEUE_DEPTH = 10  # messages kept per topic
-SPIN_TIMEOUT = 0.1  # [s] longest executor wait, so that SIGINT is handled promptly
 DIAGNOSTIC_NAME = f"{NODE_NAME}: planner"
 
 # Talos half-sitting (see the module docstring).
@@ -264,40 +263,9 @@ def split_parameters(params: Any) -> tuple[PlannerNodeConfig, StepperConfig]:
 # --------------------------------------------------------------------------- configuration
 
 
-_IGNORED_KEYS = ("use_sim_time",)  # ROS's own parameters that may sit in the file
 # Sections of config/planner.yaml read by other tools (`reactive-stepping plan` reads
 # `planner:`); the node does not use them and says so instead of refusing to start.
 FOREIGN_SECTIONS = ("planner.",)
-
-
-def ros_args_files_and_overrides(argv: Sequence[str]) -> tuple[list[Path], dict[str, Any]]:
-    """``--params-file`` paths and ``-p name:=value`` overrides of a command line.
-
-    Only what follows ``--ros-args`` (up to ``--``) is read, as rcl does;
-    values are parsed as YAML, like rcl parses them.
-    """
-    files: list[Path] = []
-    overrides: dict[str, Any] = {}
-    in_ros_args = False
-    it: Iterator[str] = iter(argv)
-    for token in it:
-        if token == "--ros-args":
-            in_ros_args = True
-        elif token == "--":
-            in_ros_args = False
-        elif in_ros_args and token == "--params-file":
-            files.append(Path(next(it, "")))
-        elif in_ros_args and token in ("-p", "--param"):
-            assignment = next(it, "")
-            name, sep, raw = assignment.partition(":=")
-            if not sep:
-                raise ConfigError(assignment, None, "expected -p name:=value")
-            name = name.split(":", 1)[-1] if name.startswith(NODE_NAME + ":") else name
-            try:
-                overrides[name] = yaml.safe_load(raw)
-            except yaml.YAMLError as exc:
-                raise ConfigError(name, raw, f"malformed value: {exc}") from exc
-    return files, overrides
 
 
 def load_planner_config(
@@ -316,15 +284,7 @@ def load_planner_config(
     Raises:
         ConfigError: malformed file, unknown key or bad value (the message names the key).
     """
-    paths = list(files) or [config_path(DEFAULT_CONFIG)]
-    raw: dict[str, Any] = {}
-    for path in paths:
-        if not path.is_file():
-            raise ConfigError(str(path), None, "parameter file not found")
-        raw.update(load_node_params(path, NODE_NAME))
-    raw.update(overrides or {})
-    for key in _IGNORED_KEYS:
-        raw.pop(key, None)
+    raw = gather_node_params(list(files) or [config_path(DEFAULT_CONFIG)], NODE_NAME, overrides)
     foreign = sorted(k for k in raw if k.startswith(FOREIGN_SECTIONS))
     if foreign:
         rclpy.logging.get_logger(NODE_NAME).warning(
@@ -338,30 +298,7 @@ def load_planner_config(
     return node_cfg, stepper_cfg, {k: typed[k] for k in raw}
 
 
-def _ros_value(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
-
-
 # --------------------------------------------------------------------------- node
-
-
-class RosLogHandler(logging.Handler):
-    """Forwards the core's :mod:`logging` records (already rate-limited there) to rclpy's logger."""
-
-    def __init__(self, node: Node) -> None:
-        super().__init__()
-        self._logger = node.get_logger()
-
-    def emit(self, record: logging.LogRecord) -> None:
-        text = f"{record.name}: {record.getMessage()}"
-        if record.levelno >= logging.ERROR:
-            self._logger.error(text)
-        elif record.levelno >= logging.WARNING:
-            self._logger.warning(text)
-        elif record.levelno >= logging.INFO:
-            self._logger.info(text)
-        else:
-            self._logger.debug(text)
 
 
 @dataclass
@@ -403,8 +340,7 @@ class PlannerNode(Node):
         stepper_config: StepperConfig,
         typed_overrides: Mapping[str, Any] | None = None,
     ) -> None:
-        overrides = [Parameter(k, value=_ros_value(v)) for k, v in (typed_overrides or {}).items()]
-        super().__init__(NODE_NAME, parameter_overrides=overrides)
+        super().__init__(NODE_NAME, parameter_overrides=parameter_overrides(typed_overrides))
         combined = PlannerNodeParameters(
             **{f.name: getattr(node_config, f.name) for f in dataclasses.fields(node_config)},
             **{f.name: getattr(stepper_config, f.name) for f in dataclasses.fields(stepper_config)},
@@ -691,37 +627,13 @@ def make_executor(kind: str) -> Executor:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``planner_node``."""
-    argv = list(sys.argv if args is None else args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    try:
-        files, overrides = ros_args_files_and_overrides(argv)
-        node_cfg, stepper_cfg, typed = load_planner_config(files, overrides)
-    except ConfigError as exc:
-        logger.fatal(f"invalid configuration, not starting: {exc}")
-        return EXIT_CONFIG_ERROR
-    # SIGINT raises KeyboardInterrupt here (not inside rcl), so a tick in progress
-    # finishes publishing before the node is destroyed and the context shut down.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # even if inherited as ignored
-    node: PlannerNode | None = None
-    try:
-        node = PlannerNode(node_cfg, stepper_cfg, typed)
-        executor = make_executor(node.config.executor)
-        executor.add_node(node)
-        while rclpy.ok():
-            # Bounded waits: with a paused sim clock nothing else would wake the executor
-            # and the KeyboardInterrupt of a SIGINT would wait forever.
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-    except ConfigError as exc:
-        logger.fatal(f"invalid configuration, not starting: {exc}")
-        return EXIT_CONFIG_ERROR
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(
+        NODE_NAME,
+        args,
+        load=load_planner_config,
+        make_node=lambda configs: PlannerNode(*configs),
+        make_executor=lambda node: make_executor(node.config.executor),
+    )
 
 
 if __name__ == "__main__":

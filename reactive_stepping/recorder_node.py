@@ -26,27 +26,31 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any, cast
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.utilities import remove_ros_args
 
 from reactive_stepping.mcap_io import DEFAULT_CHUNK_SIZE, QosProfile, Ros2McapWriter
+from reactive_stepping.ros_node import (
+    init_without_signal_handlers,
+    spin_until_shutdown,
+    stop_on_signals,
+)
 
 NODE_NAME = "recorder_node"
 DEFAULT_DEPTH = 1000  # subscription queue: a lockstep burst must not be dropped
 DEFAULT_DISCOVERY_PERIOD = 0.1  # [s]
+SPIN_TIMEOUT = 0.05  # [s] longest executor wait: a stop request is seen this fast
 
 
 def _policy_name(policy: Any) -> str:
@@ -269,7 +273,7 @@ def _parse_args(argv: Sequence[str]) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``recorder_node``."""
     args_in = list(sys.argv if argv is None else argv)
-    rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
+    init_without_signal_handlers(args_in)
     cli = _parse_args(remove_ros_args(args_in)[1:])
     node = Node(NODE_NAME)
     output = node.declare_parameter("output", cli.output or "recording.mcap").value
@@ -279,13 +283,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     compression = node.declare_parameter("compression", "none").value
     period = node.declare_parameter("discovery_period", DEFAULT_DISCOVERY_PERIOD).value
     depth = node.declare_parameter("depth", DEFAULT_DEPTH).value
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_on_signals()  # the file is finalized between callbacks, never inside one
     writer = Ros2McapWriter(Path(output), chunk_size=int(chunk_size), compression=str(compression))
     recorder = Recorder(
         node,
@@ -296,9 +294,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         depth=int(depth),
     )
     node.get_logger().info(f"recording to {output}")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        while not stop.is_set() and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.05)
+        spin_until_shutdown(executor, stop, timeout=SPIN_TIMEOUT)
     finally:
         recorder.close()
         counts = recorder.counts()

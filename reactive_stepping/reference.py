@@ -23,7 +23,7 @@ import numpy as np
 from reactive_stepping.types import Side, Support
 
 
-def _vec3(values: "np.ndarray | list[float] | tuple[float, ...] | None" = None) -> np.ndarray:
+def _vec3(values: np.ndarray | list[float] | tuple[float, ...] | None = None) -> np.ndarray:
     return np.zeros(3) if values is None else np.asarray(values, dtype=float).reshape(3)
 
 

@@ -18,10 +18,11 @@ def share_dir() -> Path:
             from ament_index_python.packages import get_package_share_directory
 
             return Path(get_package_share_directory(PACKAGE))
-        except Exception:  # noqa: BLE001 - fall through to the error below
+        except Exception:  # any failure of the index: fall through to the error below
             pass
     raise FileNotFoundError(
-        f"cannot find the share directory of {PACKAGE}: set AMENT_PREFIX_PATH or run from the source tree"
+        f"cannot find the share directory of {PACKAGE}: "
+        "set AMENT_PREFIX_PATH or run from the source tree"
     )
 
 

@@ -152,6 +152,22 @@ class StabilizerConfig:
         low=0.0,
         high=100.0,
     )
+    landed_feet: str = param(
+        "reference",
+        choices=("reference", "measured"),
+        description="where a landed foot is: its reference pose, or (measured) its estimated "
+        "sole position latched when the reference puts it in contact (support polygon, ZMP "
+        "clamp, foot damping and IK target then use where the foot actually landed)",
+    )
+    servo_lead_time: float = param(
+        0.0,
+        unit="s",
+        low=0.0,
+        high=0.05,
+        description="velocity feed-forward through the position interface: the joint command "
+        "leads the IK solution by this time, q_cmd = q_ik + T dq_ik (0: off; ~ kv/kp of the "
+        "servos compensates their lag)",
+    )
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     ik: IkConfig = field(default_factory=IkConfig)
 
@@ -297,6 +313,8 @@ class Stabilizer:
         self._polygon = np.zeros((0, 2))
         self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
         self._trunk_v: np.ndarray | None = None  # [m/s]
+        self._landed: list[np.ndarray | None] = [None, None]  # latched sole xy [m] per foot
+        self._last_q_ik: np.ndarray | None = None  # previous IK joint solution [rad]
 
     @property
     def last_command(self) -> np.ndarray:
@@ -344,6 +362,8 @@ class Stabilizer:
         self._com_offset_rate[:] = 0.0
         self._foot_rotation[:] = 0.0
         self._trunk_p = self._trunk_v = None
+        self._landed = [None, None]
+        self._last_q_ik = None
         self._initialized = True
 
     def _hold(
@@ -437,6 +457,8 @@ class Stabilizer:
         xi_meas = est.com[:2] + est.com_velocity[:2] / omega
         dcm_error = xi_meas - xi_ref
         feet_ref = feet_from_reference(ref)
+        if cfg.landed_feet == "measured":
+            self._use_landed_feet(ref, est, feet_ref)
         contacts = [i for i, f in enumerate((ref.left_foot, ref.right_foot)) if f.in_contact]
         if not contacts:
             contacts = [0, 1]
@@ -486,7 +508,12 @@ class Stabilizer:
         result = self.ik.solve(targets, report_errors=False)
         t_ik = time.perf_counter() - t_ik
         self.counters["ik_failures"] += self.ik.solver.failures - failures_before
-        q_des = self.robot.clamp_joints(result.q[BASE_NQ:])
+        q_ik = np.asarray(result.q[BASE_NQ:], dtype=float)
+        q_lead = q_ik
+        if cfg.servo_lead_time > 0.0 and self._last_q_ik is not None:
+            q_lead = q_ik + (cfg.servo_lead_time / dt) * (q_ik - self._last_q_ik)
+        self._last_q_ik = q_ik.copy()
+        q_des = self.robot.clamp_joints(q_lead)
         if not np.isfinite(q_des).all():  # defensive: never command NaN
             self.counters["ik_failures"] += 1
             self.ik.reset(est.q)
@@ -529,6 +556,28 @@ class Stabilizer:
             self._trunk_p = self._trunk_p + alpha * (raw_p - self._trunk_p)
             self._trunk_v = self._trunk_v + alpha * (raw_v - self._trunk_v)
         return TrunkError(self._trunk_p.copy(), self._trunk_v.copy(), t)
+
+    def _use_landed_feet(
+        self, ref: Reference, est: EstimatedState, feet_ref: list[pin.SE3]
+    ) -> None:
+        """Replace the horizontal position of each landed foot by where it landed.
+
+        The estimated sole position is latched on the first tick where the reference
+        puts the foot in contact and the estimator sees it loaded (a swing foot that
+        touched down short of its target stays where it is), kept while the reference
+        keeps it in contact, released at the reference's lift-off.
+        """
+        for i, f in enumerate((ref.left_foot, ref.right_foot)):
+            if not f.in_contact:
+                self._landed[i] = None
+                continue
+            if self._landed[i] is None and bool(est.contact[i]):
+                self._landed[i] = np.array(est.sole_position[i, :2], dtype=float)
+            landed = self._landed[i]
+            if landed is not None:
+                feet_ref[i].translation = np.array(
+                    [landed[0], landed[1], float(feet_ref[i].translation[2])]
+                )
 
     def _support_polygon(self, feet: list[pin.SE3]) -> np.ndarray:
         """Convex hull of both shrunk soles, cached while the feet do not move."""

@@ -40,34 +40,29 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from reactive_stepping import messages
-from reactive_stepping.errors import ConfigError, InvalidInputError, ReactiveSteppingError
+from reactive_stepping.errors import InvalidInputError, ReactiveSteppingError
 from reactive_stepping.estimator import ImuSample, WrenchSample
-from reactive_stepping.params import config_from_mapping, flatten_config, load_node_params, param
+from reactive_stepping.params import config_from_mapping, flatten_config, param
 from reactive_stepping.reference import Reference
 from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import ANKLE_FRAME, SOLE_FRAME, RobotModel, load_talos
+from reactive_stepping.ros_node import gather_node_params, parameter_overrides, run_node
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stabilizer import STATUS_OK, Stabilizer, StabilizerConfig
 from reactive_stepping.timing import CycleStats
@@ -75,10 +70,9 @@ from reactive_stepping.types import Side
 
 NODE_NAME = "stabilizer_node"
 DIAGNOSTIC_NAME = "stabilizer_node: stabilizer"
-EXIT_CONFIG_ERROR = 2
+DEFAULT_CONFIG = "stabilizer.yaml"
 QUEUE_DEPTH = 100  # sensor messages of several ticks may queue while a tick is processed
 SENSOR_TOPICS = ("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench")
-_IGNORED_KEYS = ("use_sim_time",)
 LOG = logging.getLogger(__name__)
 
 
@@ -143,8 +137,7 @@ class StabilizerNode(Node):
         typed_overrides: Mapping[str, Any] | None = None,
         robot: RobotModel | None = None,
     ) -> None:
-        overrides = [Parameter(k, value=v) for k, v in (typed_overrides or {}).items()]
-        super().__init__(NODE_NAME, parameter_overrides=overrides)
+        super().__init__(NODE_NAME, parameter_overrides=parameter_overrides(typed_overrides))
         self._node_params = ConfigParameters(self, node_config, on_change=self._on_node_config)
         self._stab_params = ConfigParameters(
             self, stabilizer_config, on_change=self._on_stabilizer_config
@@ -358,46 +351,15 @@ class StabilizerNode(Node):
 # ------------------------------------------------------------------ configuration
 
 
-def ros_args_files_and_overrides(argv: Sequence[str]) -> tuple[list[Path], dict[str, Any]]:
-    """``--params-file`` paths and ``-p name:=value`` overrides after ``--ros-args``."""
-    files: list[Path] = []
-    overrides: dict[str, Any] = {}
-    in_ros_args = False
-    it: Iterator[str] = iter(argv)
-    for token in it:
-        if token == "--ros-args":
-            in_ros_args = True
-        elif token == "--":
-            in_ros_args = False
-        elif in_ros_args and token == "--params-file":
-            files.append(Path(next(it, "")))
-        elif in_ros_args and token in ("-p", "--param"):
-            assignment = next(it, "")
-            name, sep, raw = assignment.partition(":=")
-            if not sep:
-                raise ConfigError(assignment, None, "expected -p name:=value")
-            if name.startswith(NODE_NAME + ":"):
-                name = name.split(":", 1)[1]
-            try:
-                overrides[name] = yaml.safe_load(raw)
-            except yaml.YAMLError as exc:
-                raise ConfigError(name, raw, f"malformed value: {exc}") from exc
-    return files, overrides
-
-
 def load_node_config(
-    files: Sequence[Path], overrides: Mapping[str, Any]
+    files: Sequence[Path], overrides: Mapping[str, Any] | None = None
 ) -> tuple[StabilizerNodeConfig, StabilizerConfig, dict[str, Any]]:
     """Package defaults (config/stabilizer.yaml), then files, then -p; validated.
 
-    Returns both configs and the typed values to hand to rcl as overrides.
+    Returns both configs and the typed values to hand to rcl as overrides
+    (:func:`reactive_stepping.ros_node.parameter_overrides`).
     """
-    raw: dict[str, Any] = {}
-    for path in (config_path("stabilizer.yaml"), *files):
-        raw.update(load_node_params(path, NODE_NAME))
-    raw.update(overrides)
-    for key in _IGNORED_KEYS:
-        raw.pop(key, None)
+    raw = gather_node_params([config_path(DEFAULT_CONFIG), *files], NODE_NAME, overrides)
     node_keys = {f.name for f in fields(StabilizerNodeConfig)}
     node_cfg = config_from_mapping(
         StabilizerNodeConfig, {k: v for k, v in raw.items() if k in node_keys}
@@ -407,36 +369,18 @@ def load_node_config(
     )
     typed: dict[str, Any] = {k: getattr(node_cfg, k) for k in node_keys}
     typed.update(flatten_config(stab_cfg))
-    typed = {k: list(v) if isinstance(v, tuple) else v for k, v in typed.items()}
     return node_cfg, stab_cfg, typed
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``stabilizer_node``."""
-    argv = list(sys.argv if args is None else args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    try:
-        files, overrides = ros_args_files_and_overrides(argv)
-        node_cfg, stab_cfg, typed = load_node_config(files, overrides)
-    except ConfigError as exc:
-        logger.fatal(f"invalid configuration, not starting: {exc}")
-        return EXIT_CONFIG_ERROR
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    node: StabilizerNode | None = None
-    try:
-        node = StabilizerNode(node_cfg, stab_cfg, typed)
-        rclpy.spin(node)
-    except ConfigError as exc:
-        logger.fatal(f"invalid configuration, not starting: {exc}")
-        return EXIT_CONFIG_ERROR
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Console script ``stabilizer_node``.
+
+    Spun in bounded waits (:func:`reactive_stepping.ros_node.spin_until_shutdown`):
+    a SIGINT stops the node promptly even while no sensor message arrives.
+    """
+    return run_node(
+        NODE_NAME, args, load=load_node_config, make_node=lambda c: StabilizerNode(*c)
+    )
 
 
 if __name__ == "__main__":

@@ -71,6 +71,7 @@ from pathlib import Path
 import numpy as np
 
 from reactive_stepping.compensation import (
+    ZERO_COMPENSATION,
     Compensation,
     CompensationConfig,
     compensation,
@@ -519,76 +520,37 @@ def _continue_plan(previous: HorizonPlan | None, base: HorizonPlan) -> HorizonPl
     return held
 
 
-def _analytic_plan_feasible(
-    base: HorizonPlan,
-    walk: Walk,
-    footsteps: Sequence[Footstep],
-    t: float,
-    qp_cfg: FootstepQPConfig,
-    sole_half_extents: tuple[float, float] | None,
+@dataclass(slots=True)
+class _FeasibilityTail:
+    """What :func:`_analytic_plan_feasible` checks that does not change within a phase.
+
+    Sections 2..m of a horizon (their timing, pass points and stance soles come from
+    the planner's per-phase skeleton) and the reach of the free footsteps depend on
+    the tick only through P4, so their Hermite parts are evaluated once per skeleton.
+    The entry holds the objects whose identity keys it, so their ids are not reused.
+    """
+
+    end_phases: list[int]
+    footsteps: Sequence[Footstep]
+    walk: Walk
+    qp_cfg: FootstepQPConfig
+    fluctuation: list[tuple[int, float, float, float]]  # (section, scale, lx, ly), j >= 1
+    sole: list[tuple[int, float, float, float, float, float, float, float]]
+    # per sample of a single support j >= 1: (j, Hermite x, Hermite y, bump, cos, sin,
+    # sole x, sole y) with the Hermite sums in the order of the per-tick formula
+    reach_ok: bool
+
+
+_FEASIBILITY_TAILS: dict[tuple[object, ...], _FeasibilityTail] = {}
+_FEASIBILITY_CACHE_SIZE = 64  # [-] entries (a few per phase: base and held plans)
+FEASIBILITY_TOL = 1e-9  # [m] slack of the bound checks of the analytic plan
+
+
+def _reach_ok(
+    base: HorizonPlan, walk: Walk, footsteps: Sequence[Footstep], qp_cfg: FootstepQPConfig
 ) -> bool:
-    """Whether the analytic plan (eq. 24 with the current footsteps) respects the QP's
-    fluctuation, stance-ZMP and reach bounds (the same bounds as :func:`reactive_plan`)."""
-    tol = 1e-9  # [m]
-    phases = walk.phases
-    for j, (q, d) in enumerate(zip(base.end_phases, base.durations, strict=True)):
-        if (
-            sole_half_extents is not None
-            and q >= 0
-            and (j == 0 or phases[q].kind is PhaseKind.SINGLE)
-        ):
-            continue  # checked on the ZMP itself below
-        single = q >= 0 and phases[q].kind is PhaseKind.SINGLE
-        lx = qp_cfg.max_fluctuation_x if single else qp_cfg.max_fluctuation_double_x
-        ly = qp_cfg.max_fluctuation_y if single else qp_cfg.max_fluctuation_double_y
-        scale = d * d * d * d / 16.0
-        if abs(base.p4_x[j]) * scale > lx + tol or abs(base.p4_y[j]) * scale > ly + tol:
-            return False
-    if sole_half_extents is not None:
-        for j in _single_sections(base, walk):
-            phase = phases[base.end_phases[j]]
-            stance = footsteps[phase.step - 1]
-            d = base.durations[j]
-            tau0 = max(phase.t_start - t, 0.0) if j == 0 else 0.0
-            c, s = math.cos(stance.yaw), math.sin(stance.yaw)
-            px, py = base.p_hat_x, base.p_hat_y
-            i = 2 * j
-            p0x, v0x, p1x, v1x = px[i], px[i + 1], px[i + 2], px[i + 3]
-            p0y, v0y, p1y, v1y = py[i], py[i + 1], py[i + 2], py[i + 3]
-            q4x, q4y = base.p4_x[j], base.p4_y[j]
-            sx0, sy0 = stance.position[0], stance.position[1]
-            hl, hw = sole_half_extents[0] + tol, sole_half_extents[1] + tol
-            for tau in _sample_times(d, tau0, j == 0):
-                u = tau / d
-                u2 = u * u
-                u3 = u2 * u
-                h00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
-                h10 = (u3 - 2.0 * u2 + u) * d
-                h01 = 1.0 - h00
-                h11 = (u3 - u2) * d
-                bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
-                dx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x + q4x * bump - sx0
-                dy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y + q4y * bump - sy0
-                if abs(c * dx + s * dy) > hl or abs(-s * dx + c * dy) > hw:
-                    return False
-        q0 = base.end_phases[0]
-        feet = _double_support_feet(walk, footsteps, q0) if q0 >= 0 else None
-        if feet is not None:
-            normals, offsets = _support_hull(feet, sole_half_extents)
-            d = base.durations[0]
-            xs = np.array(_sample_times(d, 0.0, True)) / d
-            xs2, xs3 = xs * xs, xs * xs * xs
-            g00 = 2.0 * xs3 - 3.0 * xs2 + 1.0  # cubic Hermite basis, every sample at once
-            basis = np.stack([g00, (xs3 - 2.0 * xs2 + xs) * d, 1.0 - g00, (xs3 - xs2) * d])
-            bumps = (xs * d) ** 2 * (d - xs * d) ** 2
-            z = np.stack(
-                [
-                    np.array(base.p_hat_x[:4]) @ basis + base.p4_x[0] * bumps,
-                    np.array(base.p_hat_y[:4]) @ basis + base.p4_y[0] * bumps,
-                ]
-            )  # (2, n_samples)
-            if np.any(normals @ z > offsets[:, None] + tol):
-                return False
+    """Reach and no-crossing of every free footstep relative to its predecessor."""
+    tol = FEASIBILITY_TOL
     width = walk.config.step_width
     lat_lo = max(width - qp_cfg.reach_inward, qp_cfg.min_foot_separation)
     lat_hi = max(width + qp_cfg.reach_outward, lat_lo)
@@ -603,6 +565,180 @@ def _analytic_plan_feasible(
         if not (-qp_cfg.reach_backward - tol <= fwd <= qp_cfg.reach_forward + tol):
             return False
         if not (lat_lo - tol <= lat <= lat_hi + tol):
+            return False
+    return True
+
+
+def _fluctuation_limits(single: bool, qp_cfg: FootstepQPConfig) -> tuple[float, float]:
+    if single:
+        return qp_cfg.max_fluctuation_x, qp_cfg.max_fluctuation_y
+    return qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y
+
+
+def _checks_sole(j: int, q: int, walk: Walk, sole: bool) -> bool:
+    """Whether section j's ZMP is checked against a sole/hull instead of its fluctuation."""
+    return sole and q >= 0 and (j == 0 or walk.phases[q].kind is PhaseKind.SINGLE)
+
+
+def _feasibility_tail(
+    base: HorizonPlan,
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    qp_cfg: FootstepQPConfig,
+    sole_half_extents: tuple[float, float] | None,
+) -> _FeasibilityTail:
+    key = (
+        id(base.end_phases),
+        id(footsteps),
+        id(walk),
+        id(qp_cfg),
+        sole_half_extents,
+        tuple(base.p_hat_x[2:]),
+        tuple(base.p_hat_y[2:]),
+        tuple(base.durations[1:]),
+    )
+    entry = _FEASIBILITY_TAILS.get(key)
+    if (
+        entry is not None
+        and entry.end_phases is base.end_phases
+        and entry.footsteps is footsteps
+        and entry.walk is walk
+        and entry.qp_cfg is qp_cfg
+    ):
+        return entry
+    phases = walk.phases
+    sole = sole_half_extents is not None
+    fluctuation = []
+    for j in range(1, len(base.durations)):
+        q = base.end_phases[j]
+        if _checks_sole(j, q, walk, sole):
+            continue  # checked on the ZMP itself
+        d = base.durations[j]
+        lx, ly = _fluctuation_limits(q >= 0 and phases[q].kind is PhaseKind.SINGLE, qp_cfg)
+        fluctuation.append((j, d * d * d * d / 16.0, lx, ly))
+    samples = []
+    if sole:
+        px, py = base.p_hat_x, base.p_hat_y
+        for j in _single_sections(base, walk):
+            if j == 0:
+                continue  # the current section: its start changes every tick
+            phase = phases[base.end_phases[j]]
+            stance = footsteps[phase.step - 1]
+            d = base.durations[j]
+            c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+            i = 2 * j
+            p0x, v0x, p1x, v1x = px[i], px[i + 1], px[i + 2], px[i + 3]
+            p0y, v0y, p1y, v1y = py[i], py[i + 1], py[i + 2], py[i + 3]
+            for tau in _sample_times(d, 0.0, False):
+                u = tau / d
+                u2 = u * u
+                u3 = u2 * u
+                h00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
+                h10 = (u3 - 2.0 * u2 + u) * d
+                h01 = 1.0 - h00
+                h11 = (u3 - u2) * d
+                bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
+                hx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x
+                hy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y
+                samples.append(
+                    (j, hx, hy, bump, c, s, stance.position[0], stance.position[1])
+                )
+    entry = _FeasibilityTail(
+        end_phases=base.end_phases,
+        footsteps=footsteps,
+        walk=walk,
+        qp_cfg=qp_cfg,
+        fluctuation=fluctuation,
+        sole=samples,
+        reach_ok=_reach_ok(base, walk, footsteps, qp_cfg),
+    )
+    if len(_FEASIBILITY_TAILS) >= _FEASIBILITY_CACHE_SIZE:
+        _FEASIBILITY_TAILS.clear()
+    _FEASIBILITY_TAILS[key] = entry
+    return entry
+
+
+def _analytic_plan_feasible(
+    base: HorizonPlan,
+    walk: Walk,
+    footsteps: Sequence[Footstep],
+    t: float,
+    qp_cfg: FootstepQPConfig,
+    sole_half_extents: tuple[float, float] | None,
+) -> bool:
+    """Whether the analytic plan (eq. 24 with the current footsteps) respects the QP's
+    fluctuation, stance-ZMP and reach bounds (the same bounds as :func:`reactive_plan`).
+
+    What does not change within a phase is prepared once (:class:`_FeasibilityTail`);
+    per tick only the P4 terms and the current section are evaluated.
+    """
+    tail = _feasibility_tail(base, walk, footsteps, qp_cfg, sole_half_extents)
+    if not tail.reach_ok:
+        return False
+    tol = FEASIBILITY_TOL
+    phases = walk.phases
+    p4x, p4y = base.p4_x, base.p4_y
+    for j, scale, lx, ly in tail.fluctuation:
+        if abs(p4x[j]) * scale > lx + tol or abs(p4y[j]) * scale > ly + tol:
+            return False
+    q0 = base.end_phases[0]
+    if not _checks_sole(0, q0, walk, sole_half_extents is not None):
+        d = base.durations[0]
+        lx, ly = _fluctuation_limits(q0 >= 0 and phases[q0].kind is PhaseKind.SINGLE, qp_cfg)
+        scale = d * d * d * d / 16.0
+        if abs(p4x[0]) * scale > lx + tol or abs(p4y[0]) * scale > ly + tol:
+            return False
+    if sole_half_extents is None:
+        return True
+    hl, hw = sole_half_extents[0] + tol, sole_half_extents[1] + tol
+    for j, hx, hy, bump, c, s, sx0, sy0 in tail.sole:
+        dx = hx + p4x[j] * bump - sx0
+        dy = hy + p4y[j] * bump - sy0
+        if abs(c * dx + s * dy) > hl or abs(-s * dx + c * dy) > hw:
+            return False
+    if q0 < 0:
+        return True
+    phase = phases[q0]
+    if phase.kind is PhaseKind.SINGLE:  # the current single support, from now on
+        stance = footsteps[phase.step - 1]
+        d = base.durations[0]
+        tau0 = max(phase.t_start - t, 0.0)
+        c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+        px, py = base.p_hat_x, base.p_hat_y
+        p0x, v0x, p1x, v1x = px[0], px[1], px[2], px[3]
+        p0y, v0y, p1y, v1y = py[0], py[1], py[2], py[3]
+        q4x, q4y = p4x[0], p4y[0]
+        sx0, sy0 = stance.position[0], stance.position[1]
+        for tau in _sample_times(d, tau0, True):
+            u = tau / d
+            u2 = u * u
+            u3 = u2 * u
+            h00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
+            h10 = (u3 - 2.0 * u2 + u) * d
+            h01 = 1.0 - h00
+            h11 = (u3 - u2) * d
+            bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
+            dx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x + q4x * bump - sx0
+            dy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y + q4y * bump - sy0
+            if abs(c * dx + s * dy) > hl or abs(-s * dx + c * dy) > hw:
+                return False
+        return True
+    feet = _double_support_feet(walk, footsteps, q0)
+    if feet is not None:
+        normals, offsets = _support_hull(feet, sole_half_extents)
+        d = base.durations[0]
+        xs = np.array(_sample_times(d, 0.0, True)) / d
+        xs2, xs3 = xs * xs, xs * xs * xs
+        g00 = 2.0 * xs3 - 3.0 * xs2 + 1.0  # cubic Hermite basis, every sample at once
+        basis = np.stack([g00, (xs3 - 2.0 * xs2 + xs) * d, 1.0 - g00, (xs3 - xs2) * d])
+        bumps = (xs * d) ** 2 * (d - xs * d) ** 2
+        z = np.stack(
+            [
+                np.array(base.p_hat_x[:4]) @ basis + base.p4_x[0] * bumps,
+                np.array(base.p_hat_y[:4]) @ basis + base.p4_y[0] * bumps,
+            ]
+        )  # (2, n_samples)
+        if np.any(normals @ z > offsets[:, None] + tol):
             return False
     return True
 
@@ -1267,12 +1403,15 @@ class ReactiveStepper:
     def _tick(self, t: float, comp: Compensation) -> Reference:
         cx, cy, zx, zy = self._commanded(t)
         cfg = self._cfg
-        disturbed = not comp.is_zero
+        disturbed = comp is not ZERO_COMPENSATION and not comp.is_zero
         if disturbed:
             self._stats.compensated_ticks += 1
-        x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
-        com_x = (float(x1[0, 0]), float(x1[1, 0]))
-        com_y = (float(x1[0, 1]), float(x1[1, 1]))
+            x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
+            com_x = (float(x1[0, 0]), float(x1[1, 0]))
+            com_y = (float(x1[0, 1]), float(x1[1, 1]))
+        else:  # eqs. (37)-(38) with x_cmp = 0 (same float sums as initial_com_state)
+            com_x = (float(cx[0] + 0.0), float(cx[1] + 0.0))
+            com_y = (float(cy[0] + 0.0), float(cy[1] + 0.0))
         self._advance(t)
         if self._walk is None and disturbed and cfg.stepping.on_demand:
             self._stats.on_demand_starts += 1
@@ -1423,37 +1562,49 @@ class ReactiveStepper:
         support = Support.DOUBLE
         elapsed = t - self._t_phase0
         duration = 0.0
-        if self._walk is not None:
-            phase = self._walk.phases[self._walk.phase_index_at(t)]
+        walk = self._walk
+        if walk is not None:
+            phase = walk.phases[walk.phase_index_at(t)]
             support = phase.support
             elapsed = t - phase.t_start
             duration = phase.duration
-        feet: dict[Side, FootReference] = {}
-        for side in (Side.LEFT, Side.RIGHT):
-            if support.stance is side.other and self._swing is not None:
-                feet[side] = self._swing.foot_reference(t)
-            else:
-                pos, yaw = self._feet[side]
-                feet[side] = FootReference(
-                    position=pos.copy(),
-                    yaw=yaw,
-                    velocity=np.zeros(3),
-                    acceleration=np.zeros(3),
-                    in_contact=True,
-                )
+        # the swing foot is the one that is not the stance foot of a single support
+        swinging = None
+        if self._swing is not None:
+            if support is Support.LEFT:
+                swinging = Side.RIGHT
+            elif support is Support.RIGHT:
+                swinging = Side.LEFT
+        feet = self._feet
+        if swinging is Side.LEFT:
+            assert self._swing is not None
+            left = self._swing.foot_reference(t)
+        else:
+            pos, yaw = feet[Side.LEFT]
+            left = FootReference(pos.copy(), yaw, np.zeros(3), 0.0, np.zeros(3), True)
+        if swinging is Side.RIGHT:
+            assert self._swing is not None
+            right = self._swing.foot_reference(t)
+        else:
+            pos, yaw = feet[Side.RIGHT]
+            right = FootReference(pos.copy(), yaw, np.zeros(3), 0.0, np.zeros(3), True)
+        landed = self._landed
         return Reference(
-            t=t,
-            com_position=np.array([x, y, self._com_z]),
-            com_velocity=np.array([xd, yd, 0.0]),
-            com_acceleration=np.array([ax, ay, 0.0]),
-            zmp=np.array([px, py, self._ground_z]),
-            zmp_velocity=np.array([pxd, pyd, 0.0]),
-            left_foot=feet[Side.LEFT],
-            right_foot=feet[Side.RIGHT],
-            support=support,
-            phase_elapsed=elapsed,
-            phase_duration=duration,
-            footsteps=self._future_footsteps(self._cfg.gait.n_steps_ahead),
+            t,
+            np.array((x, y, self._com_z)),  # com_position
+            np.array((xd, yd, 0.0)),  # com_velocity
+            np.array((ax, ay, 0.0)),  # com_acceleration
+            np.array((px, py, self._ground_z)),  # zmp
+            np.array((pxd, pyd, 0.0)),  # zmp_velocity
+            left,
+            right,
+            support,
+            elapsed,  # phase_elapsed
+            duration,  # phase_duration
+            # planned landings ahead (the next N steps)
+            self._fs[landed + 1 : landed + 1 + self._cfg.gait.n_steps_ahead]
+            if walk is not None
+            else [],
         )
 
     def _reference_from_last(self, t: float) -> Reference:

@@ -8,7 +8,7 @@ from collections import deque
 import numpy as np
 
 
-def percentiles_us(samples_s: "np.ndarray | list[float]") -> dict[str, float]:
+def percentiles_us(samples_s: np.ndarray | list[float]) -> dict[str, float]:
     """p50/p99/max of durations given in seconds, returned in microseconds."""
     arr = np.asarray(samples_s, dtype=float) * 1e6  # [s] -> [us]
     if arr.size == 0:

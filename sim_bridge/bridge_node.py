@@ -102,7 +102,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
@@ -110,6 +109,7 @@ from std_srvs.srv import Trigger
 from reactive_stepping.errors import ConfigError, ReactiveSteppingError
 from reactive_stepping.params import load_config, param, replace_config
 from reactive_stepping.resources import config_path
+from reactive_stepping.ros_node import EXIT_CONFIG_ERROR, init_without_signal_handlers
 from reactive_stepping.ros_params import ConfigParameters
 from sim_bridge.config import NODE_NAME, Scenario, SimConfig, load_scenario
 from sim_bridge.observation import Observation, SimEvent
@@ -837,17 +837,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``sim_bridge_node``."""
     args = list(sys.argv if argv is None else argv)
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        init_without_signal_handlers(args)
     except RCLError as exc:  # e.g. a malformed --params-file
         print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG_ERROR
     node: SimBridgeNode | None = None
     try:
         node = SimBridgeNode()
     except (ConfigError, ReactiveSteppingError, FileNotFoundError, ParameterException) as exc:
         print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
-        return 2
+        return EXIT_CONFIG_ERROR
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         assert node is not None

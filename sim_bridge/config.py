@@ -43,20 +43,20 @@ and the extension sections are kept as plain mappings for their consumers.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from reactive_stepping.errors import ConfigError
 from reactive_stepping.params import (
     config_from_mapping,
-    flatten_mapping,
     load_node_params,
     param,
+    read_yaml,
+    replace_config,
 )
 from reactive_stepping.resources import config_path, scenario_path
 
@@ -276,16 +276,7 @@ class Scenario:
         if duration is None:
             return self
         _check_duration(duration)
-        return Scenario(
-            name=self.name,
-            duration=float(duration),
-            controller=self.controller,
-            description=self.description,
-            push=self.push,
-            sim_overrides=self.sim_overrides,
-            gait=self.gait,
-            sections=self.sections,
-        )
+        return dataclasses.replace(self, duration=float(duration))
 
 
 def with_overrides(cfg: SimConfig, overrides: Mapping[str, Any]) -> SimConfig:
@@ -294,9 +285,7 @@ def with_overrides(cfg: SimConfig, overrides: Mapping[str, Any]) -> SimConfig:
     Nested values of ``cfg`` are kept: the merge starts from the instance's own
     values (``dataclasses.asdict``), not from the class defaults.
     """
-    merged = flatten_mapping(asdict(cfg))
-    merged.update(flatten_mapping(overrides))
-    return config_from_mapping(SimConfig, merged)
+    return replace_config(cfg, overrides)
 
 
 def _check_duration(duration: Any) -> None:
@@ -362,13 +351,7 @@ def scenario_from_mapping(doc: Mapping[str, Any], default_name: str) -> Scenario
 def load_scenario(name_or_file: str | Path) -> Scenario:
     """A scenario by name (``config/scenarios/<name>.yaml``) or by YAML file path."""
     path = scenario_path(str(name_or_file))
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "unknown position"
-        raise ConfigError(str(path), where, f"malformed YAML: {exc}") from exc
-    return scenario_from_mapping(doc, default_name=path.stem)
+    return scenario_from_mapping(read_yaml(path), default_name=path.stem)
 
 
 def load_sim_config(path: str | Path | None = None) -> SimConfig:

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.stabilizer import convex_hull
 from reactive_stepping.types import Support
 
 RECOVERY_HOLD = 1.0  # [s] steady this long to count as recovered
@@ -149,33 +150,16 @@ class EvaluationLog:
 
 
 def sole_corners(x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:
-    """(4, 2) horizontal corners [m] of a sole rectangle centred at (x, y) with ``yaw`` [rad]."""
+    """(4, 2) horizontal corners [m] of a sole rectangle centred at (x, y) with ``yaw`` [rad].
+
+    Not :func:`reactive_stepping.stabilizer.sole_corners`: that one is the Talos
+    box sole shrunk by a margin; here the size is the planner's
+    (``stepping.foot_length`` x ``stepping.foot_width``), which may differ.
+    """
     c, s = math.cos(yaw), math.sin(yaw)
     half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) * (length / 2, width / 2)
     rot = np.array([[c, -s], [s, c]])
     return half @ rot.T + np.array([x, y])
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (monotone chain) of (n, 2) points."""
-    pts = sorted({(float(p[0]), float(p[1])) for p in points})
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
 
 
 def distance_outside(point: np.ndarray, polygon: np.ndarray) -> float:

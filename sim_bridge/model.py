@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +37,16 @@ import mujoco
 import numpy as np
 
 from reactive_stepping.errors import ModelError
+from reactive_stepping.robot_model import (
+    ANKLE_FRAME,
+    BASE_FRAME,
+    HALF_SITTING,
+    SOLE_FRAME,
+    SOLE_LENGTH,
+    SOLE_WIDTH,
+    default_urdf_path,
+)
+from reactive_stepping.types import Side
 from sim_bridge.config import PendulumConfig, SimConfig
 
 # Collision bitmasks: contact if (a.contype & b.conaffinity) or (b.contype & a.conaffinity).
@@ -45,7 +54,8 @@ FLOOR_BIT = 1
 ROBOT_BIT = 2
 BOB_BIT = 4
 
-SOLE_SIZE = (0.21, 0.13, 0.02)  # [m] box sole of talos_reduced_box.urdf (length, width, thickness)
+SOLE_THICKNESS = 0.02  # [m] box sole of talos_reduced_box.urdf
+SOLE_SIZE = (SOLE_LENGTH, SOLE_WIDTH, SOLE_THICKNESS)  # [m] length, width, thickness
 SOLE_FRAME_TO_BOX_CENTRE = (0.0, 0.0, SOLE_SIZE[2] / 2.0)  # [m] bottom face on the sole frame
 # Keep visual meshes (video), the sole bodies (F/T sensors) and the mesh sub-directories.
 URDF_COMPILER_OPTIONS = (
@@ -53,45 +63,9 @@ URDF_COMPILER_OPTIONS = (
 )
 ROD_RADIUS = 0.012  # [m] drawn only, massless, no collision
 
-# Standard half-sitting of Talos (example-robot-data talos.srdf, group_state half_sitting).
-HALF_SITTING: dict[str, float] = {  # [rad]
-    "torso_1_joint": 0.0,
-    "torso_2_joint": 0.006761,
-    "head_1_joint": 0.0,
-    "head_2_joint": 0.0,
-    "arm_left_1_joint": 0.25847,
-    "arm_left_2_joint": 0.173046,
-    "arm_left_3_joint": -0.0002,
-    "arm_left_4_joint": -0.525366,
-    "arm_left_5_joint": 0.0,
-    "arm_left_6_joint": 0.0,
-    "arm_left_7_joint": 0.1,
-    "gripper_left_joint": 0.0,
-    "arm_right_1_joint": -0.25847,
-    "arm_right_2_joint": -0.173046,
-    "arm_right_3_joint": 0.0002,
-    "arm_right_4_joint": -0.525366,
-    "arm_right_5_joint": 0.0,
-    "arm_right_6_joint": 0.0,
-    "arm_right_7_joint": 0.1,
-    "gripper_right_joint": 0.0,
-    "leg_left_1_joint": 0.0,
-    "leg_left_2_joint": 0.0,
-    "leg_left_3_joint": -0.411354,
-    "leg_left_4_joint": 0.859395,
-    "leg_left_5_joint": -0.448041,
-    "leg_left_6_joint": -0.001708,
-    "leg_right_1_joint": 0.0,
-    "leg_right_2_joint": 0.0,
-    "leg_right_3_joint": -0.411354,
-    "leg_right_4_joint": 0.859395,
-    "leg_right_5_joint": -0.448041,
-    "leg_right_6_joint": -0.001708,
-}
-
-BASE_BODY = "base_link"
-SOLE_BODIES = ("left_sole_link", "right_sole_link")  # Side.LEFT, Side.RIGHT
-ANKLE_BODIES = ("leg_left_6_link", "leg_right_6_link")
+BASE_BODY = BASE_FRAME
+SOLE_BODIES = (SOLE_FRAME[Side.LEFT], SOLE_FRAME[Side.RIGHT])  # the controller's sole frames
+ANKLE_BODIES = (ANKLE_FRAME[Side.LEFT], ANKLE_FRAME[Side.RIGHT])
 IMU_SITE = "imu"
 SOLE_SITES = ("left_sole_ft", "right_sole_ft")
 FLOOR_GEOM = "floor"
@@ -102,17 +76,8 @@ PENDULUM_HINGE = "pendulum_hinge"
 
 
 def urdf_path() -> Path:
-    """``talos_reduced_box.urdf`` of the example-robot-data wheel installed in this prefix."""
-    rel = Path("share/example-robot-data/robots/talos_data/robots/talos_reduced_box.urdf")
-    candidates = [Path(p) / "cmeel.prefix" / rel for p in sys.path if p.endswith("site-packages")]
-    candidates.append(Path(sys.prefix) / rel)
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise ModelError(
-        "talos_reduced_box.urdf not found; install the example-robot-data wheel",
-        candidates=[str(c) for c in candidates],
-    )
+    """``talos_reduced_box.urdf`` of the example-robot-data wheel (the controller's model too)."""
+    return default_urdf_path()
 
 
 def joint_group(name: str) -> str:

@@ -12,17 +12,20 @@ echoing the header stamp as the lockstep protocol of
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 from collections.abc import Sequence
-from types import FrameType
 
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
+
+from reactive_stepping.ros_node import (
+    init_without_signal_handlers,
+    spin_until_shutdown,
+    stop_on_signals,
+)
 
 NODE_NAME = "posture_node"
 QUEUE_DEPTH = 100
@@ -57,21 +60,13 @@ class PostureNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point (``python -m sim_bridge.posture_node``)."""
-    rclpy.init(
-        args=list(sys.argv if argv is None else argv),
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    init_without_signal_handlers(list(sys.argv if argv is None else argv))
     node = PostureNode()
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = stop_on_signals()
     try:
-        while not stop.is_set() and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=SPIN_TIMEOUT)
+        spin_until_shutdown(executor, stop, timeout=SPIN_TIMEOUT)
     finally:
         node.get_logger().info(f"answered {node.answered} ticks")
         node.destroy_node()

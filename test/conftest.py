@@ -37,15 +37,32 @@ def _next_domain_id() -> int:
     return 1 + (os.getpid() * 7 + next(_domain_counter) * 13) % 99
 
 
-@pytest.fixture
-def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
-    """Environment for ROS processes of one test: loopback only, its own domain."""
-    domain = str(_next_domain_id())
-    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+def ros_process_env(domain: int) -> dict[str, str]:
+    """This process's environment for a ROS child process: loopback only, ``domain``."""
     env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+@pytest.fixture
+def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """Environment for ROS processes of one test: loopback only, its own domain.
+
+    The test process's own rclpy contexts (``ros_helpers.RosProbe``) join that domain too.
+    """
+    domain = _next_domain_id()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return ros_process_env(domain)
+
+
+@pytest.fixture(scope="module")
+def ros_module_env() -> dict[str, str]:
+    """Like ``ros_env``, for a module's fixtures (e.g. a run recorded once): a domain of its
+    own, this process's environment untouched."""
+    return ros_process_env(_next_domain_id())
 
 
 class NodeProcess:

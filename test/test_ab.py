@@ -16,7 +16,6 @@ Reduced duration: the bob strikes at 2 s; 4 s covers the fall of the off arm.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -59,12 +58,11 @@ EXPECTED_TOPICS = {
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Path]]:
+def runs(
+    tmp_path_factory: pytest.TempPathFactory, ros_module_env: dict[str, str]
+) -> Iterator[dict[str, Path]]:
     """Both arms over ROS, once for the module (own DDS domain, loopback only)."""
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() * 11 + 5) % 99)
-    env["PYTHONUNBUFFERED"] = "1"
+    env = ros_module_env
     root = tmp_path_factory.mktemp("ab")
     out: dict[str, Path] = {}
     for arm in ("on", "off"):

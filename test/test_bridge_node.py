@@ -7,21 +7,19 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import SetParameters
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
+from ros_helpers import RosProbe
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from reactive_stepping.ros_node import EXIT_CONFIG_ERROR
 from sim_bridge.bridge_node import COUNTERS_STATUS_NAME, check_command
 
 DISCOVERY_TIMEOUT = 20.0  # [s]
@@ -30,15 +28,11 @@ NS = 1_000_000_000
 ARM_JOINT = "arm_left_4_joint"  # elbow: moves without disturbing the balance much
 
 
-class Probe:
+class Probe(RosProbe):
     """The test's side of the graph: subscribers, a command publisher, service clients."""
 
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node("bridge_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("bridge_probe")
         self.joint_states: list[JointState] = []
         self.clock: list[int] = []
         self.diagnostics: list[dict[str, str]] = []
@@ -79,39 +73,26 @@ class Probe:
         self.pub_cmd = self.node.create_publisher(JointState, "/joint_commands", 100)
         return self.pub_cmd
 
-    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-            if predicate():
-                return True
-        return predicate()
-
     def call(self, service: str, timeout: float = DISCOVERY_TIMEOUT) -> Trigger.Response:
         client = self.node.create_client(Trigger, service)
-        assert self.spin_until(client.service_is_ready, timeout), f"{service} not available"
+        assert self.wait_for(client.service_is_ready, timeout), f"{service} not available"
         future = client.call_async(Trigger.Request())
-        assert self.spin_until(future.done, timeout)
+        assert self.wait_for(future.done, timeout)
         result = future.result()
         assert result is not None
         return result
 
     def set_parameter(self, name: str, value: float) -> SetParametersResult:
         client = self.node.create_client(SetParameters, "/sim_bridge_node/set_parameters")
-        assert self.spin_until(client.service_is_ready, DISCOVERY_TIMEOUT)
+        assert self.wait_for(client.service_is_ready, DISCOVERY_TIMEOUT)
         request = SetParameters.Request(
             parameters=[Parameter(name, value=value).to_parameter_msg()]
         )
         future = client.call_async(request)
-        assert self.spin_until(future.done, DISCOVERY_TIMEOUT)
+        assert self.wait_for(future.done, DISCOVERY_TIMEOUT)
         result = future.result()
         assert result is not None
         return result.results[0]
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture
@@ -129,16 +110,13 @@ def _bridge(start_node, *params: str):  # type: ignore[no-untyped-def]
 
 
 def _connected(probe: Probe, bridge) -> None:  # type: ignore[no-untyped-def]
-    ok = probe.spin_until(
-        lambda: (
-            probe.sub_js.get_publisher_count() > 0 and probe.sub_clock.get_publisher_count() > 0
-        ),
+    probe.wait_matched(
         DISCOVERY_TIMEOUT,
+        subscriptions=[probe.sub_js, probe.sub_clock],
+        publishers=[probe.pub_cmd] if probe.pub_cmd is not None else [],
+        process=bridge,
+        what="sim_bridge_node's topics",
     )
-    assert ok, bridge.log()
-    pub = probe.pub_cmd
-    if pub is not None:
-        assert probe.spin_until(lambda: pub.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
 
 
 def test_check_command_refuses_and_clamps() -> None:
@@ -163,10 +141,10 @@ def test_lockstep_rates_follow_the_configured_control_period(probe: Probe, start
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
     n = round(duration / period)
-    assert probe.spin_until(lambda: len(probe.joint_states) >= n and len(probe.clock) >= n, 30.0), (
+    assert probe.wait_for(lambda: len(probe.joint_states) >= n and len(probe.clock) >= n, 30.0), (
         bridge.log()
     )
-    probe.spin_until(lambda: False, 0.3)  # nothing more may come
+    probe.spin_for(0.3)  # nothing more may come
     stamps = [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
     assert len(stamps) == n  # exactly duration x rate
     assert np.all(np.diff(stamps) == round(period * NS))
@@ -186,9 +164,9 @@ def test_realtime_mode_publishes_at_the_configured_wall_rate(probe: Probe, start
     )
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
-    assert probe.spin_until(lambda: len(probe.joint_states) >= 20, 10.0), bridge.log()
+    assert probe.wait_for(lambda: len(probe.joint_states) >= 20, 10.0), bridge.log()
     t0, n0 = time.monotonic(), len(probe.joint_states)
-    probe.spin_until(lambda: False, 1.0)
+    probe.spin_for(1.0)
     rate = (len(probe.joint_states) - n0) / (time.monotonic() - t0)  # [Hz] wall
     assert rate == pytest.approx(rtf / CONTROL_PERIOD, rel=0.15)
 
@@ -199,7 +177,7 @@ def test_nan_and_unknown_joint_are_refused_and_counted_posture_held(
     pub = probe.command_publisher()
     bridge = _bridge(start_node, "command_timeout:=0.02", "diagnostics_period:=0.05")
     _connected(probe, bridge)
-    assert probe.spin_until(lambda: len(probe.joint_states) > 5, 10.0), bridge.log()
+    assert probe.wait_for(lambda: len(probe.joint_states) > 5, 10.0), bridge.log()
     names = list(probe.joint_states[0].name)
     q0 = np.array(probe.joint_states[0].position)
     bad_nan = JointState(name=[ARM_JOINT], position=[float("nan")])
@@ -217,13 +195,13 @@ def test_nan_and_unknown_joint_are_refused_and_counted_posture_held(
             and int(d.get("timeouts", 0)) >= 3
         )
 
-    assert probe.spin_until(counted, 15.0), (probe.diagnostics[-1:], bridge.log())
+    assert probe.wait_for(counted, 15.0), (probe.diagnostics[-1:], bridge.log())
     d = probe.diagnostics[-1]
     assert int(d["applied"]) == 0 and int(d["refused"]) == 3
     assert "refused (non_finite)" in bridge.log() and "refused (unknown_joint)" in bridge.log()
     # Nothing of the refused messages was applied: silence -> half-sitting held, no NaN published.
     n = len(probe.joint_states)
-    assert probe.spin_until(lambda: len(probe.joint_states) >= n + 20, 15.0)
+    assert probe.wait_for(lambda: len(probe.joint_states) >= n + 20, 15.0)
     q = np.array(probe.joint_states[-1].position)
     assert np.all(np.isfinite(q))
     assert np.max(np.abs(q - q0)) < 0.02  # [rad] servo tracking error only
@@ -234,7 +212,7 @@ def test_silence_holds_the_last_valid_command(probe: Probe, start_node) -> None:
     pub = probe.command_publisher()
     bridge = _bridge(start_node, "command_timeout:=0.01", "diagnostics_period:=0.05")
     _connected(probe, bridge)
-    assert probe.spin_until(lambda: len(probe.joint_states) > 2, 10.0), bridge.log()
+    assert probe.wait_for(lambda: len(probe.joint_states) > 2, 10.0), bridge.log()
     names = list(probe.joint_states[0].name)
     i = names.index(ARM_JOINT)
     target = float(probe.joint_states[0].position[i]) - 0.3  # [rad] elbow bends by 0.3 rad
@@ -242,7 +220,7 @@ def test_silence_holds_the_last_valid_command(probe: Probe, start_node) -> None:
     # Then silence: every tick times out, the last valid command is held.
     n = len(probe.joint_states)
     sim_time = 1.0  # [s]
-    assert probe.spin_until(
+    assert probe.wait_for(
         lambda: len(probe.joint_states) >= n + round(sim_time / CONTROL_PERIOD), 60.0
     )
     last = probe.joint_states[-1]
@@ -277,10 +255,10 @@ def _lockstep_run(probe: Probe, start_node, duration: float) -> list[bytes]:  # 
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
     n = round(duration / CONTROL_PERIOD)
-    assert probe.spin_until(lambda: bool(probe.events) and probe.events[-1][0] == "done", 60.0), (
+    assert probe.wait_for(lambda: bool(probe.events) and probe.events[-1][0] == "done", 60.0), (
         bridge.log()
     )
-    assert probe.spin_until(lambda: len(probe.raw) >= n, 5.0)
+    assert probe.wait_for(lambda: len(probe.raw) >= n, 5.0)
     assert bridge.stop() == 0
     d = probe.diagnostics[-1]
     assert int(d["timeouts"]) == 0 and int(d["applied"]) == n  # every tick answered
@@ -321,7 +299,7 @@ def test_push_and_reset_services(probe: Probe, start_node) -> None:  # type: ign
     bridge = _bridge(start_node, "diagnostics_period:=0.05", "autostart:=false")
     _connected(probe, bridge)
     assert probe.call("/sim/start").success
-    assert probe.spin_until(lambda: len(probe.joint_states) > 2, 10.0), bridge.log()
+    assert probe.wait_for(lambda: len(probe.joint_states) > 2, 10.0), bridge.log()
     assert probe.joint_states[0].header.stamp.sec == probe.joint_states[0].header.stamp.nanosec == 0
     q0 = np.array(probe.joint_states[0].position)  # half-sitting at t = 0
     reply = probe.call("/sim/push")
@@ -331,13 +309,13 @@ def test_push_and_reset_services(probe: Probe, start_node) -> None:  # type: ign
         return [kind for kind, _ in probe.events]
 
     # The bob swings in and strikes the robot: release then impact, on the bridge's clock.
-    assert probe.spin_until(lambda: "impact" in kinds(), 30.0), (kinds(), bridge.log())
+    assert probe.wait_for(lambda: "impact" in kinds(), 30.0), (kinds(), bridge.log())
     assert kinds().index("push") < kinds().index("release") < kinds().index("impact")
     impact = dict(probe.events[kinds().index("impact")][1])
     assert float(impact["speed"]) > 1.0  # [m/s] a real strike, not a touch
     t_impact = float(impact["t"])
     assert probe.call("/sim/reset").success
-    assert probe.spin_until(lambda: kinds().count("reset") >= 2, 10.0), kinds()
+    assert probe.wait_for(lambda: kinds().count("reset") >= 2, 10.0), kinds()
     reset_t = float(probe.events[len(kinds()) - 1 - kinds()[::-1].index("reset")][1]["t"])
     assert reset_t > t_impact  # the clock keeps running across a reset
     period_ns = round(CONTROL_PERIOD * NS)
@@ -346,7 +324,7 @@ def test_push_and_reset_services(probe: Probe, start_node) -> None:  # type: ign
     def stamps() -> list[int]:
         return [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in probe.joint_states]
 
-    assert probe.spin_until(lambda: stamps()[-1] > reset_ns, 10.0)
+    assert probe.wait_for(lambda: stamps()[-1] > reset_ns, 10.0)
     assert np.all(np.diff(stamps()) == period_ns)  # no tick lost or repeated by the reset
     # The first state after the reset is half-sitting again.
     after = probe.joint_states[stamps().index(reset_ns)]
@@ -378,5 +356,5 @@ def test_bad_parameters_stop_the_node_with_a_message_naming_them(
     named: str,
 ) -> None:
     bridge = _bridge(start_node, param)
-    assert bridge.proc.wait(60) == 2
+    assert bridge.proc.wait(60) == EXIT_CONFIG_ERROR
     assert named in bridge.log() and "error" in bridge.log()

@@ -37,7 +37,7 @@ def test_launch_file_names_installed_executables() -> None:
         executables = []
         for call in calls:
             kw = {k.arg: k.value for k in call.keywords}
-            assert isinstance(kw["package"], ast.Constant) or isinstance(kw["package"], ast.Name)
+            assert isinstance(kw["package"], (ast.Constant, ast.Name))
             exe = kw["executable"]
             assert isinstance(exe, ast.Constant), "executable must be a literal"
             executables.append(exe.value)

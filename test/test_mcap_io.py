@@ -10,22 +10,19 @@ import io
 import signal
 import struct
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-import rclpy
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from ros_helpers import RosProbe
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
@@ -43,11 +40,10 @@ from reactive_stepping.mcap_io import (
 DISCOVERY_TIMEOUT = 15.0  # [s]
 
 
-def _wait(predicate, timeout: float, spin=None) -> bool:  # type: ignore[no-untyped-def]
+def _wait(predicate: Callable[[], bool], timeout: float) -> bool:
+    """Poll ``predicate`` (no ROS involved) for up to ``timeout`` [s]."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if spin is not None:
-            spin()
         if predicate():
             return True
         time.sleep(0.01)
@@ -55,16 +51,10 @@ def _wait(predicate, timeout: float, spin=None) -> bool:  # type: ignore[no-unty
 
 
 @pytest.fixture
-def ros_node(ros_env: dict[str, str]) -> Iterator[tuple[Node, SingleThreadedExecutor]]:
-    context = Context()
-    rclpy.init(context=context)
-    node = Node("mcap_test_publisher", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+def probe(ros_env: dict[str, str]) -> Iterator[RosProbe]:
+    p = RosProbe("mcap_test_publisher")
+    yield p
+    p.close()
 
 
 def test_message_definition_has_every_dependency_once_in_rosbag2_layout() -> None:
@@ -186,12 +176,12 @@ def _recorded(path: Path) -> dict[str, list]:
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_signal(
-    ros_node: tuple[Node, SingleThreadedExecutor],
+    probe: RosProbe,
     start_node,  # type: ignore[no-untyped-def]
     tmp_path: Path,
     stop_signal: signal.Signals,
 ) -> None:
-    node, executor = ros_node
+    node = probe.node
     latched = QoSProfile(
         depth=3, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
     )
@@ -199,11 +189,7 @@ def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_signal(
     pub_str = node.create_publisher(String, "/status", latched)
     out = tmp_path / "rec.mcap"
     rec = start_node("recorder_node", "-o", str(out))
-    assert _wait(
-        lambda: pub_js.get_subscription_count() > 0 and pub_str.get_subscription_count() > 0,
-        DISCOVERY_TIMEOUT,
-        lambda: executor.spin_once(timeout_sec=0.01),
-    ), rec.log()
+    probe.wait_matched(DISCOVERY_TIMEOUT, publishers=[pub_js, pub_str], process=rec)
     n = 200
     for i in range(n):
         pub_js.publish(JointState(name=["j"], position=[float(i)]))
@@ -226,20 +212,16 @@ def test_recorder_node_records_all_topics_with_qos_and_finalizes_on_signal(
 
 
 def test_recorder_killed_with_sigkill_leaves_readable_complete_chunks(
-    ros_node: tuple[Node, SingleThreadedExecutor],
+    probe: RosProbe,
     start_node,
     tmp_path: Path,  # type: ignore[no-untyped-def]
 ) -> None:
-    node, executor = ros_node
+    node = probe.node
     pub = node.create_publisher(JointState, "/joint_states", 100)
     out = tmp_path / "killed.mcap"
     chunk = 4096  # [bytes]
     rec = start_node("recorder_node", "-o", str(out), "--ros-args", "-p", f"chunk_size:={chunk}")
-    assert _wait(
-        lambda: pub.get_subscription_count() > 0,
-        DISCOVERY_TIMEOUT,
-        lambda: executor.spin_once(timeout_sec=0.01),
-    ), rec.log()
+    probe.wait_matched(DISCOVERY_TIMEOUT, publishers=[pub], process=rec)
     n = 600
     for i in range(n):
         pub.publish(JointState(name=["a", "b", "c"], position=[float(i), 0.0, 0.0]))

@@ -11,7 +11,9 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-EXECUTABLES = ("reactive-stepping", "planner_node", "stabilizer_node", "sim_bridge_node", "recorder_node")
+EXECUTABLES = (
+    "reactive-stepping", "planner_node", "stabilizer_node", "sim_bridge_node", "recorder_node"
+)
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +41,8 @@ def test_executables_installed_in_lib(install_tree: Path) -> None:
 
 
 def test_ament_index_marker_and_share(install_tree: Path) -> None:
-    marker = install_tree / "share" / "ament_index" / "resource_index" / "packages" / "reactive_stepping"
+    index = install_tree / "share" / "ament_index" / "resource_index"
+    marker = index / "packages" / "reactive_stepping"
     assert marker.is_file()
     share = install_tree / "share" / "reactive_stepping"
     assert (share / "package.xml").is_file()
@@ -66,7 +69,9 @@ def test_installed_cli_runs(install_tree: Path) -> None:
     site = next((install_tree / "lib").glob("python3*/site-packages"))
     env = dict(os.environ, PYTHONPATH=f"{site}:{os.environ.get('PYTHONPATH', '')}")
     exe = install_tree / "lib" / "reactive_stepping" / "reactive-stepping"
-    out = subprocess.run([sys.executable, str(exe), "--help"], env=env, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, str(exe), "--help"], env=env, capture_output=True, text=True
+    )
     assert out.returncode == 0, out.stderr
     assert "plan" in out.stdout and "bench" in out.stdout
 

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
@@ -27,19 +26,16 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile
+from ros_helpers import RosProbe
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from reactive_stepping import messages as rmsg
 from reactive_stepping.errors import ConfigError
 from reactive_stepping.gait import GaitConfig
-from reactive_stepping.planner_node import (
-    DIAGNOSTIC_NAME,
-    EXIT_CONFIG_ERROR,
-    load_planner_config,
-    ros_args_files_and_overrides,
-)
+from reactive_stepping.planner_node import DIAGNOSTIC_NAME, NODE_NAME, load_planner_config
 from reactive_stepping.reference import TrunkError
+from reactive_stepping.ros_node import EXIT_CONFIG_ERROR, ros_args_files_and_overrides
 
 pytestmark = pytest.mark.ros
 
@@ -75,15 +71,12 @@ class Received:
     diagnostics: list[DiagnosticArray] = field(default_factory=list)
 
 
-class Probe:
+class Probe(RosProbe):
     """The test's own rclpy node: publishes trunk errors, records outputs, calls services."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("planner_node_probe", context=self.context)
-        self.executor = EventsExecutor(context=self.context)  # light: 600 messages/s arrive
-        self.executor.add_node(self.node)
+        # The events executor is light: 600 messages/s arrive.
+        super().__init__("planner_node_probe", executor_class=EventsExecutor)
         self.rx = Received()
         n = self.node
         # Always on: what every phase needs. The other outputs are subscribed to in one
@@ -114,18 +107,6 @@ class Probe:
             n.create_subscription(PoseStamped, "/reference/swing_foot", rx.swing.append, QOS),
             n.create_subscription(MarkerArray, "/planner/markers", rx.markers.append, QOS),
         ]
-
-    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def spin_for(self, duration: float) -> None:
-        deadline = time.monotonic() + duration
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.005)
 
     def now(self) -> float:
         return float(self.node.get_clock().now().nanoseconds) * 1e-9
@@ -160,11 +141,6 @@ class Probe:
             if values is not None:
                 return values
         return None
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture
@@ -225,14 +201,10 @@ def test_planner_node_over_topics(
     rx = probe.rx
 
     # Discovery: the node subscribes our trunk errors and publishes every output.
-    def matched() -> bool:
-        if node.proc.poll() is not None:
-            raise AssertionError(f"planner_node exited:\n{node.log()}")
-        return probe.trunk_error.get_subscription_count() >= 1 and all(
-            s.get_publisher_count() >= 1 for s in probe.subs
-        )
-
-    probe.spin_until(matched, DISCOVERY_TIMEOUT, "planner_node's publishers and subscriber")
+    probe.wait_matched(
+        DISCOVERY_TIMEOUT, publishers=[probe.trunk_error], subscriptions=probe.subs, process=node,
+        what="planner_node's publishers and subscriber",
+    )
     probe.spin_until(lambda: len(rx.reference) >= 10, 10.0, "the first references")
 
     # The thresholds we passed are what the node runs with.
@@ -287,8 +259,7 @@ def test_planner_node_over_topics(
 
     # While the robot steps: the other outputs (COG, ZMP, swing foot, markers) are published.
     others = probe.subscribe_other_outputs()
-    probe.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in others),
-                     DISCOVERY_TIMEOUT, "the other outputs")
+    probe.wait_matched(DISCOVERY_TIMEOUT, subscriptions=others, what="the other outputs")
     probe.spin_until(
         lambda: min(len(rx.com), len(rx.zmp), len(rx.swing)) >= 50 and len(rx.markers) >= 3,
         5.0, "COG, ZMP, swing foot and marker messages",
@@ -401,7 +372,7 @@ def test_command_line_parameters_are_validated_before_rclpy(tmp_path: Path) -> N
     second.write_text("planner_node:\n  ros__parameters:\n    footstep: {q2: 7.0}\n")
     argv = ["planner_node", "--ros-args", "--params-file", str(first), "--params-file",
             str(second), "-p", "footstep.q1:=5", "-p", "planner_node:trunk_error_timeout:=0.2"]
-    files, overrides = ros_args_files_and_overrides(argv)
+    files, overrides = ros_args_files_and_overrides(argv, NODE_NAME)
     assert files == [first, second]
     assert overrides == {"footstep.q1": 5, "trunk_error_timeout": 0.2}
     node_cfg, stepper_cfg, typed = load_planner_config(files, overrides)
@@ -436,12 +407,10 @@ def test_planner_node_runs_in_lockstep_with_sim_time(
     period_ns = round(1e9 / CONTROL_RATE)  # [ns]
     t0_ns = 2 * 10**9  # [ns] sim time of the first /clock message
 
-    def matched() -> bool:
-        if node.proc.poll() is not None:
-            raise AssertionError(f"planner_node exited:\n{node.log()}")
-        return clock.get_subscription_count() >= 1 and probe.subs[0].get_publisher_count() >= 1
-
-    probe.spin_until(matched, DISCOVERY_TIMEOUT, "planner_node's /clock subscription")
+    probe.wait_matched(
+        DISCOVERY_TIMEOUT, publishers=[clock], subscriptions=probe.subs[:1], process=node,
+        what="planner_node's /clock subscription",
+    )
     probe.spin_for(0.5)
     assert not rx.reference, "no reference may be published before the sim clock runs"
 

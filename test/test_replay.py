@@ -12,11 +12,9 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,14 +22,12 @@ from typing import Any, cast
 
 import numpy as np
 import pytest
-import rclpy
 from geometry_msgs.msg import PointStamped
-from rclpy.context import Context
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
+from ros_helpers import RosProbe
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -131,15 +127,11 @@ class Received:
     source_ns: list[int] = field(default_factory=list)
 
 
-class Listener:
+class Listener(RosProbe):
     """Raw subscriptions in an rclpy context of its own (the test process)."""
 
     def __init__(self, domain_id: int) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node("replay_listener", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("replay_listener", domain_id=domain_id)
         self.received: dict[str, Received] = {}
         self.subscriptions: dict[str, Any] = {}
 
@@ -156,14 +148,6 @@ class Listener:
             msg_type, topic, callback, qos, raw=True
         )
 
-    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return bool(predicate())
-
     def drain(self, quiet: float = 0.3) -> None:
         """Spin until nothing arrived for ``quiet`` [s]."""
         last = -1
@@ -172,14 +156,7 @@ class Listener:
             if total == last:
                 return
             last = total
-            end = time.monotonic() + quiet
-            while time.monotonic() < end:
-                self.executor.spin_once(timeout_sec=0.01)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
+            self.spin_for(quiet)
 
 
 @pytest.fixture
@@ -229,7 +206,7 @@ def _wait_matched(lis: Listener, timeout: float = DISCOVERY_TIMEOUT) -> None:
             for t, sub in lis.subscriptions.items()
         )
 
-    assert lis.spin_until(matched, timeout), {
+    assert lis.wait_for(matched, timeout), {
         t: lis.node.get_publishers_info_by_topic(t) for t in lis.subscriptions
     }
 
@@ -368,7 +345,7 @@ def test_replay_republishes_in_order_at_the_rate_with_clock_and_qos(
         _assert_graph_qos(listener.node, topic, qos)
         assert len(listener.node.get_publishers_info_by_topic(topic)) == 1  # nobody else
     # (so one /clock: the recorded /clock is not republished beside the generated one)
-    assert listener.spin_until(lambda: player.proc.poll() is not None, PLAY_TIMEOUT), player.log()
+    assert listener.wait_for(lambda: player.proc.poll() is not None, PLAY_TIMEOUT), player.log()
     listener.drain()
     assert player.proc.returncode == 0, player.log()
 
@@ -432,10 +409,10 @@ def test_replay_loops_until_sigint_and_exits_cleanly(
     data, log_ns = _recorded(synthetic_mcap, "/point")
     _wait_matched(listener)
     rx = listener.received["/point"]
-    assert listener.spin_until(lambda: len(rx.data) >= 2 * len(data) + 10, PLAY_TIMEOUT)
+    assert listener.wait_for(lambda: len(rx.data) >= 2 * len(data) + 10, PLAY_TIMEOUT)
     assert player.proc.poll() is None  # still looping
     player.proc.send_signal(signal.SIGINT)
-    assert listener.spin_until(lambda: player.proc.poll() is not None, 10.0), player.log()
+    assert listener.wait_for(lambda: player.proc.poll() is not None, 10.0), player.log()
     assert player.proc.returncode == 0, player.log()
     assert "stopped:" in player.log()
     got_x = [deserialize_message(d, PointStamped).point.x for d in rx.data[:12]]
@@ -452,15 +429,15 @@ def test_replay_loops_until_sigint_and_exits_cleanly(
 
 
 @pytest.fixture(scope="module")
-def recorded_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def recorded_run(
+    tmp_path_factory: pytest.TempPathFactory, ros_module_env: dict[str, str]
+) -> Path:
     """``run.mcap`` of ``reactive-stepping run --scenario stand --transport ros --duration 1``.
 
     Recorded in a domain of its own, before any listener of this test exists.
     """
     out = tmp_path_factory.mktemp("replay_run") / "stand"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() * 11 + 5) % 99)
+    env = ros_module_env
     cmd = [CLI, "run", "--scenario", "stand", "--transport", "ros", "--duration", "1"]
     proc = subprocess.run(
         [*cmd, "--out", str(out)], env=env, capture_output=True, text=True, timeout=240
@@ -491,7 +468,7 @@ def test_replay_of_a_recorded_run(
     _wait_matched(listener)
     for topic in topics:
         _assert_graph_qos(listener.node, topic, channels[topic].offered_qos[0])
-    assert listener.spin_until(lambda: player.proc.poll() is not None, PLAY_TIMEOUT), player.log()
+    assert listener.wait_for(lambda: player.proc.poll() is not None, PLAY_TIMEOUT), player.log()
     listener.drain()
     assert player.proc.returncode == 0, player.log()
     for topic in topics:

@@ -6,11 +6,12 @@ from dataclasses import dataclass, field
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
-from rclpy.parameter import Parameter  # noqa: E402
+pytest.importorskip("rclpy")
+from rclpy.parameter import Parameter
+from ros_helpers import RosProbe
 
-from reactive_stepping.params import param  # noqa: E402
-from reactive_stepping.ros_params import ConfigParameters  # noqa: E402
+from reactive_stepping.params import param
+from reactive_stepping.ros_params import ConfigParameters
 
 
 @dataclass(frozen=True)
@@ -27,10 +28,9 @@ class _Cfg:
 
 
 def test_declared_with_ranges_and_updates_validated(ros_env: dict[str, str]) -> None:
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    probe = RosProbe("params_test", domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     try:
-        node = rclpy.create_node("params_test", context=context)
+        node = probe.node
         seen: list[_Cfg] = []
         bound = ConfigParameters(node, _Cfg(), on_change=seen.append)
         desc = node.describe_parameter("limits.forward")
@@ -46,6 +46,5 @@ def test_declared_with_ranges_and_updates_validated(ros_env: dict[str, str]) -> 
         bad = node.set_parameters([Parameter("limits.forward", value=2.0)])[0]
         assert not bad.successful and bad.reason
         assert bound.config.limits.forward == 0.3
-        node.destroy_node()
     finally:
-        rclpy.shutdown(context=context)
+        probe.close()

@@ -28,7 +28,6 @@ from reactive_stepping.stabilizer import (
 )
 from reactive_stepping.types import Side
 from sim_bridge.config import Scenario
-from sim_bridge.full_controller import FullController
 from sim_bridge.runner import simulate
 from sim_bridge.sim import TalosSim
 

@@ -9,27 +9,26 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_helpers import RosProbe
 from sensor_msgs.msg import Imu, JointState
 from sim_helpers import standing_reference
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from reactive_stepping import messages
 from reactive_stepping.robot_model import load_talos
-from reactive_stepping.stabilizer_node import DIAGNOSTIC_NAME, EXIT_CONFIG_ERROR
+from reactive_stepping.ros_node import EXIT_CONFIG_ERROR
+from reactive_stepping.stabilizer_node import DIAGNOSTIC_NAME
 from sim_bridge.config import Scenario
 from sim_bridge.ros_runner import run_ros
 from sim_bridge.runner import simulate
@@ -41,17 +40,15 @@ QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 DISCOVERY_TIMEOUT = 20.0  # [s]
 TICK_TIMEOUT = 5.0  # [s] wall time for one command
 CONTROL_PERIOD = 5e-3  # [s]
+SPIN_SLICE = 0.005  # [s] the lockstep loop waits for one command per tick
+SIGINT_TIMEOUT = 5.0  # [s] wall time for a node to exit after SIGINT
 
 
-class RobotProbe:
+class RobotProbe(RosProbe):
     """Publishes the simulated robot's sensors and the reference; records the node's outputs."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("stabilizer_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("stabilizer_probe", spin_slice=SPIN_SLICE)
         n = self.node
         self.pub_joints = n.create_publisher(JointState, "/joint_states", QOS)
         self.pub_imu = n.create_publisher(Imu, "/imu", QOS)
@@ -63,7 +60,9 @@ class RobotProbe:
         self.com: list[PointStamped] = []
         self.zmp: list[PointStamped] = []
         self.diag: list[DiagnosticArray] = []
-        n.create_subscription(JointState, "/joint_commands", self._on_command, QOS)
+        self.sub_commands = n.create_subscription(
+            JointState, "/joint_commands", self._on_command, QOS
+        )
         n.create_subscription(Odometry, "/trunk_error", self.trunk.append, QOS)
         n.create_subscription(PointStamped, "/stabilizer/com", self.com.append, QOS)
         n.create_subscription(PointStamped, "/stabilizer/zmp", self.zmp.append, QOS)
@@ -71,18 +70,6 @@ class RobotProbe:
 
     def _on_command(self, msg: JointState) -> None:
         self.commands[messages.NS_PER_S * msg.header.stamp.sec + msg.header.stamp.nanosec] = msg
-
-    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
     def publish_tick(
         self, ns: int, sim: TalosSim, obs: Any, imu_quat: np.ndarray | None = None
@@ -131,14 +118,12 @@ def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
     start_node: Any, probe: RobotProbe
 ) -> None:
     node = start_node("stabilizer_node", "--ros-args", "-p", "diagnostics_period:=0.2")
-    probe.spin_until(
-        lambda: (
-            probe.pub_joints.get_subscription_count() > 0
-            and probe.pub_ref.get_subscription_count() > 0
-            and probe.node.count_publishers("/joint_commands") > 0
-        ),
+    probe.wait_matched(
         DISCOVERY_TIMEOUT,
-        f"stabilizer_node discovery; log:\n{node.log()}",
+        publishers=[probe.pub_joints, probe.pub_ref],
+        subscriptions=[probe.sub_commands],
+        process=node,
+        what="stabilizer_node discovery",
     )
     robot = load_talos()
     sim = TalosSim()
@@ -198,6 +183,22 @@ def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
     np.testing.assert_allclose(zmp[-1, :2], com[-1, :2], atol=0.01)  # at rest: ZMP under COM
     err = probe.trunk[-1]
     assert abs(err.pose.pose.position.x - (ref.com_position[0] - com[-1, 0])) < 1e-6
+
+
+def test_sigint_stops_an_idle_node_with_a_paused_sim_clock(
+    start_node: Any, probe: RobotProbe
+) -> None:
+    """No sensor message, no /clock: nothing wakes the executor but its bounded waits."""
+    node = start_node("stabilizer_node", "--ros-args", "-p", "use_sim_time:=true")
+    probe.wait_matched(
+        DISCOVERY_TIMEOUT, publishers=[probe.pub_joints], process=node, what="stabilizer_node"
+    )
+    t0 = time.monotonic()
+    returncode = node.stop(timeout=SIGINT_TIMEOUT)
+    log = node.log_path.read_text(errors="replace")
+    assert returncode == 0, log  # not killed after the timeout
+    assert time.monotonic() - t0 < SIGINT_TIMEOUT
+    assert "Traceback" not in log, log
 
 
 def test_out_of_range_parameter_stops_the_node_with_the_key(start_node: Any) -> None:
