@@ -16,6 +16,7 @@ stabilizer_node:
     foot_rotation_max: 0.1  # largest sole roll/pitch correction [rad]
     torso_gain: 0.3  # k_t: trunk attitude correction per rad of measured tilt
     torso_correction_max: 0.15  # largest trunk attitude correction [rad]
+    landed_feet: reference  # where a landed foot is for the ZMP clamp, foot damping and IK: reference | measured (estimated sole xy latched at touchdown)
     trunk_error_cutoff: 0.0  # low-pass cutoff of the trunk error sent to the planner (0: unfiltered) [Hz]
     estimator:
       contact_force_on: 80.0  # vertical force above which a foot becomes a contact [N]

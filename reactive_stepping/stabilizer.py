@@ -31,6 +31,10 @@ Method (per control tick, all quantities in the world frame):
 
    a spring-like ground makes tau_m follow tau_d (rotating a sole by +dtheta
    about a horizontal axis adds -K dtheta of ground torque about that axis).
+   With ``landed_feet: measured`` a landed foot counts where the estimator saw it
+   land (latched at the reference's touchdown), not where it was planned: a swing
+   foot that touched down short of a modified target is neither dragged by the
+   IK nor given a support polygon it does not have.
 5. **Torso attitude**: the trunk's target attitude is the reference (yaw of
    the feet, upright) rotated by k_t times the measured roll/pitch error.
 6. **Whole-body IK** (:mod:`reactive_stepping.ik`) on the corrected COM, sole
@@ -157,16 +161,8 @@ class StabilizerConfig:
         choices=("reference", "measured"),
         description="where a landed foot is: its reference pose, or (measured) its estimated "
         "sole position latched when the reference puts it in contact (support polygon, ZMP "
-        "clamp, foot damping and IK target then use where the foot actually landed)",
-    )
-    servo_lead_time: float = param(
-        0.0,
-        unit="s",
-        low=0.0,
-        high=0.05,
-        description="velocity feed-forward through the position interface: the joint command "
-        "leads the IK solution by this time, q_cmd = q_ik + T dq_ik (0: off; ~ kv/kp of the "
-        "servos compensates their lag)",
+        "clamp, foot damping and IK target then use where the foot actually landed; the "
+        "stepper still plans from its own landings, so keep 'reference' for long walks)",
     )
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     ik: IkConfig = field(default_factory=IkConfig)
@@ -314,7 +310,6 @@ class Stabilizer:
         self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
         self._trunk_v: np.ndarray | None = None  # [m/s]
         self._landed: list[np.ndarray | None] = [None, None]  # latched sole xy [m] per foot
-        self._last_q_ik: np.ndarray | None = None  # previous IK joint solution [rad]
 
     @property
     def last_command(self) -> np.ndarray:
@@ -363,7 +358,6 @@ class Stabilizer:
         self._foot_rotation[:] = 0.0
         self._trunk_p = self._trunk_v = None
         self._landed = [None, None]
-        self._last_q_ik = None
         self._initialized = True
 
     def _hold(
@@ -508,12 +502,7 @@ class Stabilizer:
         result = self.ik.solve(targets, report_errors=False)
         t_ik = time.perf_counter() - t_ik
         self.counters["ik_failures"] += self.ik.solver.failures - failures_before
-        q_ik = np.asarray(result.q[BASE_NQ:], dtype=float)
-        q_lead = q_ik
-        if cfg.servo_lead_time > 0.0 and self._last_q_ik is not None:
-            q_lead = q_ik + (cfg.servo_lead_time / dt) * (q_ik - self._last_q_ik)
-        self._last_q_ik = q_ik.copy()
-        q_des = self.robot.clamp_joints(q_lead)
+        q_des = self.robot.clamp_joints(result.q[BASE_NQ:])
         if not np.isfinite(q_des).all():  # defensive: never command NaN
             self.counters["ik_failures"] += 1
             self.ik.reset(est.q)

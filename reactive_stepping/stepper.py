@@ -640,9 +640,7 @@ def _feasibility_tail(
                 bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
                 hx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x
                 hy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y
-                samples.append(
-                    (j, hx, hy, bump, c, s, stance.position[0], stance.position[1])
-                )
+                samples.append((j, hx, hy, bump, c, s, stance.position[0], stance.position[1]))
     entry = _FeasibilityTail(
         end_phases=base.end_phases,
         footsteps=footsteps,
@@ -724,22 +722,27 @@ def _analytic_plan_feasible(
                 return False
         return True
     feet = _double_support_feet(walk, footsteps, q0)
-    if feet is not None:
-        normals, offsets = _support_hull(feet, sole_half_extents)
+    if feet is not None:  # the current double support: ZMP inside both soles' hull
+        edges = _support_hull_edges(feet, sole_half_extents)
         d = base.durations[0]
-        xs = np.array(_sample_times(d, 0.0, True)) / d
-        xs2, xs3 = xs * xs, xs * xs * xs
-        g00 = 2.0 * xs3 - 3.0 * xs2 + 1.0  # cubic Hermite basis, every sample at once
-        basis = np.stack([g00, (xs3 - 2.0 * xs2 + xs) * d, 1.0 - g00, (xs3 - xs2) * d])
-        bumps = (xs * d) ** 2 * (d - xs * d) ** 2
-        z = np.stack(
-            [
-                np.array(base.p_hat_x[:4]) @ basis + base.p4_x[0] * bumps,
-                np.array(base.p_hat_y[:4]) @ basis + base.p4_y[0] * bumps,
-            ]
-        )  # (2, n_samples)
-        if np.any(normals @ z > offsets[:, None] + tol):
-            return False
+        a0, a1, a2, a3 = base.p_hat_x[0], base.p_hat_x[1], base.p_hat_x[2], base.p_hat_x[3]
+        b0, b1, b2, b3 = base.p_hat_y[0], base.p_hat_y[1], base.p_hat_y[2], base.p_hat_y[3]
+        q4x, q4y = p4x[0], p4y[0]
+        for tau in _sample_times(d, 0.0, True):
+            u = tau / d
+            u2 = u * u
+            u3 = u2 * u
+            g00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
+            g10 = (u3 - 2.0 * u2 + u) * d
+            g01 = 1.0 - g00
+            g11 = (u3 - u2) * d
+            tu = u * d
+            bump = (tu * tu) * ((d - tu) * (d - tu))  # the P4 term of eq. (2) with (14)
+            zx = a0 * g00 + a1 * g10 + a2 * g01 + a3 * g11 + q4x * bump
+            zy = b0 * g00 + b1 * g10 + b2 * g01 + b3 * g11 + q4y * bump
+            for n0, n1, c in edges:
+                if n0 * zx + n1 * zy > c + tol:
+                    return False
     return True
 
 
@@ -782,10 +785,35 @@ def _support_hull(
     )
 
 
+def _support_hull_edges(
+    feet: tuple[Footstep, Footstep], half: tuple[float, float]
+) -> tuple[tuple[float, float, float], ...]:
+    """:func:`_support_hull` as (n_x, n_y, c) per edge, plain floats (per-tick checks)."""
+    a, b = feet
+    return _support_hull_edges_cached(
+        (a.position[0], a.position[1], a.yaw, b.position[0], b.position[1], b.yaw), half
+    )
+
+
 @functools.lru_cache(maxsize=64)
-def _support_hull_cached(
+def _support_hull_edges_cached(
     poses: tuple[float, float, float, float, float, float], half: tuple[float, float]
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[tuple[float, float, float], ...]:
+    hull = _hull_vertices(poses, half)
+    edges = []
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        nx, ny = b[1] - a[1], a[0] - b[0]  # outward for a counter-clockwise hull
+        norm = math.sqrt(nx * nx + ny * ny)
+        nx, ny = nx / norm, ny / norm
+        edges.append((nx, ny, nx * a[0] + ny * a[1]))
+    return tuple(edges)
+
+
+def _hull_vertices(
+    poses: tuple[float, float, float, float, float, float], half: tuple[float, float]
+) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull of the corners of both soles (monotone chain)."""
     pts = []
     for x0, y0, yaw in (poses[:3], poses[3:]):
         c, s = math.cos(yaw), math.sin(yaw)
@@ -807,7 +835,14 @@ def _support_hull_cached(
         while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
             upper.pop()
         upper.append(q)
-    hull = lower[:-1] + upper[:-1]  # counter-clockwise
+    return lower[:-1] + upper[:-1]
+
+
+@functools.lru_cache(maxsize=64)
+def _support_hull_cached(
+    poses: tuple[float, float, float, float, float, float], half: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    hull = _hull_vertices(poses, half)  # counter-clockwise
     normals = []
     offsets = []
     for i in range(len(hull)):
@@ -1013,6 +1048,17 @@ def _stance_zmp_rows(
             lo.append(-half - off)
             hi.append(half - off)
     return np.array(rows), np.array(lo), np.array(hi), np.array(rows_o)
+
+
+def _stance_foot_reference(position: np.ndarray, yaw: float) -> FootReference:
+    """A support foot at rest at ``position`` [m] (its own copy), ``yaw`` [rad]."""
+    return FootReference(
+        position=position.copy(),
+        yaw=yaw,
+        velocity=np.zeros(3),
+        acceleration=np.zeros(3),
+        in_contact=True,
+    )
 
 
 def _is_finite(ref: Reference) -> bool:
@@ -1334,10 +1380,10 @@ class ReactiveStepper:
             k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw
         )
         self._fs_tuple = None
-        self._executed.append(
-            Footstep(k, step.side, t_land, tuple(float(v) for v in step.position), step.yaw)  # type: ignore[arg-type]
-        )
-        change = float(np.linalg.norm(step.position[:2] - step.first_plan[:2]))
+        self._executed.append(self._fs[k])  # the same landing (frozen)
+        dx = float(p[0] - step.first_plan[0])
+        dy = float(p[1] - step.first_plan[1])
+        change = math.sqrt(dx * dx + dy * dy)
         if change > MOVED_TOLERANCE:
             self._stats.footsteps_modified += 1
         self._stats.largest_footstep_change = max(self._stats.largest_footstep_change, change)
@@ -1581,30 +1627,31 @@ class ReactiveStepper:
             left = self._swing.foot_reference(t)
         else:
             pos, yaw = feet[Side.LEFT]
-            left = FootReference(pos.copy(), yaw, np.zeros(3), 0.0, np.zeros(3), True)
+            left = _stance_foot_reference(pos, yaw)
         if swinging is Side.RIGHT:
             assert self._swing is not None
             right = self._swing.foot_reference(t)
         else:
             pos, yaw = feet[Side.RIGHT]
-            right = FootReference(pos.copy(), yaw, np.zeros(3), 0.0, np.zeros(3), True)
+            right = _stance_foot_reference(pos, yaw)
         landed = self._landed
         return Reference(
-            t,
-            np.array((x, y, self._com_z)),  # com_position
-            np.array((xd, yd, 0.0)),  # com_velocity
-            np.array((ax, ay, 0.0)),  # com_acceleration
-            np.array((px, py, self._ground_z)),  # zmp
-            np.array((pxd, pyd, 0.0)),  # zmp_velocity
-            left,
-            right,
-            support,
-            elapsed,  # phase_elapsed
-            duration,  # phase_duration
-            # planned landings ahead (the next N steps)
-            self._fs[landed + 1 : landed + 1 + self._cfg.gait.n_steps_ahead]
-            if walk is not None
-            else [],
+            t=t,
+            com_position=np.array((x, y, self._com_z)),
+            com_velocity=np.array((xd, yd, 0.0)),
+            com_acceleration=np.array((ax, ay, 0.0)),
+            zmp=np.array((px, py, self._ground_z)),
+            zmp_velocity=np.array((pxd, pyd, 0.0)),
+            left_foot=left,
+            right_foot=right,
+            support=support,
+            phase_elapsed=elapsed,
+            phase_duration=duration,
+            footsteps=(  # planned landings ahead (the next N steps)
+                self._fs[landed + 1 : landed + 1 + self._cfg.gait.n_steps_ahead]
+                if walk is not None
+                else []
+            ),
         )
 
     def _reference_from_last(self, t: float) -> Reference:

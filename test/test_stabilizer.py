@@ -14,7 +14,7 @@ from walking_fixture import WalkingReference, steps_landed
 from reactive_stepping.estimator import ImuSample, WrenchSample
 from reactive_stepping.params import load_config, replace_config
 from reactive_stepping.resources import config_path
-from reactive_stepping.robot_model import RobotModel, load_talos
+from reactive_stepping.robot_model import SOLE_LENGTH, RobotModel, load_talos
 from reactive_stepping.stabilizer import (
     STATUS_BAD_REFERENCE,
     STATUS_BAD_SENSORS,
@@ -222,3 +222,33 @@ def test_feedback_signs_move_the_zmp_toward_the_command(robot: RobotModel) -> No
     assert float(out.diagnostics["left_foot_pitch"]) > 0.0  # +pitch about y: toe down
     assert float(out.diagnostics["right_foot_pitch"]) > 0.0
     assert abs(float(out.diagnostics["left_foot_roll"])) < 1e-3
+
+
+@pytest.mark.parametrize("landed_feet", ["reference", "measured"])
+def test_landed_feet_sets_the_support_polygon(robot: RobotModel, landed_feet: str) -> None:
+    """A right foot planned 0.1 m behind where it is (a modified step that landed short):
+    ``reference`` clamps the commanded ZMP to the planned sole, ``measured`` to the sole
+    where the estimator sees it (legs at half-sitting, both feet loaded)."""
+    cfg = replace_config(StabilizerConfig(), {"landed_feet": landed_feet})
+    stab = Stabilizer(robot, cfg)
+    ref = standing_reference(robot)
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))  # upright (x, y, z, w)
+    fz = robot.mass * 9.81 / 2  # [N] per foot
+    wrench = WrenchSample(np.array([0.0, 0.0, fz]), np.zeros(3))
+    dq = np.zeros(robot.n_joints)
+    actual_x = float(ref.right_foot.position[0])  # [m]
+    stab.update(0.0, q, dq, imu, wrench, wrench, ref)  # estimator anchored at the real feet
+    swing = dataclasses.replace(ref, t=0.005)
+    swing.right_foot = dataclasses.replace(ref.right_foot, in_contact=False)
+    stab.update(swing.t, q, dq, imu, wrench, wrench, swing)  # lift-off releases the latch
+    planned_x = actual_x - 0.1  # [m]
+    landed = dataclasses.replace(ref, t=0.01, zmp=ref.zmp - np.array([1.0, 0.0, 0.0]))
+    landed.right_foot = dataclasses.replace(
+        ref.right_foot, position=ref.right_foot.position - np.array([0.1, 0.0, 0.0])
+    )
+    out = stab.update(landed.t, q, dq, imu, wrench, wrench, landed)  # ZMP asked 1 m behind
+    assert out.diagnostics["status"] == STATUS_OK
+    back_edge = 0.5 * SOLE_LENGTH - cfg.zmp_margin  # [m] sole centre to shrunk back edge
+    sole_x = actual_x if landed_feet == "measured" else planned_x
+    assert float(out.diagnostics["zmp_cmd_x"]) == pytest.approx(sole_x - back_edge, abs=2e-3)
