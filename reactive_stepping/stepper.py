@@ -123,6 +123,7 @@ def _sample_times(d: float, tau0: float, first: bool) -> list[float]:
 CAPTURE_SIDE_EPS = 1e-6  # [m] below this lateral capture offset the default first swing is used
 WARNING_PERIOD = 1.0  # [s] rate limit of planner-failure warnings
 CHANGE_TOLERANCE = 1e-12  # [m] smaller footstep updates are rounding, not modifications
+PREPARE_FRACTION = 0.5  # [-] elapsed part of a phase after which the next one is prepared
 
 
 @dataclass(frozen=True)
@@ -1090,6 +1091,7 @@ class ReactiveStepper:
         self._steps: list[_Step] = []
         self._fs: list[Footstep] = []
         self._fs_tuple: tuple[Footstep, ...] | None = None  # snapshot of _fs (None: stale)
+        self._prepared: tuple[Walk, tuple[Footstep, ...], int] | None = None  # next phase done
         self._initial_swing: Footstep | None = None
         self._feet: dict[Side, tuple[np.ndarray, float]] = {}
         self._swing: SwingTrajectory | None = None
@@ -1376,10 +1378,10 @@ class ReactiveStepper:
         self._feet[step.side] = (step.position.copy(), step.yaw)
         t_land = walk.phases[2 * k - 1].t_end
         p = step.position
-        self._fs[k] = Footstep(
-            k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw
-        )
-        self._fs_tuple = None
+        landed = Footstep(k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw)
+        if landed != self._fs[k]:  # equal: keep the snapshot (and the caches keyed by it)
+            self._fs[k] = landed
+            self._fs_tuple = None
         self._executed.append(self._fs[k])  # the same landing (frozen)
         dx = float(p[0] - step.first_plan[0])
         dy = float(p[1] - step.first_plan[1])
@@ -1558,7 +1560,45 @@ class ReactiveStepper:
             _sol is None and self._solver.last_status == "held"
         )
         self._apply_footsteps(t, plan, new_steps)
+        if _sol is None and self._solver.last_status == "closed_form":
+            self._prepare_next_phase(t, i)
         return plan
+
+    def _prepare_next_phase(self, t: float, i: int) -> None:
+        """Fill the per-phase caches of phase ``i + 1`` in a light tick of phase ``i``.
+
+        The first tick of a phase otherwise builds the planner's skeleton (sections
+        2..m) and the bound-check data of those sections on top of its own work. Done
+        once per (walk, footsteps, phase) from the middle of the current phase; if the
+        footsteps change afterwards the caches simply miss, as without this. Only
+        caches are written: the plan of this tick is already made.
+        """
+        walk = self._walk
+        assert walk is not None
+        phases = walk.phases
+        if i + 1 >= len(phases):
+            return
+        phase = phases[i]
+        if t - phase.t_start < PREPARE_FRACTION * phase.duration:
+            return
+        footsteps = self._fs_tuple
+        if footsteps is None:
+            footsteps = self._fs_tuple = tuple(self._fs)
+        done = self._prepared
+        if done is not None and done[0] is walk and done[1] is footsteps and done[2] == i + 1:
+            return
+        self._prepared = (walk, footsteps, i + 1)
+        t_next = phases[i + 1].t_start
+        still = (0.0, 0.0)  # any state: the caches depend only on timing and footsteps
+        try:
+            base = plan_horizon(
+                walk, footsteps, t_next, still, still, still, still, self._planner_cfg, check=False
+            )
+            _analytic_plan_feasible(
+                base, walk, footsteps, t_next, self._cfg.footstep, self._sole_half_extents()
+            )
+        except (ReactiveSteppingError, ArithmeticError, ValueError):
+            pass  # the next phase's first tick will report it with its own state
 
     def _apply_footsteps(
         self, t: float, plan: HorizonPlan, new_steps: tuple[Footstep, ...]
