@@ -36,6 +36,17 @@ planner_node:
       zmp_offset_final: [0.02, 0.0, 0.0]    # [m] v_f in the sole frame (eq. 26)
       first_swing: left
       gravity: 9.81                         # [m/s^2]
+    swing:
+      apex_height: 0.05    # [m] foot clearance: apex z above the higher of lift-off and landing heights
+      apex_time_fraction: 0.8    # fraction of the swing at which the foot reaches its apex (z up, then down)
+      accel_fraction: 0.25    # acceleration period [T1,T2] as a fraction of each 4-1-4 profile
+      decel_fraction: 0.25    # deceleration period [T3,T4] as a fraction of each 4-1-4 profile
+      liftoff_margin: 0.05    # fraction of the swing at its start with vertical motion only (x, y, yaw held)
+      touchdown_margin: 0.0    # fraction of the swing at its end with vertical motion only (x, y, yaw landed)
+      v_max: 2.0    # [m/s] swing-foot cruise speed limit per horizontal axis (eq. 42 feasibility)
+      yaw_rate_max: 4.0    # [rad/s] swing-foot cruise yaw-rate limit (eq. 42 applied to yaw)
+      min_modification_time: 0.03    # [s] below this remaining time of an axis' motion its landing target is frozen
+      retarget_tolerance: 1.0e-6    # [m] target changes up to this size (m; rad for yaw) keep the current profile
     footstep:
       q1: 1.0                               # [1/m^2] Q1: weight on moving a footstep away from its reference (eq. 31)
       q2: 20.0                              # [1/m^2] Q2: weight on the ZMP fluctuation amplitude of each section (eq. 31)

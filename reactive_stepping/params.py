@@ -156,6 +156,12 @@ def _coerce(spec: ParamSpec, value: Any) -> Any:
             raise ConfigError(key, value, f"must be one of {list(spec.choices)}", spec.choices)
         return value
     if kind in (float, int):
+        if kind is float and isinstance(value, str):
+            # YAML 1.1 reads "1e-06" (no dot) as a string; ROS reads it as a double.
+            try:
+                value = float(value)
+            except ValueError:
+                raise ConfigError(key, value, f"expected a number{_unit(spec)}") from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(key, value, f"expected a number{_unit(spec)}")
         if kind is int and not float(value).is_integer():

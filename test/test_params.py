@@ -116,3 +116,9 @@ def test_replace_keeps_nested_non_default_values() -> None:
     cfg = config_from_mapping(_Outer, {"inner": {"gain": 7.0}})
     new = replace_config(cfg, {"rate": 300.0})
     assert new.inner.gain == 7.0 and new.rate == 300.0
+
+
+def test_exponent_without_dot_is_a_number(tmp_path: Path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text("node:\n  ros__parameters:\n    inner:\n      gain: 1e-06\n")
+    assert load_config(_Outer, f, "node").inner.gain == 1e-6
