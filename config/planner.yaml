@@ -38,11 +38,11 @@ planner_node:
       gravity: 9.81                         # [m/s^2]
     swing:
       apex_height: 0.05    # [m] foot clearance: apex z above the higher of lift-off and landing heights
-      apex_time_fraction: 0.8    # fraction of the swing at which the foot reaches its apex (z up, then down)
+      apex_time_fraction: 0.5    # fraction of the swing at which the foot reaches its apex (z up, then down)
       accel_fraction: 0.25    # acceleration period [T1,T2] as a fraction of each 4-1-4 profile
       decel_fraction: 0.25    # deceleration period [T3,T4] as a fraction of each 4-1-4 profile
       liftoff_margin: 0.05    # fraction of the swing at its start with vertical motion only (x, y, yaw held)
-      touchdown_margin: 0.0    # fraction of the swing at its end with vertical motion only (x, y, yaw landed)
+      touchdown_margin: 0.1    # fraction of the swing at its end with vertical motion only (x, y, yaw landed)
       v_max: 2.0    # [m/s] swing-foot cruise speed limit per horizontal axis (eq. 42 feasibility)
       yaw_rate_max: 4.0    # [rad/s] swing-foot cruise yaw-rate limit (eq. 42 applied to yaw)
       min_modification_time: 0.03    # [s] below this remaining time of an axis' motion its landing target is frozen

@@ -87,11 +87,8 @@ class SwingConfig:
         low=0.0,
         high=0.3,
     )
-    # 0.8 and a zero touch-down margin: the horizontal motion uses the whole swing, so a
-    # step retargeted late (a push) can still reach its landing point; with 0.5 / 0.1
-    # the recovery step after the paper's push landed ~10 cm short on Talos.
     apex_time_fraction: float = param(
-        0.8,
+        0.5,
         description="fraction of the swing at which the foot reaches its apex (z up, then down)",
         low=0.1,
         high=0.9,
@@ -115,7 +112,7 @@ class SwingConfig:
         high=0.4,
     )
     touchdown_margin: float = param(
-        0.0,
+        0.1,
         description="fraction of the swing at its end with vertical motion only (x, y, yaw landed)",
         low=0.0,
         high=0.4,

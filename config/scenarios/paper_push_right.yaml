@@ -21,4 +21,7 @@ gait:                # stepping in place when the bob strikes (issue 6)
       single_support_duration: 0.7   # [s]
       double_support_duration: 0.1   # [s]
       initial_double_support_duration: 0.7  # [s] first lift-off at 0.7 s
+    swing:             # same for on and off: horizontal motion over the whole swing, apex
+      touchdown_margin: 0.0      # late, so a step retargeted after the push can reach its
+      apex_time_fraction: 0.8    # target (with 0.1 / 0.5 it landed ~10 cm short on Talos)
 # reactive: true     # default; `--reactive off` = stepping.fixed_footsteps (paper Fig. 7)
