@@ -47,5 +47,8 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/reactive-stepping bench
 
+sweep: $(STAMP)
+	$(VENV)/bin/reactive-stepping sweep
+
 clean:
 	rm -rf $(VENV) build install log out *.egg-info
