@@ -69,6 +69,7 @@ from reactive_stepping.estimator import (
     StateEstimator,
     WrenchSample,
 )
+from reactive_stepping.geometry import convex_hull_2d
 from reactive_stepping.ik import IkConfig, IkTargets, WholeBodyIk
 from reactive_stepping.params import param
 from reactive_stepping.reference import Reference, TrunkError
@@ -198,24 +199,7 @@ def sole_corners(foot_to_world: pin.SE3, margin: float) -> np.ndarray:
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull (Andrew's monotone chain) of 2D points (k, 2)."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return np.array(convex_hull_2d((float(x), float(y)) for x, y in points))
 
 
 def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:

@@ -88,6 +88,7 @@ from reactive_stepping.footstep_qp import (
     solve_footstep_qp,
 )
 from reactive_stepping.gait import GaitConfig, Phase, PhaseKind, Walk, schedule
+from reactive_stepping.geometry import convex_hull_2d
 from reactive_stepping.lipm import Float2
 from reactive_stepping.params import config_from_mapping, load_node_params, param, validate_config
 from reactive_stepping.planner import (
@@ -821,22 +822,7 @@ def _hull_vertices(
         for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
             dx, dy = sx * half[0], sy * half[1]
             pts.append((x0 + c * dx - s * dy, y0 + s * dx + c * dy))
-    p = sorted(set(pts))
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for q in p:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
-            lower.pop()
-        lower.append(q)
-    upper: list[tuple[float, float]] = []
-    for q in reversed(p):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
-            upper.pop()
-        upper.append(q)
-    return lower[:-1] + upper[:-1]
+    return convex_hull_2d(pts)
 
 
 @functools.lru_cache(maxsize=64)

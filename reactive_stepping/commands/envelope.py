@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from reactive_stepping.compensation import CompensationConfig
+from reactive_stepping.geometry import convex_hull_2d, cross2
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.types import Side, Support
@@ -151,27 +152,12 @@ def _sole_corners(ref_foot_pos: np.ndarray, yaw: float, half: tuple[float, float
 
 def _inside_hull(point: np.ndarray, pts: np.ndarray, tol: float) -> bool:
     """Point in the convex hull of ``pts`` (monotone chain, then half-planes)."""
-    p = sorted(map(tuple, pts))
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for q in p:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
-            lower.pop()
-        lower.append(q)
-    upper: list[tuple[float, float]] = []
-    for q in reversed(p):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
-            upper.pop()
-        upper.append(q)
-    hull = lower[:-1] + upper[:-1]
+    hull = convex_hull_2d((float(q[0]), float(q[1])) for q in pts)
     x = (float(point[0]), float(point[1]))
     for i in range(len(hull)):
         a, b = hull[i], hull[(i + 1) % len(hull)]
         edge = math.hypot(b[0] - a[0], b[1] - a[1])
-        if cross(a, b, x) < -tol * edge:
+        if cross2(a, b, x) < -tol * edge:
             return False
     return True
 
