@@ -836,16 +836,17 @@ def _default_config() -> BridgeConfig:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``sim_bridge_node``."""
     args = list(sys.argv if argv is None else argv)
+    logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         init_without_signal_handlers(args)
     except RCLError as exc:  # e.g. a malformed --params-file
-        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        logger.fatal(f"configuration error, not starting: {exc}")
         return EXIT_CONFIG_ERROR
     node: SimBridgeNode | None = None
     try:
         node = SimBridgeNode()
     except (ConfigError, ReactiveSteppingError, FileNotFoundError, ParameterException) as exc:
-        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        logger.fatal(f"configuration error, not starting: {exc}")
         rclpy.try_shutdown()
         return EXIT_CONFIG_ERROR
 
