@@ -30,6 +30,7 @@ import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.mcap_io import iter_messages
+from reactive_stepping.messages import reference_from_msg
 
 # Topic names (contracts of the nodes).
 TOPIC_REF_COM = "/reference/com"
@@ -41,6 +42,8 @@ TOPIC_MEAS_ZMP = "/stabilizer/zmp"
 TOPIC_TRUNK_ERROR = "/trunk_error"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_GROUND_TRUTH = "/sim/ground_truth"
+TOPIC_EVENTS = "/sim/events"
+TOPIC_REFERENCE = "/reference"
 TOPIC_CYCLE_TIME = "/planner/cycle_time"
 
 SOLE_LENGTH = 0.21  # [m] Talos box sole (x)
@@ -63,8 +66,12 @@ class RunSeries:
     """Time series extracted from one recording; arrays are (n, k) with t in column 0."""
 
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    # (plan time [s], rows [key, x, y, yaw, t_land]): key identifies the step — its index
+    # from /reference when recorded, else its landing time from /reference/footsteps.
     footstep_plans: list[tuple[float, np.ndarray]] = field(default_factory=list)
     thresholds: dict[str, float] = field(default_factory=dict)
+    fall_time: float | None = None  # [s] first ``fall`` event of /sim/events
+    end_time: float | None = None  # [s] time of the last footstep plan message
 
     def get(self, key: str) -> np.ndarray:
         """Series ``key`` or an empty (0, 4) array."""
@@ -82,6 +89,7 @@ def extract_series(path: str | Path) -> RunSeries:
         TOPIC_REF_COM: "ref_com", TOPIC_REF_ZMP: "ref_zmp",
         TOPIC_MEAS_COM: "meas_com", TOPIC_MEAS_ZMP: "meas_zmp",
     }
+    indexed_plans: list[tuple[float, np.ndarray]] = []
     for rec in iter_messages(path):
         topic, msg, log_ns = rec.topic, rec.decoded, rec.log_time_ns
         if msg is None:
@@ -100,19 +108,36 @@ def extract_series(path: str | Path) -> RunSeries:
             rows["base"].append([_stamp(msg.header), p.x, p.y, p.z])
         elif topic == TOPIC_CYCLE_TIME:
             rows["cycle_time"].append([1e-9 * log_ns, float(msg.data)])  # std_msgs/Float64 [us]
+        elif topic == TOPIC_REFERENCE:
+            ref = reference_from_msg(msg)
+            indexed = np.array(
+                [[float(f.index), f.position[0], f.position[1], f.yaw, f.t_land]
+                 for f in ref.footsteps]
+            ).reshape(-1, 5)
+            if not indexed_plans or not np.array_equal(indexed_plans[-1][1], indexed):
+                indexed_plans.append((ref.t, indexed))
+            out.end_time = max(out.end_time or ref.t, ref.t)
         elif topic == TOPIC_FOOTSTEPS:
             poses = np.array(
                 [[_stamp(ps.header), ps.pose.position.x, ps.pose.position.y,
-                  _yaw(ps.pose.orientation)] for ps in msg.poses]
-            ).reshape(-1, 4)
+                  _yaw(ps.pose.orientation), _stamp(ps.header)] for ps in msg.poses]
+            ).reshape(-1, 5)
+            t_plan = _stamp(msg.header)
             if not out.footstep_plans or not np.array_equal(out.footstep_plans[-1][1], poses):
-                out.footstep_plans.append((_stamp(msg.header), poses))
+                out.footstep_plans.append((t_plan, poses))
+            out.end_time = max(out.end_time or t_plan, t_plan)
+        elif topic == TOPIC_EVENTS:
+            for status in msg.status:
+                if status.message == "fall" and out.fall_time is None:
+                    out.fall_time = _stamp(msg.header)
         elif topic == TOPIC_DIAGNOSTICS:
             for status in msg.status:
                 for kv in status.values:
                     if kv.key.startswith("threshold."):
                         with contextlib.suppress(ValueError):
                             out.thresholds[kv.key] = float(kv.value)
+    if indexed_plans:  # step identity by index beats identity by (re-timed) landing time
+        out.footstep_plans = indexed_plans
     for key, r in rows.items():
         arr = np.asarray(r, dtype=float)
         out.arrays[key] = arr[np.argsort(arr[:, 0], kind="stable")]  # file order -> time order
@@ -144,22 +169,37 @@ def _foot_polygon(x: float, y: float, yaw: float) -> np.ndarray:
     return corners @ np.array([[c, s], [-s, c]]) + np.array([x, y])
 
 
+def _plans_before_fall(series: RunSeries) -> list[np.ndarray]:
+    """Footstep plans made up to the fall (all of them if the robot did not fall)."""
+    fall = series.fall_time
+    return [poses for t, poses in series.footstep_plans if fall is None or t <= fall]
+
+
 def final_footsteps(series: RunSeries) -> dict[float, np.ndarray]:
-    """Landing time [s] -> last planned (x, y, yaw) of that step: what was executed."""
+    """Step key -> last planned (x, y, yaw) of the steps that landed (before any fall)."""
     last: dict[float, np.ndarray] = {}
-    for _t, poses in series.footstep_plans:
+    t_land: dict[float, float] = {}
+    for poses in _plans_before_fall(series):
         for row in poses:
-            last[round(float(row[0]), 3)] = row[1:]
-    return last
+            key = round(float(row[0]), 3)
+            last[key], t_land[key] = row[1:4], float(row[4])
+    end = series.fall_time if series.fall_time is not None else series.end_time
+    return {k: v for k, v in last.items() if end is None or t_land[k] <= end}
 
 
 def first_footsteps(series: RunSeries) -> dict[float, np.ndarray]:
     """Landing time [s] -> first planned (x, y, yaw) of that step."""
     first: dict[float, np.ndarray] = {}
-    for _t, poses in series.footstep_plans:
+    for poses in _plans_before_fall(series):
         for row in poses:
-            first.setdefault(round(float(row[0]), 3), row[1:])
+            first.setdefault(round(float(row[0]), 3), row[1:4])
     return first
+
+
+def run_label(path: str | Path) -> str:
+    """A legend label: the file name, or its folder for the recorder's ``run.mcap``."""
+    p = Path(path)
+    return p.parent.name if p.stem == "run" and p.parent.name else p.stem
 
 
 def write_report(
@@ -181,8 +221,8 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     series = extract_series(path)
     other = extract_series(compare) if compare is not None else None
-    label = Path(path).stem
-    other_label = Path(compare).stem if compare is not None else ""
+    label = run_label(path)
+    other_label = run_label(compare) if compare is not None else ""
 
     # x–y plane.
     fig, ax = plt.subplots(figsize=(7, 6))
@@ -303,6 +343,8 @@ def _summary_markdown(series: RunSeries, label: str, other: RunSeries | None,
             err = np.linalg.norm(rc[:n, 1:3] - mc[:n, 1:3], axis=1)
             rms = math.sqrt(float(np.mean(err**2)))
             out.append(f"- COG tracking error RMS (x, y): {rms:.4f} m")
+        if s.fall_time is not None:
+            out.append(f"- **fell at {s.fall_time:.3f} s** (footstep figures up to the fall)")
         planned, executed = first_footsteps(s), final_footsteps(s)
         changes = [float(np.linalg.norm(executed[k][:2] - planned[k][:2]))
                    for k in executed if k in planned]
