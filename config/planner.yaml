@@ -78,3 +78,4 @@ planner_node:
       foot_width: 0.13                      # [m] sole width (ZMP support region)
       zmp_margin: 0.005                     # [m] the planned single-support ZMP is kept this far inside the sole edges
       on_demand_double_support: 0.1         # [s] double support before the first on-demand step
+      recovery_single_support: 0.0          # [s] single supports after a push detected in single support (0: unchanged)

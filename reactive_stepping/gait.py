@@ -297,8 +297,16 @@ def check_gait(cfg: GaitConfig) -> None:
             raise InvalidInputError(f"gait.{name}", value, "must be finite and > 0")
 
 
-def schedule(cfg: GaitConfig, n_steps: int, t_start: float = 0.0) -> tuple[Phase, ...]:
-    """The phases of a walk of ``n_steps`` landings starting at ``t_start`` [s]."""
+def schedule(
+    cfg: GaitConfig,
+    n_steps: int,
+    t_start: float = 0.0,
+    short_from: tuple[int, float] | None = None,
+) -> tuple[Phase, ...]:
+    """The phases of a walk of ``n_steps`` landings starting at ``t_start`` [s].
+
+    ``short_from = (k, d)``: the single supports of steps ``k`` and later last ``d`` [s].
+    """
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
         raise InvalidInputError("n_steps", n_steps, "must be an integer >= 1")
     if not math.isfinite(t_start):
@@ -316,7 +324,10 @@ def schedule(cfg: GaitConfig, n_steps: int, t_start: float = 0.0) -> tuple[Phase
     add(PhaseKind.INITIAL, Support.DOUBLE, cfg.initial_double_support_duration, 0)
     for k in range(1, n_steps + 1):
         swing = first if k % 2 == 1 else first.other
-        add(PhaseKind.SINGLE, Support.single(swing.other), cfg.single_support_duration, k)
+        ss = cfg.single_support_duration
+        if short_from is not None and k >= short_from[0]:
+            ss = short_from[1]
+        add(PhaseKind.SINGLE, Support.single(swing.other), ss, k)
         if k < n_steps:
             add(PhaseKind.DOUBLE, Support.DOUBLE, cfg.double_support_duration, k)
     add(PhaseKind.FINAL, Support.DOUBLE, cfg.final_double_support_duration, n_steps)

@@ -170,6 +170,14 @@ class SteppingConfig:
         high=2.0,
         description="double support before the first on-demand step",
     )
+    recovery_single_support: float = param(
+        0.0,
+        unit="s",
+        low=0.0,
+        high=2.0,
+        description="after a push detected in single support, the following single supports "
+        "last this long (0: unchanged)",
+    )
 
     def check(self) -> None:
         """Cross-field rules."""
@@ -1085,6 +1093,7 @@ class ReactiveStepper:
         self._landed = 0
         self._quiet = 0
         self._disturbed = False
+        self._short_from: tuple[int, float] | None = None
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
         self._stand_point = np.zeros(2)
@@ -1232,6 +1241,7 @@ class ReactiveStepper:
             ),
         )
         self._walk_t0 = t
+        self._short_from = None
         stance_pos, stance_yaw = self._feet[first.other]
         swing_pos, swing_yaw = self._feet[first]
         self._steps = [
@@ -1256,7 +1266,7 @@ class ReactiveStepper:
 
     def _rebuild_walk(self) -> None:
         n = len(self._steps) - 1
-        phases = schedule(self._gait_walk, n, self._walk_t0)
+        phases = schedule(self._gait_walk, n, self._walk_t0, self._short_from)
         assert self._initial_swing is not None
         self._fs = list(self._footsteps_tuple(phases))
         self._fs_tuple = None
@@ -1287,6 +1297,18 @@ class ReactiveStepper:
         if self._walk is None:
             return []
         return self._fs[self._landed + 1 : self._landed + 1 + count]
+
+    def _shorten_after_push(self, t: float) -> None:
+        """A push in single support of step k: the single supports after k are shorter."""
+        d = self._cfg.stepping.recovery_single_support
+        if d <= 0.0 or self._short_from is not None:
+            return
+        assert self._walk is not None
+        phase = self._walk.phases[self._walk.phase_index_at(t)]
+        if phase.kind is not PhaseKind.SINGLE:
+            return
+        self._short_from = (phase.step + 1, d)
+        self._rebuild_walk()
 
     def _extend_for_disturbance(self, t: float) -> None:
         """While disturbed, keep N steps ahead by appending in-place steps."""
@@ -1467,6 +1489,7 @@ class ReactiveStepper:
             self._advance(t)
         if self._walk is not None and disturbed:
             self._disturbed = True
+            self._shorten_after_push(t)
             self._extend_for_disturbance(t)
         if self._walk is None:
             plan = self._standing_plan(t, com_x, com_y, zx, zy)
