@@ -205,3 +205,32 @@ def test_swing_retarget_is_continuous_and_set_config_applies() -> None:
     n = stepper.stats.compensated_ticks
     stepper.update(1.5, push_error((0.0, 0.5), 1.5))
     assert stepper.stats.compensated_ticks == n
+
+
+def test_recovery_single_support_shortens_the_steps_after_a_push() -> None:
+    """``stepping.recovery_single_support``: later single supports shorten, COG stays smooth."""
+    base = StepperConfig()
+    cfg = dataclasses.replace(
+        base, stepping=dataclasses.replace(base.stepping, recovery_single_support=0.5)
+    )
+    stepper = start(cfg, WalkCommand(6, 0.0))
+    gait = cfg.gait
+    # Push in the middle of the second single support.
+    t_push = gait.initial_double_support_duration + gait.single_support_duration \
+        + gait.double_support_duration + 0.5 * gait.single_support_duration
+    k_push = round(t_push / DT)
+    refs = run(stepper, 0.0, t_push + 2.0, {k_push: push_error((-0.4, 0.0), k_push * DT)})
+    walk = stepper._walk
+    assert walk is not None
+    singles = [p for p in walk.phases if p.kind.name == "SINGLE"]
+    pushed = next(p for p in singles if p.t_start <= t_push < p.t_start + p.duration)
+    later = [p for p in singles if p.step > pushed.step]
+    assert later and all(p.duration == pytest.approx(0.5) for p in later)
+    assert pushed.duration == pytest.approx(gait.single_support_duration)
+    # The rebuilt schedule leaves the commanded COG continuous: no jump beyond one
+    # tick's motion at the push and at the first shortened phase.
+    com = np.array([r.com_position[:2] for r in refs])
+    vel = np.array([r.com_velocity[:2] for r in refs])
+    steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
+    assert np.all(steps <= (np.linalg.norm(vel[:-1], axis=1) + 0.2) * DT)
+    assert all(r.is_finite() for r in refs)
