@@ -67,6 +67,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -641,12 +642,7 @@ def _feasibility_tail(
             p0y, v0y, p1y, v1y = py[i], py[i + 1], py[i + 2], py[i + 3]
             for tau in _sample_times(d, 0.0, False):
                 u = tau / d
-                u2 = u * u
-                u3 = u2 * u
-                h00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
-                h10 = (u3 - 2.0 * u2 + u) * d
-                h01 = 1.0 - h00
-                h11 = (u3 - u2) * d
+                h00, h10, h01, h11 = _hermite_basis(u, d)  # P4 = 0, eq. (14)
                 bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
                 hx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x
                 hy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y
@@ -719,12 +715,7 @@ def _analytic_plan_feasible(
         sx0, sy0 = stance.position[0], stance.position[1]
         for tau in _sample_times(d, tau0, True):
             u = tau / d
-            u2 = u * u
-            u3 = u2 * u
-            h00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
-            h10 = (u3 - 2.0 * u2 + u) * d
-            h01 = 1.0 - h00
-            h11 = (u3 - u2) * d
+            h00, h10, h01, h11 = _hermite_basis(u, d)  # P4 = 0, eq. (14)
             bump = tau * tau * (d - tau) * (d - tau)  # the P4 term of eq. (2) with (14)
             dx = h00 * p0x + h10 * v0x + h01 * p1x + h11 * v1x + q4x * bump - sx0
             dy = h00 * p0y + h10 * v0y + h01 * p1y + h11 * v1y + q4y * bump - sy0
@@ -740,12 +731,7 @@ def _analytic_plan_feasible(
         q4x, q4y = p4x[0], p4y[0]
         for tau in _sample_times(d, 0.0, True):
             u = tau / d
-            u2 = u * u
-            u3 = u2 * u
-            g00 = 2.0 * u3 - 3.0 * u2 + 1.0  # cubic Hermite basis (P4 = 0, eq. 14)
-            g10 = (u3 - 2.0 * u2 + u) * d
-            g01 = 1.0 - g00
-            g11 = (u3 - u2) * d
+            g00, g10, g01, g11 = _hermite_basis(u, d)  # P4 = 0, eq. (14)
             tu = u * d
             bump = (tu * tu) * ((d - tu) * (d - tu))  # the P4 term of eq. (2) with (14)
             zx = a0 * g00 + a1 * g10 + a2 * g01 + a3 * g11 + q4x * bump
@@ -754,6 +740,18 @@ def _analytic_plan_feasible(
                 if n0 * zx + n1 * zy > c + tol:
                     return False
     return True
+
+
+def _hermite_basis(u: Any, d: float) -> tuple[Any, Any, Any, Any]:
+    """Cubic Hermite basis (h00, h10, h01, h11) at u = tau / d of a section of length d [s].
+
+    The ZMP of a section with P4 = 0 (eq. 2 with P2, P3 from eq. 14) is
+    h00 p0 + h10 pdot0 + h01 p1 + h11 pdot1; ``u`` may be a float or an array.
+    """
+    u2 = u * u
+    u3 = u2 * u
+    h00 = 2.0 * u3 - 3.0 * u2 + 1.0
+    return h00, (u3 - 2.0 * u2 + u) * d, 1.0 - h00, (u3 - u2) * d
 
 
 _PLAN_FIELDS = tuple(p for p in inspect.signature(HorizonPlan.__init__).parameters if p != "self")
@@ -961,11 +959,8 @@ def _sole_rows(
         d = base.durations[j]
         tau0 = max(phase.t_start - t, 0.0) if j == 0 else 0.0
         x = np.array(_sample_times(d, tau0, j == 0)) / d
-        x2, x3 = x * x, x * x * x
-        h00 = 2 * x3 - 3 * x2 + 1  # cubic Hermite basis (P4 = 0, eq. 14)
-        h10 = (x3 - 2 * x2 + x) * d
-        h01 = 1.0 - h00
-        h11 = (x3 - x2) * d
+        x2 = x * x
+        h00, h10, h01, h11 = _hermite_basis(x, d)  # P4 = 0, eq. (14)
         b = 16.0 * x2 * (1.0 - x) ** 2  # fluctuation bump, peak 1 at mid-section
         coef_u = np.outer(h00, K[j]) + np.outer(h01, K[j + 1])  # (n_s, n_u)
         if s_k in col:
