@@ -38,6 +38,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.timing import NS_PER_S
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
@@ -51,7 +52,6 @@ DEFINITION_DELIMITER = "=" * 80 + "\n"
 _MAX_DEFINITION_DEPTH = 50  # as ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, record length [bytes]
 _MAGIC_SIZE = 8  # [bytes]
-_NS_PER_S = 1_000_000_000
 INFINITE_DURATION_NS = 2**63 - 1  # RMW_DURATION_INFINITE [ns]
 
 _PRIMITIVE_TYPES = frozenset(
@@ -159,14 +159,14 @@ class QosProfile:
 
 
 def _duration_yaml(ns: int) -> dict[str, int]:
-    sec, nsec = divmod(int(ns), _NS_PER_S)
+    sec, nsec = divmod(int(ns), NS_PER_S)
     return {"sec": sec, "nsec": nsec}
 
 
 def _duration_ns(node: Any, key: str) -> int:
     if not isinstance(node, dict) or "sec" not in node or "nsec" not in node:
         raise InvalidInputError(key, node, "expected {sec: .., nsec: ..}")
-    return int(node["sec"]) * _NS_PER_S + int(node["nsec"])
+    return int(node["sec"]) * NS_PER_S + int(node["nsec"])
 
 
 def qos_profiles_to_yaml(profiles: Sequence[QosProfile]) -> str:

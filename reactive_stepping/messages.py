@@ -93,12 +93,14 @@ from geometry_msgs.msg import (
     Vector3,
 )
 from nav_msgs.msg import Odometry, Path
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
+from reactive_stepping.timing import NS_PER_S, ns_from_seconds, seconds_from_ns
 from reactive_stepping.types import Side, Support
 
 WORLD_FRAME = "world"
@@ -117,7 +119,6 @@ SUPPORT_CODE: dict[Support, float] = {Support.DOUBLE: 0.0, Support.LEFT: 1.0, Su
 _SUPPORT_FROM_CODE = {code: support for support, code in SUPPORT_CODE.items()}
 _SIDE_FROM_SIGN = {Side.LEFT.lateral_sign: Side.LEFT, Side.RIGHT.lateral_sign: Side.RIGHT}
 
-NS_PER_S = 1_000_000_000  # [ns/s]
 
 FOOTSTEP_MARKER_THICKNESS = 0.01  # [m] box height of a footstep marker
 POINT_MARKER_DIAMETER = 0.04  # [m] ZMP and COG spheres
@@ -128,6 +129,21 @@ _ZMP_RGBA = (1.0, 0.8, 0.0, 1.0)
 _COM_RGBA = (0.1, 0.4, 1.0, 1.0)
 
 
+# --------------------------------------------------------------------------- QoS
+
+# /reference and /trunk_error: reliable, the last messages kept for late joiners
+# (transient local), so that in a lockstep run the messages of tick 0 reach a node
+# whose subscription matched a moment after they were sent. Publisher and
+# subscription use the same profile (a volatile subscription would match too, but
+# without the history).
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
 # --------------------------------------------------------------------------- time
 
 
@@ -135,14 +151,14 @@ def time_from_seconds(t: float) -> Time:
     """builtin_interfaces/Time of ``t`` [s], rounded to the nearest ns."""
     if not math.isfinite(t):
         raise InvalidInputError("time", t, "must be finite")
-    total_ns = round(t * NS_PER_S)
+    total_ns = ns_from_seconds(t)
     sec, nanosec = divmod(total_ns, NS_PER_S)
     return Time(sec=int(sec), nanosec=int(nanosec))
 
 
 def seconds_from_time(stamp: Time) -> float:
     """Seconds of a builtin_interfaces/Time (or Duration)."""
-    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+    return seconds_from_ns(int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
 
 
 def header(t: float, frame_id: str = WORLD_FRAME) -> Header:

@@ -3,7 +3,8 @@
 ``ros2 run reactive_stepping planner_node [--ros-args --params-file planner.yaml]``
 
 Every control period (``control_rate``, node clock, so ``use_sim_time`` and a
-lockstep ``/clock`` drive it) the node re-plans with
+lockstep ``/clock`` drive it; or, with ``trigger: clock``, once per ``/clock``
+message at its time, see below) the node re-plans with
 :class:`reactive_stepping.stepper.ReactiveStepper` from the latest trunk error
 (the paper's x̃^cmp, eqs. 37–38) and publishes:
 
@@ -66,6 +67,14 @@ events executor, about half the CPU of the classic single-threaded executor
 per tick (measured: 13 % vs 26 % of a core at 200 Hz);
 ``executor: single_threaded`` is the fallback. Both follow ``/clock``.
 
+Trigger (``trigger``): ``timer`` (default) is what a robot runs. ``clock`` is for
+a lockstep simulator (``sim_bridge_node``; the ``full`` controller of
+``reactive-stepping run --transport ros`` sets it): each ``/clock`` message t_k
+is one tick at exactly t_k, tick 0 included, and it waits (at most
+``feedback_wait`` of wall time, counted in ``ticks_without_feedback``) for the
+trunk error stamped t_{k-1} — so the planner sees the same ticks and the same
+feedback as the in-process loop, whatever order DDS delivers the two topics in.
+
 Times: the planner runs on ``t - t_start`` (t_start = node time of the first
 tick) so its polynomials never see epoch-sized times; the published stamps,
 ``Reference.t`` and landing times are node-clock times again.
@@ -77,6 +86,7 @@ import dataclasses
 import logging
 import math
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -88,10 +98,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -114,13 +127,15 @@ from reactive_stepping.ros_node import (
 )
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
-from reactive_stepping.timing import CycleStats
+from reactive_stepping.timing import CycleStats, seconds_from_ns
 from reactive_stepping.types import Side
 
 NODE_NAME = "planner_node"
 DEFAULT_CONFIG = "planner.yaml"
 QUEUE_DEPTH = 10  # messages kept per topic
 DIAGNOSTIC_NAME = f"{NODE_NAME}: planner"
+FEEDBACK_POLL = 0.01  # [s] wall: trigger clock, how often a waiting tick checks its deadline
+STAMP_SLACK = 0.5e-6  # [s] stamps through integer nanoseconds are up to 1 ns off
 
 # Talos half-sitting (see the module docstring).
 HALF_SITTING_FOOT_Y = 0.085  # [m] lateral sole offset
@@ -206,6 +221,17 @@ class PlannerNodeConfig:
     markers_period: float = param(
         0.05, unit="s", description="period of /planner/markers (0: every control tick)",
         low=0.0, high=60.0, dynamic=False,
+    )
+    trigger: str = param(
+        "timer", choices=("timer", "clock"), dynamic=False,
+        description="timer: re-plan every control period on the node clock; clock: re-plan "
+        "once per /clock message, at its time, after the trunk error of the previous one "
+        "(lockstep simulation: the same ticks as the in-process loop, from t = 0)",
+    )
+    feedback_wait: float = param(
+        0.5, unit="s", low=0.0, high=60.0,
+        description="trigger clock: longest wall time a tick waits for the trunk error of "
+        "the previous tick before planning without it (0: never wait)",
     )
     executor: str = param(
         "events", choices=("events", "single_threaded"), dynamic=False,
@@ -316,6 +342,7 @@ class InputCounters:
     nonfinite_references_skipped: int = 0
     planner_errors: int = 0
     clock_resets: int = 0  # the node clock went back (new simulation run): planner reset
+    ticks_without_feedback: int = 0  # trigger clock: planned before the trunk error came
 
     @property
     def dropped_inputs(self) -> int:
@@ -366,7 +393,11 @@ class PlannerNode(Node):
         self._encoder = messages.ReferenceEncoder()  # one reused /reference message
 
         qos = QoSProfile(depth=QUEUE_DEPTH)
-        self._pub_reference = self.create_publisher(MultiDOFJointTrajectory, "/reference", qos)
+        # /reference and /trunk_error are latched (transient local): a node that matches
+        # late still gets the last ones (in lockstep, those of tick 0).
+        self._pub_reference = self.create_publisher(
+            MultiDOFJointTrajectory, "/reference", messages.LATCHED_QOS
+        )
         self._pub_com = self.create_publisher(PointStamped, "/reference/com", qos)
         self._pub_zmp = self.create_publisher(PointStamped, "/reference/zmp", qos)
         self._pub_footsteps = self.create_publisher(PathMsg, "/reference/footsteps", qos)
@@ -375,10 +406,21 @@ class PlannerNode(Node):
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         # Duration of each planner update [us], for cycle-time histograms (report).
         self._pub_cycle_time = self.create_publisher(Float64, "/planner/cycle_time", qos)
-        self.create_subscription(Odometry, "/trunk_error", self._on_trunk_error, qos)
+        self._sub_trunk_error = self.create_subscription(
+            Odometry, "/trunk_error", self._on_trunk_error, messages.LATCHED_QOS
+        )
 
-        period = 1.0 / self.config.control_rate  # [s]
-        self._timer = self.create_timer(period, self._on_tick)  # node clock
+        self._deferred_t: float | None = None  # [s] trigger clock: tick awaiting feedback
+        self._deferred_deadline = math.inf  # [s] monotonic wall time it stops waiting
+        if self.config.trigger == "clock":
+            self.create_subscription(
+                Clock, "/clock", self._on_clock, QoSProfile(depth=QUEUE_DEPTH)
+            )
+            wall = RosClock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(FEEDBACK_POLL, self._on_feedback_poll, clock=wall)
+        else:
+            period = 1.0 / self.config.control_rate  # [s]
+            self.create_timer(period, self._on_tick)  # node clock
         self._diag_timer = self.create_timer(self.config.diagnostics_period, self._on_diagnostics)
         self.get_logger().info(
             f"planning at {self.config.control_rate:g} Hz; "
@@ -402,7 +444,7 @@ class PlannerNode(Node):
     # -- helpers ---------------------------------------------------------------------
 
     def _now(self) -> float:
-        return float(self.get_clock().now().nanoseconds) * 1e-9  # [ns] -> [s]
+        return seconds_from_ns(self.get_clock().now().nanoseconds)
 
     # -- input -----------------------------------------------------------------------
 
@@ -436,6 +478,56 @@ class PlannerNode(Node):
         if self._pending_error is not None:
             self.counters.trunk_errors_superseded += 1
         self._pending_error = error
+        if self._deferred_t is not None and self._has_feedback_for(self._deferred_t):
+            self._run_deferred()
+
+    # -- trigger clock (lockstep) ------------------------------------------------------
+
+    def _has_feedback_for(self, t: float) -> bool:
+        """Trigger clock: may the tick of ``t`` [s] run (the previous tick's error is in)?
+
+        The stabilizer answers the sensors of t_{k-1} with a trunk error stamped
+        t_{k-1}; the tick of t_k uses it, as the in-process loop does. Before the
+        first trunk error arrives and while no /trunk_error publisher is matched (no
+        stabilizer), or with ``feedback_wait`` 0, nothing is awaited.
+        """
+        if self.config.feedback_wait <= 0.0 or not math.isfinite(self._t_last):
+            return True
+        if (
+            self.counters.trunk_errors_received == 0
+            and self._sub_trunk_error.get_publisher_count() == 0
+        ):
+            return True  # no stabilizer: nothing to wait for
+        if t < self._t_last:  # clock went back: a new run, nothing to wait for
+            return True
+        error = self._pending_error
+        return error is not None and error.stamp >= self._t_last - STAMP_SLACK
+
+    def _on_clock(self, msg: Clock) -> None:
+        t = messages.seconds_from_time(msg.clock)
+        if self._deferred_t is not None:  # the previous tick never got its feedback
+            self.counters.ticks_without_feedback += 1
+            self._run_deferred()
+        if self._has_feedback_for(t):
+            self._tick_at(t)
+            return
+        self._deferred_t = t
+        self._deferred_deadline = time.monotonic() + self.config.feedback_wait
+
+    def _run_deferred(self) -> None:
+        t, self._deferred_t = self._deferred_t, None
+        if t is not None:
+            self._tick_at(t)
+
+    def _on_feedback_poll(self) -> None:
+        if self._deferred_t is not None and time.monotonic() >= self._deferred_deadline:
+            self.counters.ticks_without_feedback += 1
+            self.get_logger().warning(
+                f"no /trunk_error for t = {self._t_last:.3f} s within "
+                f"feedback_wait = {self.config.feedback_wait:g} s: planning without it",
+                throttle_duration_sec=self.config.log_throttle,
+            )
+            self._run_deferred()
 
     def _take_trunk_error(self, t: float) -> TrunkError | None:
         """The fresh trunk error received since the previous tick, if any (used once)."""
@@ -475,8 +567,11 @@ class PlannerNode(Node):
         )
 
     def _on_tick(self) -> None:
+        self._tick_at(self._now())
+
+    def _tick_at(self, t: float) -> None:
+        """Re-plan at node time ``t`` [s] and publish the reference."""
         self._cycle.start()
-        t = self._now()
         self.counters.ticks += 1
         if self._started and t < self._t_last:
             # The (sim) clock went back: a new run. Start again from the initial stance.

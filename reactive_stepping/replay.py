@@ -79,6 +79,7 @@ from reactive_stepping.mcap_io import (
     iter_messages,
     read_channels,
 )
+from reactive_stepping.timing import NS_PER_S
 
 LOG = logging.getLogger(__name__)
 
@@ -96,7 +97,6 @@ MIN_LOOP_PERIOD = 0.1  # [s] wall: shortest pass with --loop (a recording of one
 HANDSHAKE_TIMEOUT = 5.0  # [s] > Fast DDS's heartbeat period (3 s): a late reader asks by then
 ACK_TIMEOUT = 2.0  # [s] waiting for reliable subscribers to acknowledge the last messages
 _MAX_SLEEP = 0.05  # [s] longest single sleep: stop requests are seen within this
-_NS_PER_S = 1_000_000_000
 
 _RELIABILITY = {
     "reliable": ReliabilityPolicy.RELIABLE,
@@ -208,7 +208,7 @@ def check_rates(rate: float, clock_rate: float) -> None:
 
 def wall_offset_s(log_time_ns: int, start_ns: int, rate: float) -> float:
     """Wall time [s] after the start at which a message logged at ``log_time_ns`` is due."""
-    return (log_time_ns - start_ns) / _NS_PER_S / rate
+    return (log_time_ns - start_ns) / NS_PER_S / rate
 
 
 # --------------------------------------------------------------------------- the recording
@@ -243,7 +243,7 @@ class Recording:
     @property
     def duration_s(self) -> float:
         """Recorded span [s] between the first and the last message."""
-        return (self.end_ns - self.start_ns) / _NS_PER_S
+        return (self.end_ns - self.start_ns) / NS_PER_S
 
 
 def load_recording(
@@ -353,7 +353,7 @@ class Player:
         self._recording = recording
         self._rate = float(rate)
         # Playback-time step of the gap ticks: clock_rate ticks per wall second.
-        self._clock_period_ns = max(1, int(self._rate / clock_rate * _NS_PER_S))
+        self._clock_period_ns = max(1, int(self._rate / clock_rate * NS_PER_S))
         self._now = time.monotonic  # [s] wall clock of the schedule
         self._publishers: dict[str, Any] = {}
         for name, topic in recording.topics.items():
@@ -424,7 +424,7 @@ class Player:
         if self._clock_pub is None:
             return
         msg = self._clock_cls()
-        msg.clock.sec, msg.clock.nanosec = divmod(int(stamp_ns), _NS_PER_S)
+        msg.clock.sec, msg.clock.nanosec = divmod(int(stamp_ns), NS_PER_S)
         self._clock_pub.publish(msg)
         self.stats.clock_ticks += 1
 
@@ -490,7 +490,7 @@ class Player:
                         anchor += self.stats.handshake_s  # the schedule starts after it
                     first_wall = now + self.stats.handshake_s
                 last_wall = now
-            self.stats.recorded_duration_s += (played_ns - start_ns) / _NS_PER_S
+            self.stats.recorded_duration_s += (played_ns - start_ns) / NS_PER_S
             if i < len(messages):
                 break  # stopped mid-pass
             self.stats.passes += 1

@@ -30,7 +30,7 @@ import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.mcap_io import iter_messages
-from reactive_stepping.messages import reference_from_msg
+from reactive_stepping.messages import reference_from_msg, seconds_from_time
 
 # Topic names (contracts of the nodes).
 TOPIC_REF_COM = "/reference/com"
@@ -54,7 +54,7 @@ FIGURES = ("xy_plane.png", "com_zmp_time.png", "trunk_error.png", "swing_foot.pn
 
 
 def _stamp(header: Any) -> float:
-    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
+    return seconds_from_time(header.stamp)
 
 
 def _yaw(q: Any) -> float:

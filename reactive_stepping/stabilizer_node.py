@@ -25,7 +25,11 @@ Published, once per sensor tick (the four sensor messages with the same
 Bad input, nothing lost: a sensor message that is non-finite, of unknown
 joints, in an unexpected frame or older than the last tick is dropped and
 counted; a tick whose sensor set contains a dropped message is answered with
-the last command (held). A missing, stale or non-finite reference holds the
+the last command (held). With ``reference_sync`` (lockstep simulation; the
+runner's ``full`` controller sets it) a complete tick waits, at most
+``reference_wait`` of wall time, for the ``/reference`` stamped with its own
+stamp, so it never runs on the previous tick's reference because DDS delivered
+the sensors first. A missing, stale or non-finite reference holds the
 last command too (:class:`~reactive_stepping.stabilizer.Stabilizer`). No NaN
 is ever published.
 
@@ -41,6 +45,7 @@ from __future__ import annotations
 import logging
 import math
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -50,6 +55,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
@@ -65,13 +72,15 @@ from reactive_stepping.robot_model import ANKLE_FRAME, SOLE_FRAME, RobotModel, l
 from reactive_stepping.ros_node import gather_node_params, parameter_overrides, run_node
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stabilizer import STATUS_OK, Stabilizer, StabilizerConfig
-from reactive_stepping.timing import CycleStats
+from reactive_stepping.timing import CycleStats, seconds_from_ns
 from reactive_stepping.types import Side
 
 NODE_NAME = "stabilizer_node"
 DIAGNOSTIC_NAME = "stabilizer_node: stabilizer"
 DEFAULT_CONFIG = "stabilizer.yaml"
 QUEUE_DEPTH = 100  # sensor messages of several ticks may queue while a tick is processed
+REFERENCE_POLL = 0.01  # [s] wall: reference_sync, how often a waiting tick checks its deadline
+STAMP_SLACK_NS = 500  # [ns] stamps from float seconds may be 1 ns off
 SENSOR_TOPICS = ("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench")
 LOG = logging.getLogger(__name__)
 
@@ -89,6 +98,16 @@ class StabilizerNodeConfig:
         low=1,
         high=1000,
     )
+    reference_sync: bool = param(
+        False,
+        description="lockstep simulation: a sensor tick waits for the reference stamped with "
+        "its own stamp (as in the in-process loop) instead of using the latest one",
+    )
+    reference_wait: float = param(
+        0.5, unit="s", low=0.0, high=60.0,
+        description="reference_sync: longest wall time a tick waits for its reference "
+        "before running with the latest one",
+    )
 
 
 @dataclass
@@ -102,6 +121,7 @@ class InputCounters:
     dropped_invalid: int = 0
     references_received: int = 0
     references_dropped: int = 0
+    ticks_without_reference: int = 0  # reference_sync: ran with an older reference
 
     def as_dict(self) -> dict[str, int]:
         """Name -> count."""
@@ -152,6 +172,9 @@ class StabilizerNode(Node):
         self._pending: dict[int, dict[int, Any]] = {}  # stamp [ns] -> topic index -> msg | None
         self._last_tick_ns = -1
         self._reference: Reference | None = None
+        # reference_sync: the complete sensor tick waiting for its reference
+        # (stamp [ns], messages, monotonic wall deadline [s]).
+        self._waiting: tuple[int, dict[int, Any], float] | None = None
         self._cycle = CycleStats()
         self._last_status = "no tick yet"
         self._last_diag_t = -math.inf
@@ -159,7 +182,7 @@ class StabilizerNode(Node):
 
         qos = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self._pub_cmd = self.create_publisher(JointState, "/joint_commands", qos)
-        self._pub_trunk = self.create_publisher(Odometry, "/trunk_error", qos)
+        self._pub_trunk = self.create_publisher(Odometry, "/trunk_error", messages.LATCHED_QOS)
         self._pub_com = self.create_publisher(PointStamped, "/stabilizer/com", qos)
         self._pub_zmp = self.create_publisher(PointStamped, "/stabilizer/zmp", qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
@@ -167,8 +190,12 @@ class StabilizerNode(Node):
         self.create_subscription(Imu, SENSOR_TOPICS[1], self._on_imu, qos)
         self.create_subscription(WrenchStamped, SENSOR_TOPICS[2], self._on_left, qos)
         self.create_subscription(WrenchStamped, SENSOR_TOPICS[3], self._on_right, qos)
-        self.create_subscription(MultiDOFJointTrajectory, "/reference", self._on_reference, qos)
+        self.create_subscription(
+            MultiDOFJointTrajectory, "/reference", self._on_reference, messages.LATCHED_QOS
+        )
         self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
+        wall = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(REFERENCE_POLL, self._on_reference_poll, clock=wall)
         self.get_logger().info(
             f"{self.robot.n_joints} joints; IMU frame {self._imu_frame}, "
             f"wrench frames {self._wrench_frames}"
@@ -182,7 +209,7 @@ class StabilizerNode(Node):
         self.stabilizer.set_config(cfg)
 
     def _warn(self, key: str, text: str) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
+        now = seconds_from_ns(self.get_clock().now().nanoseconds)
         if now - self._warned.get(key, -math.inf) > 1.0:
             self.get_logger().warning(text)
             self._warned[key] = now
@@ -201,6 +228,8 @@ class StabilizerNode(Node):
             self._warn("reference", "non-finite reference dropped")
             return
         self._reference = ref
+        if self._waiting is not None and self._has_reference_for(self._waiting[0]):
+            self._run_waiting(without_reference=False)
 
     def _on_joints(self, msg: JointState) -> None:
         value: Any = None
@@ -277,13 +306,42 @@ class StabilizerNode(Node):
                 del self._pending[old]
                 self.counters.dropped_stale += 1
             self._last_tick_ns = ns
+            if self._waiting is not None:  # a newer tick is complete: stop waiting
+                self._run_waiting(without_reference=True)
+            if self.config.reference_sync and not self._has_reference_for(ns):
+                self._waiting = (ns, tick, time.monotonic() + self.config.reference_wait)
+                return
             self._run_tick(ns, tick)
+
+    # -------------------------------------------------------------- reference sync
+    def _has_reference_for(self, ns: int) -> bool:
+        """reference_sync: is the reference stamped ``ns`` (or later) in hand?"""
+        ref = self._reference
+        return ref is not None and ref.t * messages.NS_PER_S >= ns - STAMP_SLACK_NS
+
+    def _run_waiting(self, without_reference: bool) -> None:
+        waiting, self._waiting = self._waiting, None
+        if waiting is None:
+            return
+        ns, tick, _ = waiting
+        if without_reference:
+            self.counters.ticks_without_reference += 1
+        self._run_tick(ns, tick)
+
+    def _on_reference_poll(self) -> None:
+        if self._waiting is not None and time.monotonic() >= self._waiting[2]:
+            self._warn(
+                "reference_wait",
+                f"no /reference for t = {self._waiting[0] / messages.NS_PER_S:.3f} s within "
+                f"reference_wait = {self.config.reference_wait:g} s: using the latest one",
+            )
+            self._run_waiting(without_reference=True)
 
     # -------------------------------------------------------------- control
     def _run_tick(self, ns: int, tick: dict[int, Any]) -> None:
         self._cycle.start()
         self.counters.ticks += 1
-        t = ns / messages.NS_PER_S
+        t = seconds_from_ns(ns)
         stab = self.stabilizer
         if any(tick[i] is None for i in range(len(SENSOR_TOPICS))):
             self.counters.held_ticks += 1
@@ -325,7 +383,7 @@ class StabilizerNode(Node):
         self._pub_cmd.publish(msg)
 
     def _publish_diagnostics(self) -> None:
-        t = self.get_clock().now().nanoseconds * 1e-9
+        t = seconds_from_ns(self.get_clock().now().nanoseconds)
         cycle = self._cycle.summary_us()
         values: dict[str, Any] = {
             "cycle_p50_us": cycle["p50"],

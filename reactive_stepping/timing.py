@@ -1,4 +1,10 @@
-"""Cycle-time statistics for diagnostics and benchmarks."""
+"""Time stamps and cycle-time statistics for diagnostics and benchmarks.
+
+Every time that crosses a topic is an integer number of nanoseconds
+(builtin_interfaces/Time). :func:`seconds_from_ns` is the one conversion back to
+seconds, used by the nodes and, through :func:`on_ns_grid`, by the in-process
+loop, so that both transports give the core bit-identical times.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,23 @@ import time
 from collections import deque
 
 import numpy as np
+
+NS_PER_S = 1_000_000_000  # [ns/s]
+
+
+def ns_from_seconds(t: float) -> int:
+    """``t`` [s] as the nearest integer number of nanoseconds."""
+    return round(t * NS_PER_S)
+
+
+def seconds_from_ns(ns: int) -> float:
+    """``ns`` [ns] in seconds (correctly rounded: the same float on every path)."""
+    return ns / NS_PER_S
+
+
+def on_ns_grid(t: float) -> float:
+    """``t`` [s] rounded to the nanosecond, as a stamp carries it."""
+    return seconds_from_ns(ns_from_seconds(t))
 
 
 def percentiles_us(samples_s: np.ndarray | list[float]) -> dict[str, float]:

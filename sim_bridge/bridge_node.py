@@ -48,7 +48,7 @@ Lockstep protocol (``mode: lockstep``, the default):
 
 With ``lockstep_reference_topic`` set (a geometry_msgs/PointStamped topic, e.g.
 ``/reference/com`` of ``planner_node``), step 1 waits between ``/clock`` and the
-sensors, from tick 1 on, for a message on it stamped t_k (at most
+sensors, from tick 0 on, for a message on it stamped t_k (at most
 ``command_timeout``, then counted in ``timeouts``): the planner, driven by
 ``/clock``, has published the reference of t_k before the controller sees the
 sensors of t_k, as in the in-process loop, and never falls behind (the runner of
@@ -111,10 +111,10 @@ from reactive_stepping.params import load_config, param, replace_config
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros_node import EXIT_CONFIG_ERROR, init_without_signal_handlers
 from reactive_stepping.ros_params import ConfigParameters
+from reactive_stepping.timing import NS_PER_S
 from sim_bridge.config import NODE_NAME, Scenario, SimConfig, load_scenario
 from sim_bridge.observation import Observation, SimEvent
 
-NS_PER_S = 1_000_000_000
 EVENT_STATUS_NAME = "sim_bridge_node/event"
 COUNTERS_STATUS_NAME = "sim_bridge_node: commands"
 HARDWARE_ID = "talos_sim"
@@ -168,7 +168,7 @@ class BridgeConfig:
     lockstep_reference_topic: str = param(
         "",
         description="lockstep: between /clock and the sensors, wait for a PointStamped stamped "
-        "t_k on this topic from tick 1 (e.g. /reference/com: the planner keeps pace); empty: no",
+        "t_k on this topic (e.g. /reference/com of planner_node with trigger: clock); empty: no",
         dynamic=False,
     )
     lockstep_feedback_topic: str = param(
@@ -545,8 +545,8 @@ class SimBridgeNode(Node):
         return not self.cfg.lockstep_feedback_topic or self._feedback_ns >= self._tick_ns() - slack
 
     def _await_reference(self) -> None:
-        """Lockstep with a planner: wait for its message stamped t_k (from tick 1 on)."""
-        if not self.cfg.lockstep_reference_topic or self._tick == 0:
+        """Lockstep with a planner: wait for its message stamped t_k (tick 0 included)."""
+        if not self.cfg.lockstep_reference_topic:
             return
         # Stamps from float seconds may be 1 ns off the tick: half a period of slack.
         wanted = self._tick_ns() - self._period_ns // 2

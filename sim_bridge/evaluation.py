@@ -51,6 +51,7 @@ import numpy as np
 
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.stabilizer import convex_hull
+from reactive_stepping.timing import NS_PER_S
 from reactive_stepping.types import Support
 
 RECOVERY_HOLD = 1.0  # [s] steady this long to count as recovered
@@ -62,7 +63,6 @@ TOPIC_TRUE_COM = "/sim/ground_truth/com"
 TOPIC_GROUND_TRUTH = "/sim/ground_truth"
 TOPIC_TRUNK_ERROR = "/trunk_error"
 TOPIC_DIAGNOSTICS = "/diagnostics"
-NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)

@@ -38,12 +38,13 @@ from sim_bridge.full_controller import (
     stepper_overrides_of,
     walk_from_gait,
 )
-from sim_bridge.ros_runner import ControllerPlan, NodeSpec, RunContext
+from sim_bridge.ros_runner import LOCKSTEP_COMMAND_TIMEOUT, ControllerPlan, NodeSpec, RunContext
 
 PLANNER_NODE = "planner_node"
 STABILIZER_NODE = "stabilizer_node"
 NODE_ARGS = ("--ros-args", "-p", "use_sim_time:=true")
 PLANNER_DIAGNOSTICS_PERIOD = 0.1  # [s] simulated time between the planner's /diagnostics
+LOCKSTEP_WAIT = LOCKSTEP_COMMAND_TIMEOUT  # [s] wall: longest wait for a feedback or reference
 
 
 def _plain(value: Any) -> Any:
@@ -65,6 +66,9 @@ def planner_parameters(scenario: Any) -> dict[str, Any]:
         "initial.right_foot_position": [float(v) for v in feet[Side.RIGHT]],
         "gait.com_height": com_height,
         "diagnostics_period": PLANNER_DIAGNOSTICS_PERIOD,
+        # Lockstep: one tick per /clock from t = 0, after the previous tick's trunk error.
+        "trigger": "clock",
+        "feedback_wait": LOCKSTEP_WAIT,
     }
     walk = walk_from_gait(gait)
     if walk is not None:
@@ -97,7 +101,12 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
     stabilizer_file = _write(
         ctx.out_dir / "stabilizer_params.yaml",
         STABILIZER_NODE,
-        {k: _plain(v) for k, v in stabilizer_overrides.items()},
+        # Lockstep: each sensor tick runs on the reference of its own stamp.
+        {
+            "reference_sync": True,
+            "reference_wait": LOCKSTEP_WAIT,
+            **{k: _plain(v) for k, v in stabilizer_overrides.items()},
+        },
     )
     return ControllerPlan(
         nodes=(
@@ -114,7 +123,8 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
         ),
         # Listened to by a node and the recorder before tick 0 (/reference/com: the bridge).
         subscribes=(
-            "/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench", "/reference/com"
+            "/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench", "/reference/com",
+            "/reference", "/trunk_error",
         ),
         hold_without_controller=False,
         # Lockstep with the planner too: the sensors of t_k go out once the reference of

@@ -49,6 +49,7 @@ import mujoco
 import numpy as np
 
 from reactive_stepping.errors import InvalidInputError, ModelError
+from reactive_stepping.timing import on_ns_grid
 from sim_bridge.config import PendulumConfig, Scenario, SimConfig
 from sim_bridge.model import TalosModel, build_talos_model
 from sim_bridge.observation import (
@@ -480,7 +481,7 @@ class TalosSim:
         events = tuple(self._events)
         self._events = []
         return Observation(
-            t=self.t,
+            t=on_ns_grid(self.t),  # the stamp's time, as the ROS transport sees it
             q=d.qpos[tm.qpos_adr].copy(),
             dq=d.qvel[tm.dof_adr].copy(),
             tau=d.actuator_force.copy(),

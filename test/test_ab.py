@@ -8,7 +8,7 @@ topics in lockstep, recorded to MCAP and read back:
   ``/reference`` moved from where it was first planned);
 * reactive off on the same push: the robot falls;
 * the two runs differ only in ``stepping.fixed_footsteps`` (parameter files
-  compared key by key), and ``inproc`` reaches the same outcomes.
+  compared key by key), and ``inproc`` gives the same joint command at every tick.
 
 Reduced duration: the bob strikes at 2 s; 4 s covers the fall of the off arm.
 """
@@ -28,8 +28,9 @@ import yaml
 from reactive_stepping.mcap_io import iter_messages, read_channels
 from reactive_stepping.messages import reference_from_msg
 from sim_bridge.config import load_scenario
+from sim_bridge.controllers import make_controller
 from sim_bridge.full_controller import with_reactive
-from sim_bridge.runner import simulate
+from sim_bridge.sim import TalosSim
 
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 SCENARIO = "paper_push_front"
@@ -37,6 +38,7 @@ SCENARIO_BACK = "paper_push_back"  # reactive on recovers with margin (steady in
 DURATION = 4.0  # [s] impact at 2.0 s
 RUN_TIMEOUT = 300.0  # [s] wall
 MOVED = 0.01  # [m] a landing this far from its first plan was modified
+COMMAND_TOLERANCE = 1e-9  # [rad] ROS vs in-process joint command before a fall (seen: 0)
 EXPECTED_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/joint_states": "sensor_msgs/msg/JointState",
@@ -113,11 +115,6 @@ def largest_foothold_displacement(mcap: Path) -> float:
     return largest
 
 
-@pytest.mark.xfail(
-    reason="front is marginal over ROS: reactive on stayed up in 2 of 3 clean-clone runs "
-    "(in-process it stays up); see README 'Results'",
-    strict=False,
-)
 def test_reactive_on_keeps_talos_up(runs: dict[str, Path]) -> None:
     s = _summary(runs["on"])
     assert s["fell"] is False, s
@@ -163,7 +160,7 @@ def test_the_mcap_reads_back_with_every_expected_topic(runs: dict[str, Path]) ->
     for rec in iter_messages(mcap, ["/reference"]):
         assert reference_from_msg(rec.decoded).is_finite()
         n += 1
-    assert n >= ticks - 1  # the planner's first reference answers t_1 at the latest
+    assert n == ticks  # trigger clock: the planner answers every tick, t_0 included
 
 
 def test_reactive_off_falls_on_the_same_push(runs: dict[str, Path]) -> None:
@@ -195,16 +192,57 @@ def test_on_and_off_differ_only_in_fixed_footsteps(runs: dict[str, Path]) -> Non
     assert planner_off["stepping.fixed_footsteps"] is True
 
 
-def test_inproc_reaches_the_same_outcomes(runs: dict[str, Path], back_on: Path) -> None:
-    # Front off and back on: the cases whose outcome is not marginal (see the xfail above).
-    for name, reactive, run_dir in ((SCENARIO, False, runs["off"]), (SCENARIO_BACK, True, back_on)):
-        scenario = load_scenario(name).with_duration(DURATION)
-        arm = "on" if reactive else "off"
-        inproc = simulate(with_reactive(scenario, reactive)).summary
-        ros = _summary(run_dir)
-        assert inproc["reactive"] is reactive
-        assert inproc["fell"] == ros["fell"], (arm, inproc["fell"], ros["fell"])
-        assert (inproc["footsteps_modified"]["count"] > 0) == reactive
+def inproc_commands(scenario_name: str, reactive: bool, duration: float) -> np.ndarray:
+    """Joint commands [rad] of every tick of an in-process run, (ticks, joints) in sim order."""
+    scenario = with_reactive(load_scenario(scenario_name), reactive).with_duration(duration)
+    sim = TalosSim.from_scenario(scenario)
+    ctrl = make_controller("full", scenario=scenario)
+    obs = sim.reset()
+    ctrl.reset(obs, sim.info)
+    commands = []
+    for _ in range(round(duration / sim.cfg.control_period)):
+        command = ctrl.step(obs)
+        commands.append(command)
+        obs = sim.step(command)
+    sim.close()
+    return np.array(commands)
+
+
+def recorded_commands(mcap: Path, joint_names: list[str]) -> np.ndarray:
+    """/joint_commands of a run, one row per tick in stamp order, columns in sim order."""
+    rows = []
+    for rec in iter_messages(mcap, ["/joint_commands"]):
+        msg = rec.decoded
+        by_name = dict(zip(msg.name, msg.position, strict=True))
+        rows.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                     [by_name[n] for n in joint_names]))
+    rows.sort(key=lambda r: r[0])
+    return np.array([r[1] for r in rows])
+
+
+def test_ros_and_inproc_run_the_same_ticks(runs: dict[str, Path], back_on: Path) -> None:
+    """Lockstep over three processes is the in-process loop: same command at every tick.
+
+    Both arms of the front push and the back push: the joint commands recorded on
+    /joint_commands equal, tick by tick, those of the in-process controller (the same
+    core objects; times on the same nanosecond grid; the planner ticks on /clock and
+    waits for the previous trunk error; the stabilizer waits for its tick's reference).
+    """
+    joint_names = list(TalosSim.from_scenario(load_scenario(SCENARIO)).info.joint_names)
+    for name, reactive, run_dir in (
+        (SCENARIO, True, runs["on"]), (SCENARIO, False, runs["off"]),
+        (SCENARIO_BACK, True, back_on),
+    ):
+        summary = _summary(run_dir)
+        assert summary["fell"] is (not reactive and name == SCENARIO)
+        ros = recorded_commands(run_dir / "run.mcap", joint_names)
+        inproc = inproc_commands(name, reactive, DURATION)
+        assert ros.shape == inproc.shape, (name, reactive, ros.shape, inproc.shape)
+        # Up to the fall: a falling robot amplifies rounding (1e-14) into visible changes.
+        end = round(summary["fall_time"] / 5e-3) if summary["fell"] else len(ros)
+        worst = np.abs(ros[:end] - inproc[:end]).max(axis=1)  # [rad] per tick
+        bad = np.flatnonzero(worst > COMMAND_TOLERANCE)
+        assert bad.size == 0, (name, reactive, "first differing tick", bad[:1], worst.max())
 
 
 def test_sweep_prints_the_ab_rows_with_their_commands(tmp_path: Path) -> None:

@@ -478,3 +478,58 @@ def test_planner_node_runs_in_lockstep_with_sim_time(
     returncode = node.stop()
     log = node.log_path.read_text(errors="replace")
     assert returncode == 0 and "Traceback" not in log, log
+
+
+def test_trigger_clock_ticks_on_every_clock_and_waits_for_the_previous_trunk_error(
+    start_node: Callable[..., Any], probe: Probe
+) -> None:
+    """``trigger: clock``: one reference per /clock message at its exact time, tick 0 too.
+
+    Once trunk errors flow, the tick of t_k waits for the one stamped t_{k-1} (as in the
+    in-process loop), at most ``feedback_wait`` of wall time.
+    """
+    from rosgraph_msgs.msg import Clock
+
+    feedback_wait = 1.5  # [s] wall
+    node = start_node("planner_node", "--ros-args", "-p", "use_sim_time:=true",
+                      "-p", "trigger:=clock", "-p", f"feedback_wait:={feedback_wait}",
+                      "-p", "trunk_error_timeout:=1.0")
+    clock = probe.node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+    rx = probe.rx
+    probe.wait_matched(
+        DISCOVERY_TIMEOUT, publishers=[clock, probe.trunk_error], subscriptions=probe.subs[:1],
+        process=node, what="planner_node's /clock and /trunk_error subscriptions",
+    )
+    period_ns = round(1e9 / CONTROL_RATE)  # [ns]
+
+    def tick(k: int) -> int:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(k * period_ns, 10**9)
+        clock.publish(msg)
+        return k * period_ns
+
+    def has(t_ns: int) -> Callable[[], bool]:
+        return lambda: any(_stamp_ns(m.header.stamp) == t_ns for m in rx.reference)
+
+    # Ticks 0 and 1: no trunk error has ever arrived, nothing is awaited.
+    for k in (0, 1):
+        probe.spin_until(has(tick(k)), 5.0, f"the reference of tick {k}")
+    # Tick 2 after the trunk error of tick 1.
+    probe.publish_error((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), stamp=period_ns * 1e-9)
+    probe.spin_until(has(tick(2)), 5.0, "the reference of tick 2")
+    # Tick 3 without the trunk error of tick 2: it waits ...
+    t3 = tick(3)
+    probe.spin_for(0.3 * feedback_wait)
+    assert not has(t3)(), "tick 3 ran before the trunk error of tick 2"
+    # ... and runs as soon as that error arrives.
+    probe.publish_error((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), stamp=2 * period_ns * 1e-9)
+    waited = time.monotonic()
+    probe.spin_until(has(t3), 5.0, "the reference of tick 3 after its trunk error")
+    assert time.monotonic() - waited < 0.5 * feedback_wait
+    # Tick 4 whose feedback never comes: planned without it after feedback_wait.
+    t4 = tick(4)
+    start = time.monotonic()
+    probe.spin_until(has(t4), 5.0 + feedback_wait, "the reference of tick 4 (no feedback)")
+    assert time.monotonic() - start >= 0.9 * feedback_wait
+    stamps = [_stamp_ns(m.header.stamp) for m in rx.reference]
+    assert stamps == [k * period_ns for k in range(5)], stamps  # exactly one per /clock
