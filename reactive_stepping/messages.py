@@ -131,11 +131,10 @@ _COM_RGBA = (0.1, 0.4, 1.0, 1.0)
 
 # --------------------------------------------------------------------------- QoS
 
-# /reference and /trunk_error: reliable, the last messages kept for late joiners
-# (transient local), so that in a lockstep run the messages of tick 0 reach a node
-# whose subscription matched a moment after they were sent. Publisher and
-# subscription use the same profile (a volatile subscription would match too, but
-# without the history).
+# Publishers of /reference and /trunk_error: reliable, the last messages kept for
+# late joiners (transient local). Volatile subscriptions (the nodes' own) match
+# them as usual; a transient-local one (a tool started mid-run) also gets the
+# history.
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,

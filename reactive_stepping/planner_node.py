@@ -74,6 +74,9 @@ is one tick at exactly t_k, tick 0 included, and it waits (at most
 ``feedback_wait`` of wall time, counted in ``ticks_without_feedback``) for the
 trunk error stamped t_{k-1} — so the planner sees the same ticks and the same
 feedback as the in-process loop, whatever order DDS delivers the two topics in.
+It also publishes ``/planner_node/lockstep_ready`` (std_msgs/Bool, latched):
+true once ``/clock`` and ``/trunk_error`` have publishers (a runner starts the
+clock after that).
 
 Times: the planner runs on ``t - t_start`` (t_start = node time of the first
 tick) so its polynomials never see epoch-sized times; the published stamps,
@@ -120,6 +123,7 @@ from reactive_stepping.params import (
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros_node import (
+    LockstepReady,
     RosLogHandler,
     gather_node_params,
     parameter_overrides,
@@ -393,8 +397,8 @@ class PlannerNode(Node):
         self._encoder = messages.ReferenceEncoder()  # one reused /reference message
 
         qos = QoSProfile(depth=QUEUE_DEPTH)
-        # /reference and /trunk_error are latched (transient local): a node that matches
-        # late still gets the last ones (in lockstep, those of tick 0).
+        # Latched (transient local): a transient-local subscriber that matches late still
+        # gets the last references; plain (volatile) subscribers match as usual.
         self._pub_reference = self.create_publisher(
             MultiDOFJointTrajectory, "/reference", messages.LATCHED_QOS
         )
@@ -406,16 +410,18 @@ class PlannerNode(Node):
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         # Duration of each planner update [us], for cycle-time histograms (report).
         self._pub_cycle_time = self.create_publisher(Float64, "/planner/cycle_time", qos)
+        clock_trigger = self.config.trigger == "clock"
         self._sub_trunk_error = self.create_subscription(
-            Odometry, "/trunk_error", self._on_trunk_error, messages.LATCHED_QOS
+            Odometry, "/trunk_error", self._on_trunk_error, qos
         )
 
         self._deferred_t: float | None = None  # [s] trigger clock: tick awaiting feedback
         self._deferred_deadline = math.inf  # [s] monotonic wall time it stops waiting
-        if self.config.trigger == "clock":
-            self.create_subscription(
+        if clock_trigger:
+            sub_clock = self.create_subscription(
                 Clock, "/clock", self._on_clock, QoSProfile(depth=QUEUE_DEPTH)
             )
+            self.lockstep_ready = LockstepReady(self, [sub_clock, self._sub_trunk_error])
             wall = RosClock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(FEEDBACK_POLL, self._on_feedback_poll, clock=wall)
         else:

@@ -16,7 +16,10 @@ What every node's ``main()`` does the same way lives here:
   ``destroy_node`` / ``try_shutdown``; exit status :data:`EXIT_CONFIG_ERROR`
   with a message naming the key when the configuration is refused;
 * :func:`stop_on_signals`: for nodes that must finish their work in hand
-  (the recorder finalizes its file), SIGINT/SIGTERM set an event instead.
+  (the recorder finalizes its file), SIGINT/SIGTERM set an event instead;
+* :class:`LockstepReady`: ``~/lockstep_ready`` (std_msgs/Bool, latched), true
+  once every input a lockstep node waits on has a matched publisher, so that a
+  runner starts the clock only when the nodes see each other.
 """
 
 from __future__ import annotations
@@ -32,10 +35,13 @@ from typing import Any, TypeVar
 
 import rclpy
 import yaml
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Bool
 
 from reactive_stepping.errors import ConfigError
 from reactive_stepping.params import load_node_params
@@ -43,6 +49,8 @@ from reactive_stepping.params import load_node_params
 EXIT_CONFIG_ERROR = 2  # process exit status when the configuration is refused
 SPIN_TIMEOUT = 0.1  # [s] longest executor wait, so that SIGINT is handled promptly
 IGNORED_KEYS = ("use_sim_time",)  # ROS's own parameters that may sit in a node's file
+LOCKSTEP_READY_TOPIC = "~/lockstep_ready"  # e.g. /planner_node/lockstep_ready
+LOCKSTEP_READY_POLL = 0.02  # [s] wall: how often the matches are checked until ready
 
 C = TypeVar("C")
 N = TypeVar("N", bound=Node)
@@ -142,6 +150,37 @@ class RosLogHandler(logging.Handler):
             self._logger.info(text)
         else:
             self._logger.debug(text)
+
+
+class LockstepReady:
+    """Publishes ``~/lockstep_ready`` = true once each given subscription has a publisher.
+
+    A lockstep node waits on some inputs at every tick (the planner on the trunk
+    error, the stabilizer on its reference); a message published before its
+    subscription matched is lost. A runner waits for this flag of every node
+    before starting the clock. Latched (transient local, depth 1); checked on a
+    wall-clock timer, which stops once ready.
+    """
+
+    def __init__(self, node: Node, subscriptions: Sequence[Any]) -> None:
+        self._subscriptions = list(subscriptions)
+        qos = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self._pub = node.create_publisher(Bool, LOCKSTEP_READY_TOPIC, qos)
+        self.ready = False
+        self._pub.publish(Bool(data=False))
+        self._timer = node.create_timer(
+            LOCKSTEP_READY_POLL, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def _check(self) -> None:
+        if all(s.get_publisher_count() > 0 for s in self._subscriptions):
+            self.ready = True
+            self._pub.publish(Bool(data=True))
+            self._timer.cancel()
 
 
 def init_without_signal_handlers(argv: Sequence[str]) -> None:

@@ -29,9 +29,11 @@ the last command (held). With ``reference_sync`` (lockstep simulation; the
 runner's ``full`` controller sets it) a complete tick waits, at most
 ``reference_wait`` of wall time, for the ``/reference`` stamped with its own
 stamp, so it never runs on the previous tick's reference because DDS delivered
-the sensors first. A missing, stale or non-finite reference holds the
-last command too (:class:`~reactive_stepping.stabilizer.Stabilizer`). No NaN
-is ever published.
+the sensors first; it also publishes ``/stabilizer_node/lockstep_ready``
+(std_msgs/Bool, latched): true once the sensors and ``/reference`` have
+publishers (a runner starts the clock after that). A missing, stale or
+non-finite reference holds the last command too
+(:class:`~reactive_stepping.stabilizer.Stabilizer`). No NaN is ever published.
 
 Parameters: ``config/stabilizer.yaml`` (``stabilizer_node: ros__parameters:``),
 the fields of :class:`~reactive_stepping.stabilizer.StabilizerConfig` plus
@@ -69,7 +71,12 @@ from reactive_stepping.params import config_from_mapping, flatten_config, param
 from reactive_stepping.reference import Reference
 from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import ANKLE_FRAME, SOLE_FRAME, RobotModel, load_talos
-from reactive_stepping.ros_node import gather_node_params, parameter_overrides, run_node
+from reactive_stepping.ros_node import (
+    LockstepReady,
+    gather_node_params,
+    parameter_overrides,
+    run_node,
+)
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stabilizer import STATUS_OK, Stabilizer, StabilizerConfig
 from reactive_stepping.timing import CycleStats, seconds_from_ns
@@ -100,6 +107,7 @@ class StabilizerNodeConfig:
     )
     reference_sync: bool = param(
         False,
+        dynamic=False,
         description="lockstep simulation: a sensor tick waits for the reference stamped with "
         "its own stamp (as in the in-process loop) instead of using the latest one",
     )
@@ -186,14 +194,19 @@ class StabilizerNode(Node):
         self._pub_com = self.create_publisher(PointStamped, "/stabilizer/com", qos)
         self._pub_zmp = self.create_publisher(PointStamped, "/stabilizer/zmp", qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        self.create_subscription(JointState, SENSOR_TOPICS[0], self._on_joints, qos)
-        self.create_subscription(Imu, SENSOR_TOPICS[1], self._on_imu, qos)
-        self.create_subscription(WrenchStamped, SENSOR_TOPICS[2], self._on_left, qos)
-        self.create_subscription(WrenchStamped, SENSOR_TOPICS[3], self._on_right, qos)
-        self.create_subscription(
-            MultiDOFJointTrajectory, "/reference", self._on_reference, messages.LATCHED_QOS
+        sensor_subs = [
+            self.create_subscription(JointState, SENSOR_TOPICS[0], self._on_joints, qos),
+            self.create_subscription(Imu, SENSOR_TOPICS[1], self._on_imu, qos),
+            self.create_subscription(WrenchStamped, SENSOR_TOPICS[2], self._on_left, qos),
+            self.create_subscription(WrenchStamped, SENSOR_TOPICS[3], self._on_right, qos),
+        ]
+        sync = self.config.reference_sync
+        sub_reference = self.create_subscription(
+            MultiDOFJointTrajectory, "/reference", self._on_reference, qos
         )
         self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
+        if sync:
+            self.lockstep_ready = LockstepReady(self, [*sensor_subs, sub_reference])
         wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(REFERENCE_POLL, self._on_reference_poll, clock=wall)
         self.get_logger().info(

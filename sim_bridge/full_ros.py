@@ -44,7 +44,7 @@ PLANNER_NODE = "planner_node"
 STABILIZER_NODE = "stabilizer_node"
 NODE_ARGS = ("--ros-args", "-p", "use_sim_time:=true")
 PLANNER_DIAGNOSTICS_PERIOD = 0.1  # [s] simulated time between the planner's /diagnostics
-LOCKSTEP_WAIT = LOCKSTEP_COMMAND_TIMEOUT  # [s] wall: longest wait for a feedback or reference
+LOCKSTEP_WAIT = 0.5 * LOCKSTEP_COMMAND_TIMEOUT  # [s] wall: a node gives up before the bridge
 
 
 def _plain(value: Any) -> Any:
@@ -104,7 +104,7 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
         # Lockstep: each sensor tick runs on the reference of its own stamp.
         {
             "reference_sync": True,
-            "reference_wait": LOCKSTEP_WAIT,
+            "reference_wait": LOCKSTEP_WAIT,  # [s] wall
             **{k: _plain(v) for k, v in stabilizer_overrides.items()},
         },
     )
@@ -127,6 +127,8 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
             "/reference", "/trunk_error",
         ),
         hold_without_controller=False,
+        # Each node sees the publishers of what it waits on at every tick.
+        ready_topics=(f"/{PLANNER_NODE}/lockstep_ready", f"/{STABILIZER_NODE}/lockstep_ready"),
         # Lockstep with the planner too: the sensors of t_k go out once the reference of
         # t_k is; /clock moves on once the trunk error of t_k is out (as in-process).
         bridge_params={

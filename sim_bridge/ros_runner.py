@@ -126,6 +126,9 @@ class ControllerPlan:
     subscribes: tuple[str, ...] = ("/joint_states",)  # the nodes listen here before tick 0
     hold_without_controller: bool = True  # bridge: don't wait for commands nobody sends
     bridge_params: Mapping[str, Any] = field(default_factory=dict)
+    # Latched std_msgs/Bool topics that must read true before tick 0 (the nodes'
+    # ~/lockstep_ready: each sees the publishers of what it waits on every tick).
+    ready_topics: tuple[str, ...] = ()
     # Thresholds of the evaluation figures (None: no stepper, nothing to evaluate).
     evaluation: EvaluationSettings | None = None
 
@@ -349,6 +352,7 @@ def run_ros(
     session = _RecorderSession(
         out_dir / MCAP_NAME, int(run_env["ROS_DOMAIN_ID"]), sc.name, controller
     )
+    session.watch_ready_flags(plan.ready_topics)
     try:
         for spec in plan.nodes:
             name = spec.name or spec.executable
@@ -383,7 +387,8 @@ def run_ros(
         if not ready:
             raise ReactiveSteppingError(
                 f"ROS run not ready after {STARTUP_TIMEOUT:.0f} s: recording "
-                f"{session.recorder.subscribed_topics}, expected {list(expected)}"
+                f"{session.recorder.subscribed_topics}, expected {list(expected)}; "
+                f"lockstep ready flags {session.ready_flags}"
             )
         if plan.nodes:
             time.sleep(CONTROLLER_SETTLE)  # the bridge's own matching may trail ours
@@ -493,6 +498,8 @@ class _RecorderSession:
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
         self.node.create_subscription(DiagnosticArray, "/sim/events", self._on_events, latched)
+        self._latched = latched
+        self.ready_flags: dict[str, bool] = {}
         self._start_client = self.node.create_client(Trigger, "/sim/start")
         self._trigger = Trigger
         self._executor = SingleThreadedExecutor(context=self.context)
@@ -515,6 +522,18 @@ class _RecorderSession:
             if status.message == DONE_EVENT:
                 self.done = values
 
+    def watch_ready_flags(self, topics: Sequence[str]) -> None:
+        """Subscribe the latched std_msgs/Bool ``topics`` (the nodes' ~/lockstep_ready)."""
+        from std_msgs.msg import Bool
+
+        for topic in topics:
+            self.ready_flags[topic] = False
+
+            def on_flag(msg: Any, topic: str = topic) -> None:
+                self.ready_flags[topic] = bool(msg.data)
+
+            self.node.create_subscription(Bool, topic, on_flag, self._latched)
+
     def ready(self, topics: Sequence[str], listens: Sequence[str], needs_controller: bool) -> bool:
         """Every expected topic recorded with a matched publisher, the controller connected.
 
@@ -524,6 +543,8 @@ class _RecorderSession:
         if any(self.recorder.matched_publishers(t) == 0 for t in topics):
             return False
         if any(self.node.count_subscribers(t) < 2 for t in listens):
+            return False
+        if not all(self.ready_flags.values()):
             return False
         return not needs_controller or self.node.count_publishers("/joint_commands") > 0
 

@@ -25,8 +25,9 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.experimental import EventsExecutor
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_helpers import RosProbe
+from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -500,6 +501,13 @@ def test_trigger_clock_ticks_on_every_clock_and_waits_for_the_previous_trunk_err
         DISCOVERY_TIMEOUT, publishers=[clock, probe.trunk_error], subscriptions=probe.subs[:1],
         process=node, what="planner_node's /clock and /trunk_error subscriptions",
     )
+    # Both inputs it waits on have publishers: the latched ready flag says so.
+    flags: list[bool] = []
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    probe.node.create_subscription(
+        Bool, "/planner_node/lockstep_ready", lambda m: flags.append(m.data), latched
+    )
+    probe.spin_until(lambda: bool(flags) and flags[-1], 10.0, "lockstep_ready = true")
     period_ns = round(1e9 / CONTROL_RATE)  # [ns]
 
     def tick(k: int) -> int:
