@@ -11,6 +11,8 @@ planner_node:
     diagnostics_period: 1.0      # [s] period of /diagnostics
     markers_period: 0.05         # [s] period of /planner/markers (0: every tick)
     executor: events             # events | single_threaded
+    trigger: timer               # timer | clock (lockstep simulation: one tick per /clock)
+    feedback_wait: 0.5           # [s] wall, trigger clock: longest wait for the previous tick's trunk error
     log_throttle: 1.0            # [s] minimum interval between repeated warnings
     initial:                     # initial stance (Talos half-sitting soles)
       com_xy: [0.0, 0.0]                      # [m]
@@ -61,6 +63,7 @@ planner_node:
       max_fluctuation_double_y: 0.1         # [m] admissible ZMP fluctuation amplitude in y, double-support sections
       eps_abs: 1.0e-9                       # proxsuite absolute tolerance
       max_iter: 100                         # proxsuite iteration limit
+      soft_bound_weight: 1.0e+5             # [1/m^2] infeasible QP: solved again with soft ZMP bounds, this weight on the squared violation (0: off)
       q3: 20.0                              # [1/m^2] weight on shifting a single-support ZMP pass point inside its sole
       shift_pass_point: true                # let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) move inside their sole
       footstep_cost: relative               # Q1 on each foothold's deviation (absolute) or on each step's displacement deviation from the previous foothold (relative)

@@ -162,6 +162,15 @@ class FootstepQPConfig:
         high=100000,
         description="proxsuite iteration limit",
     )
+    soft_bound_weight: float = param(
+        1.0e5,
+        unit="1/m^2",
+        low=0.0,
+        high=1e9,
+        description="when the QP is infeasible, it is solved again with the ZMP bounds "
+        "(fluctuation amplitudes, sole and support-hull rows) soft: this weight on the "
+        "squared violation (reach and swing-speed bounds stay hard; 0: no soft retry)",
+    )
     q3: float = param(
         20.0,
         unit="1/m^2",
@@ -300,8 +309,9 @@ class FootstepSolution:
         footsteps: (n_u, 2) foot placements [m], world frame.
         fluctuation: (m, 2) ZMP fluctuation amplitude per section and plane [m].
         p4: (m, 2) the P4 coefficients of eq. (19) per plane [m/s^4].
-        status: "closed_form" (eq. 32, no bound active), "qp" (proxsuite), or
-            "fallback" (QP failed: clamped closed form).
+        status: "closed_form" (eq. 32, no bound active), "qp" (proxsuite), "soft"
+            (infeasible as posed: :func:`soften_footstep_qp` solved), or "fallback"
+            (both failed: clamped closed form).
         iterations: proxsuite iterations (0 when not called).
         equality_residual: max |M s - N| [m, m/s].
         shift: (n_o, 2) shifts of single-support ZMP pass points inside their soles [m].
@@ -330,6 +340,8 @@ class FootstepSolverState:
         self._qp: proxqp.dense.QP | None = None
         self._dims: tuple[int, int, int] = (0, 0, 0)
         self._warm = False
+        self._soft = FootstepSolverState._Slot()
+        self.soft_solves = 0
         self.qp_solves = 0
         self.fallbacks = 0
         self.closed_form_solves = 0
@@ -338,14 +350,35 @@ class FootstepSolverState:
         self.last_status = "none"
         self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
 
+    class _Slot:
+        """A second proxsuite problem kept apart (the softened QP has other sizes)."""
+
+        def __init__(self) -> None:
+            self.qp: proxqp.dense.QP | None = None
+            self.dims: tuple[int, int, int] = (0, 0, 0)
+            self.warm = False
+
     def reset(self) -> None:
         """Forget the solver (next solve starts cold)."""
         self._qp = None
         self._dims = (0, 0, 0)
         self._warm = False
 
-    def _prepare(self, qp: FootstepQP) -> proxqp.dense.QP:
-        dims = (qp.n, qp.A_eq.shape[0], qp.C_in.shape[0])
+    def solve_soft(self, qp: FootstepQP, weight: float) -> tuple[np.ndarray | None, int, str]:
+        """Solve :func:`soften_footstep_qp` of ``qp``; x is cut to ``qp``'s variables."""
+        soft = soften_footstep_qp(qp, weight)
+        slot = self._soft
+        strict = (self._qp, self._dims, self._warm)
+        self._qp, self._dims, self._warm = slot.qp, slot.dims, slot.warm
+        try:
+            x, iters, status = self.solve(soft)
+        finally:
+            slot.qp, slot.dims, slot.warm = self._qp, self._dims, self._warm
+            self._qp, self._dims, self._warm = strict
+        return (None if x is None else x[: qp.n]), iters, status
+
+    def _prepare(self, qp: FootstepQP | SoftenedQP) -> proxqp.dense.QP:
+        dims = (qp.H.shape[0], qp.A_eq.shape[0], qp.C_in.shape[0])
         if self._qp is not None and dims == self._dims:
             self._qp.update(
                 H=qp.H,
@@ -377,7 +410,7 @@ class FootstepSolverState:
         self._warm = False
         return solver
 
-    def solve(self, qp: FootstepQP) -> tuple[np.ndarray | None, int, str]:
+    def solve(self, qp: FootstepQP | SoftenedQP) -> tuple[np.ndarray | None, int, str]:
         """Run proxsuite on ``qp``; returns (x or None, iterations, status text).
 
         A warm-started solve that fails is retried once from a cold start (a warm
@@ -391,7 +424,7 @@ class FootstepSolverState:
             iters += more
         return x, iters, status
 
-    def _solve_once(self, qp: FootstepQP) -> tuple[np.ndarray | None, int, str]:
+    def _solve_once(self, qp: FootstepQP | SoftenedQP) -> tuple[np.ndarray | None, int, str]:
         solver = self._prepare(qp)
         solver.solve()
         info = solver.results.info
@@ -411,6 +444,68 @@ class FootstepSolverState:
         if self._qp is None:
             raise SolverError("no QP solved yet")
         return np.array(self._qp.results.y), np.array(self._qp.results.z)
+
+
+@dataclass(frozen=True)
+class SoftenedQP:
+    """eq. (31) with its ZMP bounds soft: variables (s, sigma), one free slack per bound.
+
+    min 1/2 s^T H s + g^T s + 1/2 w |sigma|^2  s.t.  A_eq s = b_eq, the reach rows
+    of ``C_in`` and the footstep boxes as before, and ``l <= a^T s + sigma <= u`` for
+    every fluctuation-amplitude box and every sole / support-hull row. Always
+    feasible when the hard part is; sigma is the violation the plan accepts.
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A_eq: np.ndarray
+    b_eq: np.ndarray
+    C_in: np.ndarray
+    l_in: np.ndarray
+    u_in: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    n_hard: int  # variables of the original problem (the first of the solution)
+
+
+def soften_footstep_qp(qp: FootstepQP, weight: float) -> SoftenedQP:
+    """The :class:`SoftenedQP` of ``qp`` with slack weight ``weight`` [1/m^2] (> 0)."""
+    if not weight > 0.0:
+        raise InvalidInputError("footstep.soft_bound_weight", weight, "must be > 0")
+    n, k = qp.n, qp.k
+    fluct = np.zeros(n, dtype=bool)
+    for plane in range(N_PLANES):
+        fluct[plane * k + qp.n_u : plane * k + qp.n_u + qp.m] = True
+    soft_box = np.flatnonzero(fluct & (np.isfinite(qp.lb) | np.isfinite(qp.ub)))
+    n_reach = 2 * qp.n_u  # the reach / no-crossing rows stay hard
+    soft_rows = np.arange(n_reach, qp.C_in.shape[0])
+    n_s = soft_box.size + soft_rows.size
+    H = np.zeros((n + n_s, n + n_s))
+    H[:n, :n] = qp.H
+    H[n:, n:] = weight * np.eye(n_s)
+    g = np.concatenate([qp.g, np.zeros(n_s)])
+    A_eq = np.hstack([qp.A_eq, np.zeros((qp.A_eq.shape[0], n_s))])
+    C_hard = np.hstack([qp.C_in[:n_reach], np.zeros((n_reach, n_s))])
+    C_rows = np.hstack([qp.C_in[soft_rows], np.zeros((soft_rows.size, n_s))])
+    C_rows[np.arange(soft_rows.size), n + np.arange(soft_rows.size)] = 1.0
+    C_box = np.zeros((soft_box.size, n + n_s))
+    C_box[np.arange(soft_box.size), soft_box] = 1.0
+    C_box[np.arange(soft_box.size), n + soft_rows.size + np.arange(soft_box.size)] = 1.0
+    lb = np.concatenate([qp.lb, np.full(n_s, -INF)])
+    ub = np.concatenate([qp.ub, np.full(n_s, INF)])
+    lb[soft_box], ub[soft_box] = -INF, INF
+    return SoftenedQP(
+        H=H,
+        g=g,
+        A_eq=A_eq,
+        b_eq=qp.b_eq.copy(),
+        C_in=np.vstack([C_hard, C_rows, C_box]),
+        l_in=np.concatenate([qp.l_in[:n_reach], qp.l_in[soft_rows], qp.lb[soft_box]]),
+        u_in=np.concatenate([qp.u_in[:n_reach], qp.u_in[soft_rows], qp.ub[soft_box]]),
+        lb=lb,
+        ub=ub,
+        n_hard=n,
+    )
 
 
 def _DtD(n: int) -> np.ndarray:
@@ -799,6 +894,15 @@ def solve_footstep_qp(
     if x is not None:
         solver_state.last_status = "qp"
         return _solution(qp, x, "qp", iters)
+    weight = solver_state.config.soft_bound_weight
+    if weight > 0.0:
+        # Infeasible as posed: the least violation of the ZMP bounds, reach kept.
+        x, more, _ = solver_state.solve_soft(qp, weight)
+        iters += more
+        if x is not None:
+            solver_state.soft_solves += 1
+            solver_state.last_status = "soft"
+            return _solution(qp, x, "soft", iters)
     solver_state.fallbacks += 1
     solver_state.last_status = f"fallback ({status})"
     now = time.monotonic()

@@ -241,6 +241,7 @@ class StepperStats:
     closed_form_solves: int = 0
     qp_fallbacks: int = 0
     relaxed_solves: int = 0
+    soft_solves: int = 0  # infeasible QPs solved with soft ZMP bounds
     held_solutions: int = 0
     last_qp_status: str = "none"
     footsteps_modified: int = 0
@@ -1128,6 +1129,7 @@ class ReactiveStepper:
         s.closed_form_solves = self._solver.closed_form_solves
         s.qp_fallbacks = self._solver.fallbacks
         s.relaxed_solves = self._solver.relaxed_solves
+        s.soft_solves = self._solver.soft_solves
         s.held_solutions = self._solver.held_solutions
         s.last_qp_status = self._solver.last_status
         return s

@@ -38,7 +38,7 @@ SCENARIO_BACK = "paper_push_back"  # reactive on recovers with margin (steady in
 DURATION = 4.0  # [s] impact at 2.0 s
 RUN_TIMEOUT = 300.0  # [s] wall
 MOVED = 0.01  # [m] a landing this far from its first plan was modified
-COMMAND_TOLERANCE = 1e-9  # [rad] ROS vs in-process joint command before a fall (seen: 0)
+COMMAND_TOLERANCE = 1e-9  # [rad] ROS vs in-process joint command before the impact (seen: 0)
 EXPECTED_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/joint_states": "sensor_msgs/msg/JointState",
@@ -192,8 +192,9 @@ def test_on_and_off_differ_only_in_fixed_footsteps(runs: dict[str, Path]) -> Non
     assert planner_off["stepping.fixed_footsteps"] is True
 
 
-def inproc_commands(scenario_name: str, reactive: bool, duration: float) -> np.ndarray:
-    """Joint commands [rad] of every tick of an in-process run, (ticks, joints) in sim order."""
+def inproc_run(scenario_name: str, reactive: bool, duration: float) -> tuple[np.ndarray, bool]:
+    """Joint commands [rad] of every tick of an in-process run, (ticks, joints) in sim
+    order, and whether the robot fell."""
     scenario = with_reactive(load_scenario(scenario_name), reactive).with_duration(duration)
     sim = TalosSim.from_scenario(scenario)
     ctrl = make_controller("full", scenario=scenario)
@@ -204,8 +205,9 @@ def inproc_commands(scenario_name: str, reactive: bool, duration: float) -> np.n
         command = ctrl.step(obs)
         commands.append(command)
         obs = sim.step(command)
+    fell = obs.fall_time is not None
     sim.close()
-    return np.array(commands)
+    return np.array(commands), fell
 
 
 def recorded_commands(mcap: Path, joint_names: list[str]) -> np.ndarray:
@@ -223,10 +225,13 @@ def recorded_commands(mcap: Path, joint_names: list[str]) -> np.ndarray:
 def test_ros_and_inproc_run_the_same_ticks(runs: dict[str, Path], back_on: Path) -> None:
     """Lockstep over three processes is the in-process loop: same command at every tick.
 
-    Both arms of the front push and the back push: the joint commands recorded on
-    /joint_commands equal, tick by tick, those of the in-process controller (the same
-    core objects; times on the same nanosecond grid; the planner ticks on /clock and
-    waits for the previous trunk error; the stabilizer waits for its tick's reference).
+    Both arms of the front push and the back push: up to the impact the joint commands
+    recorded on /joint_commands equal, tick by tick, those of the in-process controller
+    (the same core objects; times on the same nanosecond grid; the planner ticks on
+    /clock and waits for the previous trunk error; the stabilizer waits for its tick's
+    reference). After the impact, rounding at the 1e-12 level (numpy's SIMD sums depend
+    on memory alignment: two in-process runs differ as much) can be amplified by the
+    contact dynamics; the outcome must be the same.
     """
     joint_names = list(TalosSim.from_scenario(load_scenario(SCENARIO)).info.joint_names)
     for name, reactive, run_dir in (
@@ -234,15 +239,15 @@ def test_ros_and_inproc_run_the_same_ticks(runs: dict[str, Path], back_on: Path)
         (SCENARIO_BACK, True, back_on),
     ):
         summary = _summary(run_dir)
-        assert summary["fell"] is (not reactive and name == SCENARIO)
         ros = recorded_commands(run_dir / "run.mcap", joint_names)
-        inproc = inproc_commands(name, reactive, DURATION)
+        inproc, inproc_fell = inproc_run(name, reactive, DURATION)
         assert ros.shape == inproc.shape, (name, reactive, ros.shape, inproc.shape)
-        # Up to the fall: a falling robot amplifies rounding (1e-14) into visible changes.
-        end = round(summary["fall_time"] / 5e-3) if summary["fell"] else len(ros)
-        worst = np.abs(ros[:end] - inproc[:end]).max(axis=1)  # [rad] per tick
+        impact = round(summary["push"]["contact_time"] / 5e-3)  # [ticks]
+        assert impact > 300  # stepping in place since 0.7 s: landings, re-plans, all compared
+        worst = np.abs(ros[:impact] - inproc[:impact]).max(axis=1)  # [rad] per tick
         bad = np.flatnonzero(worst > COMMAND_TOLERANCE)
         assert bad.size == 0, (name, reactive, "first differing tick", bad[:1], worst.max())
+        assert summary["fell"] is inproc_fell is (not reactive and name == SCENARIO), name
 
 
 def test_sweep_prints_the_ab_rows_with_their_commands(tmp_path: Path) -> None:

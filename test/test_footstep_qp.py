@@ -16,6 +16,7 @@ from reactive_stepping.footstep_qp import (
     FootstepSolverState,
     build_footstep_qp,
     clamp_footsteps,
+    soften_footstep_qp,
     solve_closed_form,
     solve_footstep_qp,
 )
@@ -258,6 +259,7 @@ def test_clamped_fallback_is_finite_and_meets_the_terminal_condition() -> None:
         max_fluctuation_y=0.0,
         max_fluctuation_double_x=0.0,
         max_fluctuation_double_y=0.0,
+        soft_bound_weight=0.0,  # no soft retry: straight to the fallback
     )
     qp = build(base, steps, impossible)
     state = FootstepSolverState(impossible)
@@ -282,3 +284,59 @@ def test_warm_start_reuses_the_solver_and_counts() -> None:
         iters.append(sol.iterations)
     assert state.qp_solves == 3 and state.fallbacks == 0
     assert math.isfinite(sum(iters))
+
+
+def _solve_daqp(p: object) -> np.ndarray:
+    """The same problem by an independent solver (DAQP, active set), through qpsolvers."""
+    ref = qpsolvers.solve_qp(
+        p.H, p.g, np.vstack([p.C_in, -p.C_in]), np.concatenate([p.u_in, -p.l_in]),  # type: ignore[attr-defined]
+        p.A_eq, p.b_eq, p.lb, p.ub, solver="daqp",  # type: ignore[attr-defined]
+    )
+    assert ref is not None
+    return np.asarray(ref)
+
+
+def test_infeasible_zmp_bounds_are_solved_soft_with_reach_and_terminal_kept() -> None:
+    """No fluctuation allowed, a large push: infeasible as posed, solved with soft bounds.
+
+    The equality (terminal condition, eq. 30) and the reach rows hold exactly; the
+    ZMP bounds are violated by the slack, which is the least-squares violation
+    (same optimum as DAQP on the softened problem).
+    """
+    base, steps = horizon(push=(0.6, 0.6))
+    cfg = FootstepQPConfig(
+        max_fluctuation_x=0.0, max_fluctuation_y=0.0,
+        max_fluctuation_double_x=0.0, max_fluctuation_double_y=0.0,
+        soft_bound_weight=1e5,
+    )
+    qp = build(base, steps, cfg)
+    state = FootstepSolverState(dataclasses.replace(cfg, soft_bound_weight=0.0))
+    assert solve_footstep_qp(qp, state).status == "fallback"  # infeasible as posed
+    state = FootstepSolverState(cfg)
+    sol = solve_footstep_qp(qp, state)
+    assert sol.status == "soft" and state.soft_solves == 1 and state.fallbacks == 0
+    assert sol.equality_residual < 1e-8
+    assert terminal_residual(base, qp, sol.s) < 1e-7
+    n_reach = 2 * qp.n_u
+    reach = qp.C_in[:n_reach] @ sol.s
+    assert np.all(reach >= qp.l_in[:n_reach] - 1e-8) and np.all(reach <= qp.u_in[:n_reach] + 1e-8)
+    assert qp.violation(sol.s) > 1e-3  # the ZMP bounds are what gave way
+    soft = soften_footstep_qp(qp, cfg.soft_bound_weight)
+    ref = _solve_daqp(soft)
+    np.testing.assert_allclose(sol.s, ref[: qp.n], atol=1e-6)
+    # Each slack is the violation of its bound: l <= a^T s + sigma <= u, and no more.
+    sigma = ref[qp.n :]
+    assert sigma.size == soft.H.shape[0] - qp.n and np.abs(sigma).max() > 1e-3
+
+
+def test_soft_problem_keeps_the_optimum_of_a_feasible_qp() -> None:
+    """A feasible QP with active bounds: softening it moves the optimum by O(1/w) at most."""
+    base, steps = horizon(push=(0.0, 0.2))
+    half = (0.095, 0.055)
+    qp = build(base, steps, FootstepQPConfig(), first_section_zmp=_sole_rows(base, steps, half))
+    hard = solve_footstep_qp(qp, FootstepSolverState())
+    assert hard.status == "qp"
+    for weight in (1e5, 1e7):
+        ref = _solve_daqp(soften_footstep_qp(qp, weight))
+        assert np.max(np.abs(ref[: qp.n] - hard.s)) < 10.0 / weight
+        assert np.max(np.abs(ref[qp.n :])) < 10.0 / weight  # slacks ~ 0: nothing violated

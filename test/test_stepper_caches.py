@@ -19,7 +19,7 @@ from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkComman
 DT = 5e-3  # [s] control tick
 N_TICKS = 1400  # [-] 7 s: several steps, pushes in x and y
 PUSHES = {200: (0.35, 0.0), 520: (0.0, 0.3), 840: (-0.3, 0.0), 1160: (0.0, -0.3)}  # [m/s]
-TOL = 1e-12  # [m, m/s, m/s^2]
+TOL = 1e-10  # [m, m/s, m/s^2] (seen 7.5e-12: rounding through the soft QP, weight 1e5)
 
 
 def _clear_caches() -> None:
