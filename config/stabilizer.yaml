@@ -6,7 +6,7 @@ stabilizer_node:
   ros__parameters:
     control_period: 0.005  # period of update() calls [s]
     reference_timeout: 0.1  # reference older than this is stale: hold the last command [s]
-    dcm_gain: 2.0  # k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi [1/s]
+    dcm_gain: 3.0  # k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi [1/s] (2.0: the lateral sway lagged 4-5 cm after a push)
     zmp_margin: 0.02  # support polygon shrink for the commanded ZMP [m]
     com_admittance: 0.0  # A_c: COM acceleration per metre of ZMP error (0: off; in the MuJoCo runs any A_c > 0 raised the COM tracking error) [1/s^2]
     com_offset_time_constant: 0.5  # T_c: return time of the COM offset [s]

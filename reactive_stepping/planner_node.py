@@ -429,8 +429,9 @@ class PlannerNode(Node):
             self.create_timer(period, self._on_tick)  # node clock
         self._diag_timer = self.create_timer(self.config.diagnostics_period, self._on_diagnostics)
         self.get_logger().info(
-            f"planning at {self.config.control_rate:g} Hz; "
-            f"trunk errors older than {self.config.trunk_error_timeout:g} s are dropped"
+            ("planning once per /clock (trigger clock); " if clock_trigger
+             else f"planning at {self.config.control_rate:g} Hz; ")
+            + f"trunk errors older than {self.config.trunk_error_timeout:g} s are dropped"
         )
 
     def destroy_node(self) -> None:

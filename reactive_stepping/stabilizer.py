@@ -101,7 +101,7 @@ class StabilizerConfig:
         low=0.0,
     )
     dcm_gain: float = param(
-        2.0,
+        3.0,
         unit="1/s",
         description="k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi",
         low=0.0,

@@ -8,7 +8,8 @@ topics in lockstep, recorded to MCAP and read back:
   ``/reference`` moved from where it was first planned);
 * reactive off on the same push: the robot falls;
 * the two runs differ only in ``stepping.fixed_footsteps`` (parameter files
-  compared key by key), and ``inproc`` gives the same joint command at every tick.
+  compared key by key); ``inproc`` gives the same joint command at every tick up to
+  the impact and the same outcome.
 
 Reduced duration: the bob strikes at 2 s; 4 s covers the fall of the off arm.
 """

@@ -211,7 +211,7 @@ def test_out_of_range_parameter_stops_the_node_with_the_key(start_node: Any) -> 
 def test_parameters_have_descriptors_and_bad_values_are_refused(
     start_node: Any, probe: RobotProbe
 ) -> None:
-    start_node("stabilizer_node", "--ros-args", "-p", "dcm_gain:=3")  # an int for a double
+    start_node("stabilizer_node", "--ros-args", "-p", "dcm_gain:=4")  # an int for a double
     n = probe.node
     get = n.create_client(GetParameters, "/stabilizer_node/get_parameters")
     put = n.create_client(SetParameters, "/stabilizer_node/set_parameters")
@@ -228,7 +228,7 @@ def test_parameters_have_descriptors_and_bad_values_are_refused(
         return future.result()
 
     values = call(get, GetParameters.Request(names=["dcm_gain", "ik.iterations"])).values
-    assert values[0].double_value == 3.0 and values[1].integer_value == 1
+    assert values[0].double_value == 4.0 and values[1].integer_value == 1
     desc = call(describe, DescribeParameters.Request(names=["foot_damping_gain"])).descriptors[0]
     assert "rad/(N*m*s)" in desc.description
     assert desc.floating_point_range[0].to_value == pytest.approx(0.1)
