@@ -220,7 +220,25 @@ class DecisionFootstep:
 
 
 @dataclass
-class FootstepQP:
+class QPMatrices:
+    """A dense QP in proxsuite form (what :class:`FootstepSolverState` solves).
+
+    min 1/2 x^T H x + g^T x  s.t.  A_eq x = b_eq,  l_in <= C_in x <= u_in,  lb <= x <= ub.
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A_eq: np.ndarray
+    b_eq: np.ndarray
+    C_in: np.ndarray
+    l_in: np.ndarray
+    u_in: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+
+
+@dataclass
+class FootstepQP(QPMatrices):
     """The QP of eq. (31) in proxsuite form.
 
     min 1/2 s^T H s + g^T s  s.t.  A_eq s = b_eq,  l_in <= C_in s <= u_in,  lb <= s <= ub.
@@ -246,15 +264,6 @@ class FootstepQP:
     Q: np.ndarray
     Q_inv: np.ndarray
     s_ref: np.ndarray
-    H: np.ndarray
-    g: np.ndarray
-    A_eq: np.ndarray
-    b_eq: np.ndarray
-    C_in: np.ndarray
-    l_in: np.ndarray
-    u_in: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
     footsteps: tuple[DecisionFootstep, ...] = ()
     previous_foothold: np.ndarray = field(default_factory=lambda: np.zeros(2))
     previous_yaw: float = 0.0
@@ -327,60 +336,30 @@ class FootstepSolution:
     shift: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
-class FootstepSolverState:
-    """Warm-start memory of :func:`solve_footstep_qp` across control ticks.
+class _ProxsuiteSlot:
+    """One proxsuite dense QP object and its warm-start memory.
 
-    Holds the proxsuite dense QP object; it is re-created when the problem
-    dimensions change. WARM_START_WITH_PREVIOUS_RESULT is set only after the
-    first successful solve (setting it before the first solve segfaults).
+    Re-created when the problem dimensions change. WARM_START_WITH_PREVIOUS_RESULT
+    is set only after the first successful solve (setting it before the first
+    solve segfaults).
     """
 
-    def __init__(self, config: FootstepQPConfig | None = None) -> None:
-        self.config = config if config is not None else FootstepQPConfig()
-        self._qp: proxqp.dense.QP | None = None
-        self._dims: tuple[int, int, int] = (0, 0, 0)
-        self._warm = False
-        self._soft = FootstepSolverState._Slot()
-        self.soft_solves = 0
-        self.qp_solves = 0
-        self.fallbacks = 0
-        self.closed_form_solves = 0
-        self.relaxed_solves = 0
-        self.held_solutions = 0
-        self.last_status = "none"
-        self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
-
-    class _Slot:
-        """A second proxsuite problem kept apart (the softened QP has other sizes)."""
-
-        def __init__(self) -> None:
-            self.qp: proxqp.dense.QP | None = None
-            self.dims: tuple[int, int, int] = (0, 0, 0)
-            self.warm = False
+    def __init__(self, config: FootstepQPConfig) -> None:
+        self.config = config
+        self.qp: proxqp.dense.QP | None = None
+        self.dims: tuple[int, int, int] = (0, 0, 0)
+        self.warm = False
 
     def reset(self) -> None:
         """Forget the solver (next solve starts cold)."""
-        self._qp = None
-        self._dims = (0, 0, 0)
-        self._warm = False
+        self.qp = None
+        self.dims = (0, 0, 0)
+        self.warm = False
 
-    def solve_soft(self, qp: FootstepQP, weight: float) -> tuple[np.ndarray | None, int, str]:
-        """Solve :func:`soften_footstep_qp` of ``qp``; x is cut to ``qp``'s variables."""
-        soft = soften_footstep_qp(qp, weight)
-        slot = self._soft
-        strict = (self._qp, self._dims, self._warm)
-        self._qp, self._dims, self._warm = slot.qp, slot.dims, slot.warm
-        try:
-            x, iters, status = self.solve(soft)
-        finally:
-            slot.qp, slot.dims, slot.warm = self._qp, self._dims, self._warm
-            self._qp, self._dims, self._warm = strict
-        return (None if x is None else x[: qp.n]), iters, status
-
-    def _prepare(self, qp: FootstepQP | SoftenedQP) -> proxqp.dense.QP:
+    def _prepare(self, qp: QPMatrices) -> proxqp.dense.QP:
         dims = (qp.H.shape[0], qp.A_eq.shape[0], qp.C_in.shape[0])
-        if self._qp is not None and dims == self._dims:
-            self._qp.update(
+        if self.qp is not None and dims == self.dims:
+            self.qp.update(
                 H=qp.H,
                 g=qp.g,
                 A=qp.A_eq,
@@ -392,7 +371,7 @@ class FootstepSolverState:
                 u_box=qp.ub,
                 update_preconditioner=True,
             )
-            return self._qp
+            return self.qp
         solver = proxqp.dense.QP(dims[0], dims[1], dims[2], True, proxqp.dense.HessianType.Dense)
         solver.settings.eps_abs = self.config.eps_abs
         solver.settings.eps_rel = 0.0
@@ -405,18 +384,18 @@ class FootstepSolverState:
         solver.settings.verbose = False
         solver.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
         solver.init(qp.H, qp.g, qp.A_eq, qp.b_eq, qp.C_in, qp.l_in, qp.u_in, qp.lb, qp.ub)
-        self._qp = solver
-        self._dims = dims
-        self._warm = False
+        self.qp = solver
+        self.dims = dims
+        self.warm = False
         return solver
 
-    def solve(self, qp: FootstepQP | SoftenedQP) -> tuple[np.ndarray | None, int, str]:
+    def solve(self, qp: QPMatrices) -> tuple[np.ndarray | None, int, str]:
         """Run proxsuite on ``qp``; returns (x or None, iterations, status text).
 
         A warm-started solve that fails is retried once from a cold start (a warm
         start far from the new optimum can end in a false infeasibility verdict).
         """
-        warm = self._warm
+        warm = self.warm
         x, iters, status = self._solve_once(qp)
         if x is None and warm:
             self.reset()
@@ -424,30 +403,77 @@ class FootstepSolverState:
             iters += more
         return x, iters, status
 
-    def _solve_once(self, qp: FootstepQP | SoftenedQP) -> tuple[np.ndarray | None, int, str]:
+    def _solve_once(self, qp: QPMatrices) -> tuple[np.ndarray | None, int, str]:
         solver = self._prepare(qp)
         solver.solve()
         info = solver.results.info
         ok = info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
         x = np.array(solver.results.x)
         if ok and np.all(np.isfinite(x)):
-            if not self._warm:
+            if not self.warm:
                 solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-                self._warm = True
+                self.warm = True
             return x, int(info.iter), "solved"
         # A failed solve leaves garbage to warm start from: start the next one cold.
         self.reset()
         return None, int(info.iter), str(info.status)
 
+
+class FootstepSolverState:
+    """Warm-start memory of :func:`solve_footstep_qp` across control ticks, and its counters.
+
+    Two proxsuite problems: eq. (31) as posed, and its softened form
+    (:func:`soften_footstep_qp`, other sizes), each with its own warm start.
+    """
+
+    def __init__(self, config: FootstepQPConfig | None = None) -> None:
+        self._config = config if config is not None else FootstepQPConfig()
+        self._strict = _ProxsuiteSlot(self._config)
+        self._soft = _ProxsuiteSlot(self._config)
+        self.soft_solves = 0
+        self.qp_solves = 0
+        self.fallbacks = 0
+        self.closed_form_solves = 0
+        self.relaxed_solves = 0
+        self.held_solutions = 0
+        self.last_status = "none"
+        self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
+
+    @property
+    def config(self) -> FootstepQPConfig:
+        """Weights, limits and solver settings."""
+        return self._config
+
+    @config.setter
+    def config(self, config: FootstepQPConfig) -> None:
+        self._config = self._strict.config = self._soft.config = config
+
+    def reset(self) -> None:
+        """Forget the solvers (next solves start cold)."""
+        self._strict.reset()
+        self._soft.reset()
+
+    def solve(self, qp: FootstepQP) -> tuple[np.ndarray | None, int, str]:
+        """Run proxsuite on ``qp`` as posed (see :meth:`_ProxsuiteSlot.solve`)."""
+        return self._strict.solve(qp)
+
+    def solve_soft(self, qp: FootstepQP, weight: float) -> tuple[np.ndarray | None, int, str]:
+        """Solve :func:`soften_footstep_qp` of ``qp``; x is cut to ``qp``'s variables."""
+        soft = soften_footstep_qp(qp, weight)
+        x, iters, status = self._soft.solve(soft)
+        return (None if x is None else x[: soft.n_hard]), iters, status
+
     def multipliers(self) -> tuple[np.ndarray, np.ndarray]:
-        """(y, z) of the last proxsuite solve (equality and [inequality; box] multipliers)."""
-        if self._qp is None:
+        """(y, z) of the last proxsuite solve of eq. (31) as posed
+        (equality and [inequality; box] multipliers)."""
+        solver = self._strict.qp
+        if solver is None:
             raise SolverError("no QP solved yet")
-        return np.array(self._qp.results.y), np.array(self._qp.results.z)
+        return np.array(solver.results.y), np.array(solver.results.z)
 
 
-@dataclass(frozen=True)
-class SoftenedQP:
+@dataclass
+class SoftenedQP(QPMatrices):
     """eq. (31) with its ZMP bounds soft: variables (s, sigma), one free slack per bound.
 
     min 1/2 s^T H s + g^T s + 1/2 w |sigma|^2  s.t.  A_eq s = b_eq, the reach rows
@@ -456,16 +482,7 @@ class SoftenedQP:
     feasible when the hard part is; sigma is the violation the plan accepts.
     """
 
-    H: np.ndarray
-    g: np.ndarray
-    A_eq: np.ndarray
-    b_eq: np.ndarray
-    C_in: np.ndarray
-    l_in: np.ndarray
-    u_in: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
-    n_hard: int  # variables of the original problem (the first of the solution)
+    n_hard: int = 0  # variables of the original problem (the first of the solution)
 
 
 def soften_footstep_qp(qp: FootstepQP, weight: float) -> SoftenedQP:

@@ -89,7 +89,6 @@ import dataclasses
 import logging
 import math
 import sys
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -101,8 +100,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -123,6 +120,7 @@ from reactive_stepping.params import (
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros_node import (
+    DeferredTick,
     LockstepReady,
     RosLogHandler,
     gather_node_params,
@@ -131,15 +129,14 @@ from reactive_stepping.ros_node import (
 )
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
-from reactive_stepping.timing import CycleStats, seconds_from_ns
+from reactive_stepping.timing import NS_PER_S, STAMP_SLACK_NS, CycleStats, seconds_from_ns
 from reactive_stepping.types import Side
 
 NODE_NAME = "planner_node"
 DEFAULT_CONFIG = "planner.yaml"
 QUEUE_DEPTH = 10  # messages kept per topic
 DIAGNOSTIC_NAME = f"{NODE_NAME}: planner"
-FEEDBACK_POLL = 0.01  # [s] wall: trigger clock, how often a waiting tick checks its deadline
-STAMP_SLACK = 0.5e-6  # [s] stamps through integer nanoseconds are up to 1 ns off
+STAMP_SLACK = STAMP_SLACK_NS / NS_PER_S  # [s]
 
 # Talos half-sitting (see the module docstring).
 HALF_SITTING_FOOT_Y = 0.085  # [m] lateral sole offset
@@ -415,15 +412,14 @@ class PlannerNode(Node):
             Odometry, "/trunk_error", self._on_trunk_error, qos
         )
 
-        self._deferred_t: float | None = None  # [s] trigger clock: tick awaiting feedback
-        self._deferred_deadline = math.inf  # [s] monotonic wall time it stops waiting
+        # trigger clock: the tick [s] waiting for the previous tick's trunk error.
+        self._deferred: DeferredTick[float] | None = None
         if clock_trigger:
             sub_clock = self.create_subscription(
                 Clock, "/clock", self._on_clock, QoSProfile(depth=QUEUE_DEPTH)
             )
             self.lockstep_ready = LockstepReady(self, [sub_clock, self._sub_trunk_error])
-            wall = RosClock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(FEEDBACK_POLL, self._on_feedback_poll, clock=wall)
+            self._deferred = DeferredTick(self, self._tick_at, self._on_feedback_timeout)
         else:
             period = 1.0 / self.config.control_rate  # [s]
             self.create_timer(period, self._on_tick)  # node clock
@@ -485,8 +481,8 @@ class PlannerNode(Node):
         if self._pending_error is not None:
             self.counters.trunk_errors_superseded += 1
         self._pending_error = error
-        if self._deferred_t is not None and self._has_feedback_for(self._deferred_t):
-            self._run_deferred()
+        if self._deferred is not None:
+            self._deferred.release_if(self._has_feedback_for)
 
     # -- trigger clock (lockstep) ------------------------------------------------------
 
@@ -511,30 +507,24 @@ class PlannerNode(Node):
         return error is not None and error.stamp >= self._t_last - STAMP_SLACK
 
     def _on_clock(self, msg: Clock) -> None:
-        t = messages.seconds_from_time(msg.clock)
-        if self._deferred_t is not None:  # the previous tick never got its feedback
+        deferred = self._deferred
+        assert deferred is not None  # subscribed with trigger clock only
+        if deferred.held is not None:  # the previous tick never got its feedback
             self.counters.ticks_without_feedback += 1
-            self._run_deferred()
+            deferred.release()
+        t = messages.seconds_from_time(msg.clock)
         if self._has_feedback_for(t):
             self._tick_at(t)
-            return
-        self._deferred_t = t
-        self._deferred_deadline = time.monotonic() + self.config.feedback_wait
+        else:
+            deferred.hold(t, self.config.feedback_wait)
 
-    def _run_deferred(self) -> None:
-        t, self._deferred_t = self._deferred_t, None
-        if t is not None:
-            self._tick_at(t)
-
-    def _on_feedback_poll(self) -> None:
-        if self._deferred_t is not None and time.monotonic() >= self._deferred_deadline:
-            self.counters.ticks_without_feedback += 1
-            self.get_logger().warning(
-                f"no /trunk_error for t = {self._t_last:.3f} s within "
-                f"feedback_wait = {self.config.feedback_wait:g} s: planning without it",
-                throttle_duration_sec=self.config.log_throttle,
-            )
-            self._run_deferred()
+    def _on_feedback_timeout(self, t: float) -> None:
+        self.counters.ticks_without_feedback += 1
+        self.get_logger().warning(
+            f"no /trunk_error for t = {self._t_last:.3f} s within "
+            f"feedback_wait = {self.config.feedback_wait:g} s: planning t = {t:.3f} s without it",
+            throttle_duration_sec=self.config.log_throttle,
+        )
 
     def _take_trunk_error(self, t: float) -> TrunkError | None:
         """The fresh trunk error received since the previous tick, if any (used once)."""

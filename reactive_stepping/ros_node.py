@@ -19,19 +19,23 @@ What every node's ``main()`` does the same way lives here:
   (the recorder finalizes its file), SIGINT/SIGTERM set an event instead;
 * :class:`LockstepReady`: ``~/lockstep_ready`` (std_msgs/Bool, latched), true
   once every input a lockstep node waits on has a matched publisher, so that a
-  runner starts the clock only when the nodes see each other.
+  runner starts the clock only when the nodes see each other;
+* :class:`DeferredTick`: a lockstep node's tick held back until the input it
+  waits on arrives, at most a given wall time.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 import rclpy
 import yaml
@@ -39,11 +43,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool
 
 from reactive_stepping.errors import ConfigError
+from reactive_stepping.messages import LATCHED_QOS
 from reactive_stepping.params import load_node_params
 
 EXIT_CONFIG_ERROR = 2  # process exit status when the configuration is refused
@@ -51,9 +55,11 @@ SPIN_TIMEOUT = 0.1  # [s] longest executor wait, so that SIGINT is handled promp
 IGNORED_KEYS = ("use_sim_time",)  # ROS's own parameters that may sit in a node's file
 LOCKSTEP_READY_TOPIC = "~/lockstep_ready"  # e.g. /planner_node/lockstep_ready
 LOCKSTEP_READY_POLL = 0.02  # [s] wall: how often the matches are checked until ready
+DEFERRED_POLL = 0.01  # [s] wall: how often a deferred tick checks its deadline
 
 C = TypeVar("C")
 N = TypeVar("N", bound=Node)
+T = TypeVar("T")
 
 
 def ros_args_files_and_overrides(
@@ -158,18 +164,13 @@ class LockstepReady:
     A lockstep node waits on some inputs at every tick (the planner on the trunk
     error, the stabilizer on its reference); a message published before its
     subscription matched is lost. A runner waits for this flag of every node
-    before starting the clock. Latched (transient local, depth 1); checked on a
-    wall-clock timer, which stops once ready.
+    before starting the clock. Latched (:data:`~reactive_stepping.messages.LATCHED_QOS`);
+    checked on a wall-clock timer, which stops once ready.
     """
 
     def __init__(self, node: Node, subscriptions: Sequence[Any]) -> None:
         self._subscriptions = list(subscriptions)
-        qos = QoSProfile(
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
-        self._pub = node.create_publisher(Bool, LOCKSTEP_READY_TOPIC, qos)
+        self._pub = node.create_publisher(Bool, LOCKSTEP_READY_TOPIC, LATCHED_QOS)
         self.ready = False
         self._pub.publish(Bool(data=False))
         self._timer = node.create_timer(
@@ -181,6 +182,45 @@ class LockstepReady:
             self.ready = True
             self._pub.publish(Bool(data=True))
             self._timer.cancel()
+
+
+class DeferredTick(Generic[T]):
+    """One tick of a lockstep node held back until its awaited input arrives.
+
+    :meth:`hold` keeps the tick's data; :meth:`release` runs ``run(data)`` now (the
+    input came, or a newer tick supersedes it); past ``wait`` seconds of wall time
+    a steady-clock timer calls ``on_timeout(data)`` and releases it.
+    """
+
+    def __init__(
+        self, node: Node, run: Callable[[T], None], on_timeout: Callable[[T], None]
+    ) -> None:
+        self._run = run
+        self._on_timeout = on_timeout
+        self.held: T | None = None
+        self._deadline = math.inf  # [s] monotonic
+        node.create_timer(DEFERRED_POLL, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def hold(self, data: T, wait: float) -> None:
+        """Keep ``data`` until :meth:`release`, at most ``wait`` [s] of wall time."""
+        self.held = data
+        self._deadline = time.monotonic() + wait
+
+    def release(self) -> None:
+        """Run the held tick now (nothing when none is held)."""
+        data, self.held = self.held, None
+        if data is not None:
+            self._run(data)
+
+    def release_if(self, ready: Callable[[T], bool]) -> None:
+        """Run the held tick now if ``ready(data)`` (the awaited input is in)."""
+        if self.held is not None and ready(self.held):
+            self.release()
+
+    def _poll(self) -> None:
+        if self.held is not None and time.monotonic() >= self._deadline:
+            self._on_timeout(self.held)
+            self.release()
 
 
 def init_without_signal_handlers(argv: Sequence[str]) -> None:

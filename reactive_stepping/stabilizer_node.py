@@ -47,7 +47,6 @@ from __future__ import annotations
 import logging
 import math
 import sys
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -57,8 +56,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
@@ -72,6 +69,7 @@ from reactive_stepping.reference import Reference
 from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import ANKLE_FRAME, SOLE_FRAME, RobotModel, load_talos
 from reactive_stepping.ros_node import (
+    DeferredTick,
     LockstepReady,
     gather_node_params,
     parameter_overrides,
@@ -79,15 +77,13 @@ from reactive_stepping.ros_node import (
 )
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.stabilizer import STATUS_OK, Stabilizer, StabilizerConfig
-from reactive_stepping.timing import CycleStats, seconds_from_ns
+from reactive_stepping.timing import NS_PER_S, STAMP_SLACK_NS, CycleStats, seconds_from_ns
 from reactive_stepping.types import Side
 
 NODE_NAME = "stabilizer_node"
 DIAGNOSTIC_NAME = "stabilizer_node: stabilizer"
 DEFAULT_CONFIG = "stabilizer.yaml"
 QUEUE_DEPTH = 100  # sensor messages of several ticks may queue while a tick is processed
-REFERENCE_POLL = 0.01  # [s] wall: reference_sync, how often a waiting tick checks its deadline
-STAMP_SLACK_NS = 500  # [ns] stamps from float seconds may be 1 ns off
 SENSOR_TOPICS = ("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench")
 LOG = logging.getLogger(__name__)
 
@@ -180,9 +176,9 @@ class StabilizerNode(Node):
         self._pending: dict[int, dict[int, Any]] = {}  # stamp [ns] -> topic index -> msg | None
         self._last_tick_ns = -1
         self._reference: Reference | None = None
-        # reference_sync: the complete sensor tick waiting for its reference
-        # (stamp [ns], messages, monotonic wall deadline [s]).
-        self._waiting: tuple[int, dict[int, Any], float] | None = None
+        # reference_sync: the complete sensor tick (stamp [ns], messages) waiting for its
+        # reference.
+        self._deferred: DeferredTick[tuple[int, dict[int, Any]]] | None = None
         self._cycle = CycleStats()
         self._last_status = "no tick yet"
         self._last_diag_t = -math.inf
@@ -200,15 +196,15 @@ class StabilizerNode(Node):
             self.create_subscription(WrenchStamped, SENSOR_TOPICS[2], self._on_left, qos),
             self.create_subscription(WrenchStamped, SENSOR_TOPICS[3], self._on_right, qos),
         ]
-        sync = self.config.reference_sync
         sub_reference = self.create_subscription(
             MultiDOFJointTrajectory, "/reference", self._on_reference, qos
         )
         self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
-        if sync:
+        if self.config.reference_sync:
             self.lockstep_ready = LockstepReady(self, [*sensor_subs, sub_reference])
-        wall = RosClock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(REFERENCE_POLL, self._on_reference_poll, clock=wall)
+            self._deferred = DeferredTick(
+                self, lambda held: self._run_tick(*held), self._on_reference_timeout
+            )
         self.get_logger().info(
             f"{self.robot.n_joints} joints; IMU frame {self._imu_frame}, "
             f"wrench frames {self._wrench_frames}"
@@ -241,8 +237,8 @@ class StabilizerNode(Node):
             self._warn("reference", "non-finite reference dropped")
             return
         self._reference = ref
-        if self._waiting is not None and self._has_reference_for(self._waiting[0]):
-            self._run_waiting(without_reference=False)
+        if self._deferred is not None:
+            self._deferred.release_if(lambda held: self._has_reference_for(held[0]))
 
     def _on_joints(self, msg: JointState) -> None:
         value: Any = None
@@ -319,36 +315,31 @@ class StabilizerNode(Node):
                 del self._pending[old]
                 self.counters.dropped_stale += 1
             self._last_tick_ns = ns
-            if self._waiting is not None:  # a newer tick is complete: stop waiting
-                self._run_waiting(without_reference=True)
-            if self.config.reference_sync and not self._has_reference_for(ns):
-                self._waiting = (ns, tick, time.monotonic() + self.config.reference_wait)
+            deferred = self._deferred
+            if deferred is None:
+                self._run_tick(ns, tick)
                 return
-            self._run_tick(ns, tick)
+            if deferred.held is not None:  # a newer tick is complete: stop waiting
+                self.counters.ticks_without_reference += 1
+                deferred.release()
+            if self._has_reference_for(ns):
+                self._run_tick(ns, tick)
+            else:
+                deferred.hold((ns, tick), self.config.reference_wait)
 
     # -------------------------------------------------------------- reference sync
     def _has_reference_for(self, ns: int) -> bool:
         """reference_sync: is the reference stamped ``ns`` (or later) in hand?"""
         ref = self._reference
-        return ref is not None and ref.t * messages.NS_PER_S >= ns - STAMP_SLACK_NS
+        return ref is not None and ref.t * NS_PER_S >= ns - STAMP_SLACK_NS
 
-    def _run_waiting(self, without_reference: bool) -> None:
-        waiting, self._waiting = self._waiting, None
-        if waiting is None:
-            return
-        ns, tick, _ = waiting
-        if without_reference:
-            self.counters.ticks_without_reference += 1
-        self._run_tick(ns, tick)
-
-    def _on_reference_poll(self) -> None:
-        if self._waiting is not None and time.monotonic() >= self._waiting[2]:
-            self._warn(
-                "reference_wait",
-                f"no /reference for t = {self._waiting[0] / messages.NS_PER_S:.3f} s within "
-                f"reference_wait = {self.config.reference_wait:g} s: using the latest one",
-            )
-            self._run_waiting(without_reference=True)
+    def _on_reference_timeout(self, held: tuple[int, dict[int, Any]]) -> None:
+        self.counters.ticks_without_reference += 1
+        self._warn(
+            "reference_wait",
+            f"no /reference for t = {seconds_from_ns(held[0]):.3f} s within "
+            f"reference_wait = {self.config.reference_wait:g} s: using the latest one",
+        )
 
     # -------------------------------------------------------------- control
     def _run_tick(self, ns: int, tick: dict[int, Any]) -> None:

@@ -14,6 +14,8 @@ from collections import deque
 import numpy as np
 
 NS_PER_S = 1_000_000_000  # [ns/s]
+# [ns] a stamp compared with a time that went through float seconds may be 1 ns off
+STAMP_SLACK_NS = 500
 
 
 def ns_from_seconds(t: float) -> int:
