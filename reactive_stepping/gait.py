@@ -27,7 +27,7 @@ from __future__ import annotations
 import bisect
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from reactive_stepping.errors import InvalidInputError
@@ -302,10 +302,12 @@ def schedule(
     n_steps: int,
     t_start: float = 0.0,
     short_from: tuple[int, float] | None = None,
+    single_durations: Mapping[int, float] | None = None,
 ) -> tuple[Phase, ...]:
     """The phases of a walk of ``n_steps`` landings starting at ``t_start`` [s].
 
     ``short_from = (k, d)``: the single supports of steps ``k`` and later last ``d`` [s].
+    ``single_durations``: step -> duration [s] of its single support (applied last).
     """
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
         raise InvalidInputError("n_steps", n_steps, "must be an integer >= 1")
@@ -327,6 +329,10 @@ def schedule(
         ss = cfg.single_support_duration
         if short_from is not None and k >= short_from[0]:
             ss = short_from[1]
+        if single_durations is not None and k in single_durations:
+            ss = single_durations[k]
+            if not (math.isfinite(ss) and ss > 0.0):
+                raise InvalidInputError(f"single_durations[{k}]", ss, "must be finite and > 0 [s]")
         add(PhaseKind.SINGLE, Support.single(swing.other), ss, k)
         if k < n_steps:
             add(PhaseKind.DOUBLE, Support.DOUBLE, cfg.double_support_duration, k)

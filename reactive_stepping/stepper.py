@@ -179,6 +179,15 @@ class SteppingConfig:
         description="after a push detected in single support, the following single supports "
         "last this long (0: unchanged)",
     )
+    recovery_landing_time: float = param(
+        0.0,
+        unit="s",
+        low=0.0,
+        high=2.0,
+        description="after a push toward the stance foot's outer side detected in single "
+        "support, the swing foot lands this long after the detection if that is earlier "
+        "(0: unchanged)",
+    )
 
     def check(self) -> None:
         """Cross-field rules."""
@@ -262,6 +271,23 @@ class _Step:
     relative: tuple[float, float]  # nominal offset from the previous foothold, its frame [m]
     first_plan: np.ndarray  # (3,) where it was first planned [m]
     commanded: bool  # part of the commanded walk (not an appended in-place step)
+
+
+OUTWARD_PUSH_COS = 0.5  # [-] cos 60 deg: a capture shift this close to the stance's outward axis
+
+
+def _pushed_outward(comp: Compensation, omega: float, stance: Side, stance_yaw: float) -> bool:
+    """True if the compensation moves the capture point toward the stance foot's outer side.
+
+    Capture-point shift ``dxi = dx + dv / omega`` (eqs. 37-38, world) against the stance
+    sole's outward lateral axis (+y of its frame for the left foot, -y for the right).
+    """
+    dxi = np.asarray(comp.position[:2], dtype=float) + np.asarray(comp.velocity[:2]) / omega
+    norm = float(np.hypot(dxi[0], dxi[1]))
+    if norm <= 0.0:
+        return False
+    outward = stance.lateral_sign * _rot(stance_yaw, (0.0, 1.0))
+    return float(dxi @ outward) > OUTWARD_PUSH_COS * norm
 
 
 def _rot(yaw: float, v: tuple[float, float]) -> np.ndarray:
@@ -1090,6 +1116,8 @@ class ReactiveStepper:
         self._quiet = 0
         self._disturbed = False
         self._short_from: tuple[int, float] | None = None
+        self._single_durations: dict[int, float] = {}  # step -> single support [s] (landed early)
+        self._push_handled = False  # the timing of this walk was adapted to a push
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
         self._stand_point = np.zeros(2)
@@ -1239,6 +1267,8 @@ class ReactiveStepper:
         )
         self._walk_t0 = t
         self._short_from = None
+        self._single_durations = {}
+        self._push_handled = False
         stance_pos, stance_yaw = self._feet[first.other]
         swing_pos, swing_yaw = self._feet[first]
         self._steps = [
@@ -1263,7 +1293,9 @@ class ReactiveStepper:
 
     def _rebuild_walk(self) -> None:
         n = len(self._steps) - 1
-        phases = schedule(self._gait_walk, n, self._walk_t0, self._short_from)
+        phases = schedule(
+            self._gait_walk, n, self._walk_t0, self._short_from, self._single_durations
+        )
         assert self._initial_swing is not None
         self._fs = list(self._footsteps_tuple(phases))
         self._fs_tuple = None
@@ -1295,16 +1327,40 @@ class ReactiveStepper:
             return []
         return self._fs[self._landed + 1 : self._landed + 1 + count]
 
-    def _shorten_after_push(self, t: float) -> None:
-        """A push in single support of step k: the single supports after k are shorter."""
-        d = self._cfg.stepping.recovery_single_support
-        if d <= 0.0 or self._short_from is not None:
+    def _adapt_timing_to_push(self, t: float, comp: Compensation) -> None:
+        """Step timing after the first push detected in a single support of this walk.
+
+        * ``recovery_single_support``: the single supports after the current one last
+          that long (the next steps come sooner);
+        * ``recovery_landing_time``: when the push moves the capture point toward the
+          outer side of the stance foot (within 60 deg of its outward lateral axis),
+          where the swing foot cannot catch it, the swing foot lands that long after
+          the detection (if earlier than planned) so that the stance foot can step out.
+        """
+        st = self._cfg.stepping
+        adapts = st.recovery_single_support > 0.0 or st.recovery_landing_time > 0.0
+        if self._push_handled or not adapts:
             return
         assert self._walk is not None
         phase = self._walk.phases[self._walk.phase_index_at(t)]
         if phase.kind is not PhaseKind.SINGLE:
             return
-        self._short_from = (phase.step + 1, d)
+        self._push_handled = True
+        if st.recovery_single_support > 0.0:
+            self._short_from = (phase.step + 1, st.recovery_single_support)
+        stance = phase.support.stance
+        swing = self._swing
+        if (
+            st.recovery_landing_time > 0.0
+            and stance is not None
+            and swing is not None
+            and self._swing_step == phase.step
+            and _pushed_outward(comp, self.omega, stance, self._feet[stance][1])
+        ):
+            retimed = swing.retime(t, t + st.recovery_landing_time)
+            if retimed is not swing:
+                self._swing = retimed
+                self._single_durations[phase.step] = retimed.t_end - phase.t_start
         self._rebuild_walk()
 
     def _extend_for_disturbance(self, t: float) -> None:
@@ -1486,7 +1542,7 @@ class ReactiveStepper:
             self._advance(t)
         if self._walk is not None and disturbed:
             self._disturbed = True
-            self._shorten_after_push(t)
+            self._adapt_timing_to_push(t, comp)
             self._extend_for_disturbance(t)
         if self._walk is None:
             plan = self._standing_plan(t, com_x, com_y, zx, zy)

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -711,6 +711,82 @@ class SwingTrajectory:
             start_yaw=self.start_yaw,
             target_position=(new_targets[_X], new_targets[_Y], zf),
             target_yaw=new_targets[_YAW],
+            config=cfg,
+            horizontal=(horizontal[_X], horizontal[_Y], horizontal[_YAW]),
+            z_up=z_up,
+            z_down=z_down,
+            modifications=self.modifications + 1,
+        )
+
+    def earliest_landing(self, t_now: float) -> float:
+        """Earliest landing time [s] :meth:`retime` at ``t_now`` accepts.
+
+        Every horizontal axis keeps at least ``min_modification_time`` of motion after
+        ``t_now`` (the horizontal window ends at a fixed fraction of the swing, see
+        :func:`horizontal_window`), and the descent at least as long.
+        """
+        cfg = self.config
+        mmt = cfg.min_modification_time
+        by_window = self.t_start + (t_now + mmt - self.t_start) / (1.0 - cfg.touchdown_margin)
+        return max(by_window, t_now + 2.0 * mmt)
+
+    def retime(self, t_now: float, t_end: float) -> SwingTrajectory:
+        """Land earlier: the same target, at ``t_end`` [s] instead of :attr:`t_end`.
+
+        Step-timing adaptation after a push (the landing time is moved, the target is
+        kept; :meth:`retarget` moves the target). From ``t_now`` each axis gets a new
+        4-1-4 profile from its current position, velocity and acceleration (continuous
+        at ``t_now``) to rest at its target at the end of the new horizontal window; a
+        foot still rising decelerates to rest (at most at the old apex) over the first
+        half of the remaining time, then descends to the landing height at ``t_end``.
+
+        ``t_end`` is raised to :meth:`earliest_landing` if needed; a time not before the
+        current landing (or a swing already over) returns ``self``.
+        """
+        t = _check_finite("t_now", t_now)
+        new_end = max(_check_finite("t_end", t_end), self.earliest_landing(t))
+        if t >= self.t_end or new_end >= self.t_end:
+            return self
+        cfg = self.config
+        fa, fd = cfg.accel_fraction, cfg.decel_fraction
+        if t <= self.t_start:  # not lifted off: the nominal swing, shorter
+            shorter = SwingTrajectory.plan(
+                self.start_position,
+                self.start_yaw,
+                self.target_position,
+                self.target_yaw,
+                self.t_start,
+                new_end - self.t_start,
+                cfg,
+            )
+            return replace(shorter, modifications=self.modifications + 1)
+        h1, h4 = self._horizontal_window(self.t_start, new_end - self.t_start, cfg)
+        targets = (self.target_position[0], self.target_position[1], self.target_yaw)
+        starts = (self.start_position[0], self.start_position[1], self.start_yaw)
+        horizontal = []
+        for axis in (_X, _Y, _YAW):
+            if t <= h1:  # still in the lift-off margin: from rest at the start pose
+                state, t1 = AxisState(starts[axis]), h1
+            else:
+                state, t1 = AxisState(*self.horizontal[axis].evaluate(t)), t
+            horizontal.append(solve_profile_414(t1, h4, state, AxisState(targets[axis]), fa, fd))
+        zf = self.target_position[2]
+        z, vz, az = (self.z_up if t < self.z_up.t4 else self.z_down).evaluate(t)
+        if t < self.z_up.t4:  # rising: stop at rest first (no higher than the old apex)
+            t_apex = t + 0.5 * (new_end - t)
+            z_apex = min(self.z_up.end.position, z + max(vz, 0.0) * (t_apex - t) / 2.0)
+            z_up = solve_profile_414(t, t_apex, AxisState(z, vz, az), AxisState(z_apex), fa, fd)
+            z_down = solve_profile_414(t_apex, new_end, AxisState(z_apex), AxisState(zf), fa, fd)
+        else:
+            z_up = self.z_up
+            z_down = solve_profile_414(t, new_end, AxisState(z, vz, az), AxisState(zf), fa, fd)
+        return SwingTrajectory(
+            t_start=self.t_start,
+            t_end=new_end,
+            start_position=self.start_position,
+            start_yaw=self.start_yaw,
+            target_position=self.target_position,
+            target_yaw=self.target_yaw,
             config=cfg,
             horizontal=(horizontal[_X], horizontal[_Y], horizontal[_YAW]),
             z_up=z_up,

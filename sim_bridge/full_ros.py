@@ -37,6 +37,7 @@ from sim_bridge.full_controller import (
     stepper_config_of,
     stepper_overrides_of,
     walk_from_gait,
+    with_reactive,
 )
 from sim_bridge.ros_runner import LOCKSTEP_COMMAND_TIMEOUT, ControllerPlan, NodeSpec, RunContext
 
@@ -45,6 +46,12 @@ STABILIZER_NODE = "stabilizer_node"
 NODE_ARGS = ("--ros-args", "-p", "use_sim_time:=true")
 PLANNER_DIAGNOSTICS_PERIOD = 0.1  # [s] simulated time between the planner's /diagnostics
 LOCKSTEP_WAIT = 0.5 * LOCKSTEP_COMMAND_TIMEOUT  # [s] wall: a node gives up before the bridge
+# Lockstep with the planner too: the sensors of t_k go out once the reference of t_k is;
+# /clock moves on once the trunk error of t_k is out (as in-process).
+LOCKSTEP_BRIDGE_PARAMS = {
+    "lockstep_reference_topic": "/reference/com",
+    "lockstep_feedback_topic": "/trunk_error",
+}
 
 
 def _plain(value: Any) -> Any:
@@ -89,25 +96,44 @@ def _write(path: Path, node: str, params: Mapping[str, Any]) -> Path:
     return path
 
 
+def stabilizer_parameters(scenario: Any) -> dict[str, Any]:
+    """``stabilizer_node`` parameters of a scenario (its ``gait.stabilizer`` overrides)."""
+    gait: Mapping[str, Any] = dict(scenario.gait or {})
+    overrides = flatten_mapping(dict(gait.get("stabilizer") or {}))
+    return {
+        # Lockstep: each sensor tick runs on the reference of its own stamp.
+        "reference_sync": True,
+        "reference_wait": LOCKSTEP_WAIT,  # [s] wall
+        **{k: _plain(v) for k, v in overrides.items()},
+    }
+
+
+def write_node_parameters(
+    scenario: Any, out_dir: Path, reactive: bool | None = None
+) -> tuple[Path, Path]:
+    """Write ``out_dir/{planner,stabilizer}_params.yaml`` for ``scenario``; their paths.
+
+    The files ``run --transport ros`` hands to the two nodes, also used by
+    ``launch/push_recovery.launch.py`` (on top of ``config/*.yaml``). ``reactive``:
+    None keeps the scenario's, else on (True) or fixed footsteps (False).
+    """
+    scenario = with_reactive(scenario, reactive)
+    walk_from_gait(dict(scenario.gait or {}))  # refuse a bad gait section before anything
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    planner_file = _write(
+        out_dir / "planner_params.yaml", PLANNER_NODE, planner_parameters(scenario)
+    )
+    stabilizer_file = _write(
+        out_dir / "stabilizer_params.yaml", STABILIZER_NODE, stabilizer_parameters(scenario)
+    )
+    return planner_file, stabilizer_file
+
+
 def full_plan(ctx: RunContext) -> ControllerPlan:
     """Processes and parameters of the ``full`` controller for one run."""
-    gait: Mapping[str, Any] = dict(ctx.scenario.gait or {})
-    walk_from_gait(gait)  # refuse a bad gait section before anything starts
+    planner_file, stabilizer_file = write_node_parameters(ctx.scenario, ctx.out_dir)
     stepper_cfg = stepper_config_of(ctx.scenario, half_sitting_stance(load_talos())[2])
-    planner_file = _write(
-        ctx.out_dir / "planner_params.yaml", PLANNER_NODE, planner_parameters(ctx.scenario)
-    )
-    stabilizer_overrides = flatten_mapping(dict(gait.get("stabilizer") or {}))
-    stabilizer_file = _write(
-        ctx.out_dir / "stabilizer_params.yaml",
-        STABILIZER_NODE,
-        # Lockstep: each sensor tick runs on the reference of its own stamp.
-        {
-            "reference_sync": True,
-            "reference_wait": LOCKSTEP_WAIT,  # [s] wall
-            **{k: _plain(v) for k, v in stabilizer_overrides.items()},
-        },
-    )
     return ControllerPlan(
         nodes=(
             NodeSpec(PLANNER_NODE, (*NODE_ARGS, "--params-file", str(planner_file))),
@@ -129,11 +155,6 @@ def full_plan(ctx: RunContext) -> ControllerPlan:
         hold_without_controller=False,
         # Each node sees the publishers of what it waits on at every tick.
         ready_topics=(f"/{PLANNER_NODE}/lockstep_ready", f"/{STABILIZER_NODE}/lockstep_ready"),
-        # Lockstep with the planner too: the sensors of t_k go out once the reference of
-        # t_k is; /clock moves on once the trunk error of t_k is out (as in-process).
-        bridge_params={
-            "lockstep_reference_topic": "/reference/com",
-            "lockstep_feedback_topic": "/trunk_error",
-        },
+        bridge_params=LOCKSTEP_BRIDGE_PARAMS,
         evaluation=settings_from_stepper(stepper_cfg, not stepper_cfg.stepping.fixed_footsteps),
     )

@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -50,3 +52,53 @@ def test_launch_file_parameter_files_exist() -> None:
     for name in ("planner.yaml", "stabilizer.yaml", "sim_bridge.yaml"):
         assert name in text
         assert (REPO / "config" / name).is_file(), f"config/{name} missing"
+
+
+def test_launch_file_hands_the_nodes_the_scenario_parameter_files() -> None:
+    """The launch writes the same node parameters as ``run --transport ros`` (OpaqueFunction)."""
+    text = (REPO / "launch" / "push_recovery.launch.py").read_text()
+    tree = ast.parse(text)
+    called = {
+        getattr(n.func, "id", None) for n in ast.walk(tree) if isinstance(n, ast.Call)
+    }
+    assert {"write_node_parameters", "OpaqueFunction"} <= called
+    assert "LOCKSTEP_BRIDGE_PARAMS" in text
+
+
+@pytest.mark.parametrize("reactive", [True, False])
+def test_scenario_parameter_files_give_the_nodes_the_inproc_configuration(
+    tmp_path: Path, reactive: bool
+) -> None:
+    """Planner and stabilizer loading the files get the in-process controller's configs."""
+    from reactive_stepping.planner_node import load_planner_config
+    from reactive_stepping.robot_model import load_talos
+    from reactive_stepping.stabilizer_node import load_node_config
+    from reactive_stepping.types import Side
+    from sim_bridge.config import load_scenario
+    from sim_bridge.full_controller import (
+        half_sitting_stance,
+        load_stabilizer_config,
+        stepper_config_of,
+        walk_from_gait,
+        with_reactive,
+    )
+    from sim_bridge.full_ros import write_node_parameters
+
+    scenario = load_scenario("paper_push_right")
+    planner_file, stabilizer_file = write_node_parameters(scenario, tmp_path, reactive)
+    node_cfg, stepper_cfg, _ = load_planner_config(
+        [REPO / "config" / "planner.yaml", planner_file]
+    )
+    _, com_height = half_sitting_stance(load_talos())[1:]
+    expected = stepper_config_of(with_reactive(scenario, reactive), com_height)
+    assert stepper_cfg == expected
+    assert stepper_cfg.stepping.fixed_footsteps is (not reactive)
+    assert stepper_cfg.stepping.recovery_single_support > 0.0  # the scenario's, not the default
+    walk = walk_from_gait(scenario.gait)
+    assert walk is not None and node_cfg.walk.n_steps == walk.n_steps
+    assert node_cfg.trigger == "clock"  # lockstep, as run --transport ros
+    _, feet, _ = half_sitting_stance(load_talos())
+    assert node_cfg.initial.left_foot_position == pytest.approx(tuple(feet[Side.LEFT]))
+    stab_node_cfg, stab_cfg, _ = load_node_config([stabilizer_file])
+    assert stab_node_cfg.reference_sync is True
+    assert stab_cfg == load_stabilizer_config(scenario.gait.get("stabilizer"))

@@ -234,3 +234,49 @@ def test_recovery_single_support_shortens_the_steps_after_a_push() -> None:
     steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
     assert np.all(steps <= (np.linalg.norm(vel[:-1], axis=1) + 0.2) * DT)
     assert all(r.is_finite() for r in refs)
+
+
+@pytest.mark.parametrize("dv_y, lands_early", [(0.3, True), (-0.3, False)])
+def test_recovery_landing_time_lands_the_swing_foot_early_after_an_outward_push(
+    dv_y: float, lands_early: bool
+) -> None:
+    """``stepping.recovery_landing_time``: a push toward the stance foot's outer side.
+
+    Left foot stance, the push moves the capture point to +y (outward of the left
+    sole, where the right swing foot cannot catch it): the swing foot lands
+    ``recovery_landing_time`` after the detection, on its (QP) target, and the
+    commanded COG stays continuous. A push toward the swing side keeps the timing.
+    """
+    base = StepperConfig()
+    landing = 0.1  # [s]
+    cfg = dataclasses.replace(
+        base, stepping=dataclasses.replace(base.stepping, recovery_landing_time=landing)
+    )
+    stepper = start(cfg, WalkCommand(6, 0.0))
+    gait = cfg.gait
+    t_ss2 = gait.initial_double_support_duration + gait.single_support_duration \
+        + gait.double_support_duration  # second single support: left stance, right swings
+    k_push = round((t_ss2 + 0.3) / DT)
+    t_push = k_push * DT
+    refs = run(stepper, 0.0, t_push + 1.5, {k_push: push_error((0.0, dv_y), t_push)})
+    pushed_ref = refs[k_push]
+    assert pushed_ref.support is Support.LEFT
+    landed = next(f for f in stepper.executed_footsteps if f.index == 2)
+    assert landed.side is Side.RIGHT
+    nominal_landing = t_ss2 + gait.single_support_duration
+    if lands_early:
+        assert landed.t_land == pytest.approx(t_push + landing, abs=1e-9)
+    else:
+        assert landed.t_land == pytest.approx(nominal_landing, abs=1e-9)
+    # the swing foot lands where its reference was heading, at rest: its reference is
+    # continuous up to the landing, then the sole stays there
+    k_land = round(landed.t_land / DT)
+    right = np.array([r.right_foot.position for r in refs[k_push : k_land + 3]])
+    assert np.max(np.linalg.norm(np.diff(right, axis=0), axis=1)) < 2.5 * DT  # [m] < 2.5 m/s
+    np.testing.assert_allclose(right[-1], landed.position, atol=1e-9)
+    assert refs[k_land + 1].right_foot.in_contact
+    com = np.array([r.com_position[:2] for r in refs])
+    vel = np.array([r.com_velocity[:2] for r in refs])
+    steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
+    assert np.all(steps <= (np.linalg.norm(vel[:-1], axis=1) + 0.2) * DT)
+    assert all(r.is_finite() for r in refs)

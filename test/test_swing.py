@@ -287,6 +287,59 @@ def test_z_retarget_is_continuous_in_both_halves() -> None:
             assert new.evaluate(new.t_apex).position[2] == pytest.approx(0.04 + 0.05, abs=TOL)
 
 
+@pytest.mark.parametrize("t_mod", [0.0, 0.02, 0.15, 0.3, 0.45, 0.55])
+def test_retime_lands_earlier_at_rest_on_target_and_is_c2(t_mod: float) -> None:
+    """Early landing (step timing after a push): continuous at t_mod, at rest on target."""
+    cfg = SwingConfig(apex_time_fraction=0.8, touchdown_margin=0.0)  # the push scenarios'
+    traj = _plan_fig6(cfg)
+    t_land = t_mod + 0.1  # [s]
+    new = traj.retime(t_mod, t_land)
+    assert new is not traj and new.modifications == traj.modifications + 1
+    assert new.t_end == pytest.approx(max(t_land, traj.earliest_landing(t_mod)), abs=TOL)
+    assert new.t_end < traj.t_end
+    _check_continuous_across(traj, new, t_mod)
+    end = new.evaluate(new.t_end)
+    np.testing.assert_allclose(end.position, traj.target_position, atol=TOL)
+    np.testing.assert_allclose(end.velocity, 0.0, atol=TOL)
+    np.testing.assert_allclose(end.acceleration, 0.0, atol=TOL)
+    assert new.horizontal[0].t4 <= new.t_end + TOL
+    # as executed (old trajectory up to t_mod, then the new one), sampled at 0.1 ms: no
+    # jump in position or velocity, the foot never goes below the floor
+    dt = 1e-4  # [s]
+    t = np.arange(0.0, new.t_end + dt / 2, dt)
+    xva = _executed([(0.0, traj), (t_mod, new)], t)
+    assert np.all(np.isfinite(xva))
+    assert np.max(np.abs(np.diff(xva[:, 0]))) <= np.max(np.abs(xva[:, 1])) * dt * 1.001
+    assert np.max(np.abs(np.diff(xva[:, 1]))) <= np.max(np.abs(xva[:, 2])) * dt * 1.001
+    z = np.array([(traj if ti < t_mod else new).evaluate(float(ti)).position[2] for ti in t])
+    assert z.min() >= -TOL
+    # a later time, or the swing already over, changes nothing
+    assert traj.retime(t_mod, traj.t_end + 0.1) is traj
+    assert traj.retime(traj.t_end, traj.t_end - 0.1) is traj
+
+
+def test_retime_keeps_the_shortest_landing_it_can_execute() -> None:
+    """A landing time too soon is raised: every axis keeps min_modification_time of motion."""
+    traj = _plan_fig6()
+    t_mod = 0.3  # [s]
+    new = traj.retime(t_mod, t_mod)
+    earliest = traj.earliest_landing(t_mod)
+    assert new.t_end == pytest.approx(earliest, abs=TOL)
+    _, h4 = horizontal_window(new.t_start, new.duration, new.config)
+    assert h4 - t_mod >= new.config.min_modification_time - TOL
+    end = new.evaluate(new.t_end)
+    np.testing.assert_allclose(end.position, traj.target_position, atol=TOL)
+    # a retimed swing can still be retargeted (the QP moves its landing)...
+    later = traj.retime(t_mod, t_mod + 0.1)
+    moved = later.retarget(t_mod + 0.005, (0.9, 0.15, 0.0))
+    _check_continuous_across(later, moved, t_mod + 0.005)
+    assert moved.evaluate(moved.t_end).position == pytest.approx((0.9, 0.15, 0.0), abs=TOL)
+    # ...except at the earliest landing: no axis has more than min_modification_time left
+    assert new.retarget(t_mod + 0.005, (0.9, 0.15, 0.0)).target_position[:2] == pytest.approx(
+        traj.target_position[:2], abs=TOL
+    )
+
+
 def test_reachable_interval_is_exact_from_a_moving_state() -> None:
     """Retargeting to the bounds of the interval gives cruise speed exactly v_max."""
     cfg = SwingConfig()

@@ -1,0 +1,51 @@
+"""Issue 6 acceptance in every direction, in-process: the paper's push, reactive on vs off.
+
+The real MuJoCo Talos and the full controller (``ReactiveStepper`` + ``Stabilizer``)
+in one process; ``test_ab.py`` shows that the three-process ROS run is this loop
+tick for tick. For each of the eight directions of the paper's push (7.5 kg at
+4.3 m/s into the chest, 0.5 s into a single support of stepping in place):
+
+* reactive on: no fall, at least one footstep moved, and back to steady stepping or
+  standing (trunk error inside the dead zone, reference ZMP inside the support
+  polygon, for 1 s) within 5 s of the impact;
+* reactive off (fixed footsteps, every other setting identical): the robot falls.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from sim_bridge.config import load_scenario
+from sim_bridge.full_controller import with_reactive
+from sim_bridge.runner import simulate
+
+DIRECTIONS = (
+    "front", "back", "left", "right", "front_left", "front_right", "back_left", "back_right"
+)
+ON_DURATION = 7.0  # [s] impact at 2.0 s, 5 s to recover (the 1 s steady window included)
+OFF_DURATION = 4.0  # [s] the off arm falls by 3.4 s in every direction (measured)
+RECOVERY_LIMIT = 5.0  # [s] after the first bob contact (issue 6)
+
+
+@pytest.mark.parametrize("direction", DIRECTIONS)
+def test_reactive_on_recovers_within_5_s(direction: str) -> None:
+    scenario = with_reactive(load_scenario(f"paper_push_{direction}"), True)
+    result = simulate(scenario.with_duration(ON_DURATION))
+    summary = result.summary
+    result.sim.close()
+    assert summary["push"]["contact_time"] is not None, summary["push"]
+    assert summary["fell"] is False, summary
+    assert summary["footsteps_modified"]["count"] >= 1
+    recover = summary["time_to_recover"]
+    assert recover is not None and recover <= RECOVERY_LIMIT, summary
+
+
+@pytest.mark.parametrize("direction", DIRECTIONS)
+def test_reactive_off_falls(direction: str) -> None:
+    scenario = with_reactive(load_scenario(f"paper_push_{direction}"), False)
+    result = simulate(scenario.with_duration(OFF_DURATION), stop_after_fall=0.0)
+    summary = result.summary
+    result.sim.close()
+    assert summary["footsteps_modified"] == {"count": 0, "largest_change": 0.0}
+    assert summary["fell"] is True, summary
+    assert summary["fall_time"] > summary["push"]["contact_time"]
