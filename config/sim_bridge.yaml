@@ -14,6 +14,12 @@ sim_bridge_node:
     diagnostics_period: 1.0        # [s] simulated
     warn_throttle: 1.0             # [s] wall, per kind of warning
     qos_depth: 1000                # history of the sensor publishers
+    lockstep_reference_topic: ""   # lockstep: between /clock and the sensors, wait for a PointStamped stamped t_k here (e.g. /reference/com; empty: no)
+    lockstep_feedback_topic: ""    # lockstep: with the command of t_k, also wait for an Odometry stamped t_k here (e.g. /trunk_error; empty: no)
+    controller: posture            # controller name written to the summary
+    transport: ros                 # transport name written to the summary
+    summary_path: ""               # summary.json written at the end (empty: none)
+    video_path: ""                 # run.mp4 rendered from the recorded frames after the run (empty: none)
     sim:
       timestep: 0.001            # [s] physics step
       control_period: 0.005      # [s] one step() = 5 physics steps (HRP-2's 200 Hz)
