@@ -82,4 +82,5 @@ planner_node:
       zmp_margin: 0.005                     # [m] the planned single-support ZMP is kept this far inside the sole edges
       on_demand_double_support: 0.1         # [s] double support before the first on-demand step
       recovery_single_support: 0.0          # [s] single supports after a push detected in single support (0: unchanged)
+      recovery_double_support: 0.0          # [s] double supports from the next landing on, after a push detected in single support (0: unchanged)
       recovery_landing_time: 0.0            # [s] after a push toward the stance foot's outer side: the swing foot lands this long after the detection (0: unchanged)

@@ -297,17 +297,44 @@ def check_gait(cfg: GaitConfig) -> None:
             raise InvalidInputError(f"gait.{name}", value, "must be finite and > 0")
 
 
+@dataclass(frozen=True)
+class Retiming:
+    """Phase durations of a walk changed after a push (step timing adaptation).
+
+    Attributes:
+        singles_from: (k, d): the single supports of steps >= k last d [s].
+        doubles_from: (k, d): the double supports after the single supports of steps
+            >= k last d [s].
+        singles: step -> duration [s] of its single support (applied last: an early
+            landing of the step being executed).
+    """
+
+    singles_from: tuple[int, float] | None = None
+    doubles_from: tuple[int, float] | None = None
+    singles: Mapping[int, float] = field(default_factory=dict)
+
+    def durations(self, k: int, single: float, double: float) -> tuple[float, float]:
+        """(single, double) support durations [s] of step ``k`` given the nominal ones."""
+        if self.singles_from is not None and k >= self.singles_from[0]:
+            single = self.singles_from[1]
+        if self.doubles_from is not None and k >= self.doubles_from[0]:
+            double = self.doubles_from[1]
+        single = self.singles.get(k, single)
+        for name, d in (("single", single), ("double", double)):
+            if not (math.isfinite(d) and d > 0.0):
+                raise InvalidInputError(f"retiming.{name}[{k}]", d, "must be finite and > 0 [s]")
+        return single, double
+
+
 def schedule(
     cfg: GaitConfig,
     n_steps: int,
     t_start: float = 0.0,
-    short_from: tuple[int, float] | None = None,
-    single_durations: Mapping[int, float] | None = None,
+    retiming: Retiming | None = None,
 ) -> tuple[Phase, ...]:
     """The phases of a walk of ``n_steps`` landings starting at ``t_start`` [s].
 
-    ``short_from = (k, d)``: the single supports of steps ``k`` and later last ``d`` [s].
-    ``single_durations``: step -> duration [s] of its single support (applied last).
+    ``retiming``: durations changed after a push (:class:`Retiming`).
     """
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
         raise InvalidInputError("n_steps", n_steps, "must be an integer >= 1")
@@ -327,15 +354,12 @@ def schedule(
     for k in range(1, n_steps + 1):
         swing = first if k % 2 == 1 else first.other
         ss = cfg.single_support_duration
-        if short_from is not None and k >= short_from[0]:
-            ss = short_from[1]
-        if single_durations is not None and k in single_durations:
-            ss = single_durations[k]
-            if not (math.isfinite(ss) and ss > 0.0):
-                raise InvalidInputError(f"single_durations[{k}]", ss, "must be finite and > 0 [s]")
+        ds = cfg.double_support_duration
+        if retiming is not None:
+            ss, ds = retiming.durations(k, ss, ds)
         add(PhaseKind.SINGLE, Support.single(swing.other), ss, k)
         if k < n_steps:
-            add(PhaseKind.DOUBLE, Support.DOUBLE, cfg.double_support_duration, k)
+            add(PhaseKind.DOUBLE, Support.DOUBLE, ds, k)
     add(PhaseKind.FINAL, Support.DOUBLE, cfg.final_double_support_duration, n_steps)
     add(PhaseKind.SETTLE, Support.DOUBLE, cfg.settle_duration, n_steps)
     return tuple(phases)

@@ -88,7 +88,7 @@ from reactive_stepping.footstep_qp import (
     build_footstep_qp,
     solve_footstep_qp,
 )
-from reactive_stepping.gait import GaitConfig, Phase, PhaseKind, Walk, schedule
+from reactive_stepping.gait import GaitConfig, Phase, PhaseKind, Retiming, Walk, schedule
 from reactive_stepping.geometry import convex_hull_2d
 from reactive_stepping.lipm import Float2
 from reactive_stepping.params import config_from_mapping, load_node_params, param, validate_config
@@ -178,6 +178,14 @@ class SteppingConfig:
         high=2.0,
         description="after a push detected in single support, the following single supports "
         "last this long (0: unchanged)",
+    )
+    recovery_double_support: float = param(
+        0.0,
+        unit="s",
+        low=0.0,
+        high=2.0,
+        description="after a push detected in single support, the double supports from the "
+        "next landing on last this long (0: unchanged)",
     )
     recovery_landing_time: float = param(
         0.0,
@@ -1115,8 +1123,7 @@ class ReactiveStepper:
         self._landed = 0
         self._quiet = 0
         self._disturbed = False
-        self._short_from: tuple[int, float] | None = None
-        self._single_durations: dict[int, float] = {}  # step -> single support [s] (landed early)
+        self._retiming: Retiming | None = None  # phase durations changed after a push
         self._push_handled = False  # the timing of this walk was adapted to a push
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
@@ -1266,8 +1273,7 @@ class ReactiveStepper:
             ),
         )
         self._walk_t0 = t
-        self._short_from = None
-        self._single_durations = {}
+        self._retiming = None
         self._push_handled = False
         stance_pos, stance_yaw = self._feet[first.other]
         swing_pos, swing_yaw = self._feet[first]
@@ -1293,9 +1299,7 @@ class ReactiveStepper:
 
     def _rebuild_walk(self) -> None:
         n = len(self._steps) - 1
-        phases = schedule(
-            self._gait_walk, n, self._walk_t0, self._short_from, self._single_durations
-        )
+        phases = schedule(self._gait_walk, n, self._walk_t0, self._retiming)
         assert self._initial_swing is not None
         self._fs = list(self._footsteps_tuple(phases))
         self._fs_tuple = None
@@ -1330,7 +1334,8 @@ class ReactiveStepper:
     def _adapt_timing_to_push(self, t: float, comp: Compensation) -> None:
         """Step timing after the first push detected in a single support of this walk.
 
-        * ``recovery_single_support``: the single supports after the current one last
+        * ``recovery_single_support`` / ``recovery_double_support``: the single supports
+          after the current one, and the double supports from the next one on, last
           that long (the next steps come sooner);
         * ``recovery_landing_time``: when the push moves the capture point toward the
           outer side of the stance foot (within 60 deg of its outward lateral axis),
@@ -1338,29 +1343,41 @@ class ReactiveStepper:
           the detection (if earlier than planned) so that the stance foot can step out.
         """
         st = self._cfg.stepping
-        adapts = st.recovery_single_support > 0.0 or st.recovery_landing_time > 0.0
-        if self._push_handled or not adapts:
+        durations = (
+            st.recovery_single_support,
+            st.recovery_double_support,
+            st.recovery_landing_time,
+        )
+        if self._retiming is not None or not any(d > 0.0 for d in durations):
             return
         assert self._walk is not None
         phase = self._walk.phases[self._walk.phase_index_at(t)]
         if phase.kind is not PhaseKind.SINGLE:
             return
-        self._push_handled = True
-        if st.recovery_single_support > 0.0:
-            self._short_from = (phase.step + 1, st.recovery_single_support)
+        k = phase.step
+        singles: dict[int, float] = {}
         stance = phase.support.stance
         swing = self._swing
         if (
             st.recovery_landing_time > 0.0
             and stance is not None
             and swing is not None
-            and self._swing_step == phase.step
+            and self._swing_step == k
             and _pushed_outward(comp, self.omega, stance, self._feet[stance][1])
         ):
             retimed = swing.retime(t, t + st.recovery_landing_time)
             if retimed is not swing:
                 self._swing = retimed
-                self._single_durations[phase.step] = retimed.t_end - phase.t_start
+                singles[k] = retimed.t_end - phase.t_start
+        self._retiming = Retiming(
+            singles_from=(k + 1, st.recovery_single_support)
+            if st.recovery_single_support > 0.0
+            else None,
+            doubles_from=(k, st.recovery_double_support)
+            if st.recovery_double_support > 0.0
+            else None,
+            singles=singles,
+        )
         self._rebuild_walk()
 
     def _extend_for_disturbance(self, t: float) -> None:

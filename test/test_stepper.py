@@ -208,10 +208,13 @@ def test_swing_retarget_is_continuous_and_set_config_applies() -> None:
 
 
 def test_recovery_single_support_shortens_the_steps_after_a_push() -> None:
-    """``stepping.recovery_single_support``: later single supports shorten, COG stays smooth."""
+    """``stepping.recovery_single/double_support``: later phases shorten, COG stays smooth."""
     base = StepperConfig()
     cfg = dataclasses.replace(
-        base, stepping=dataclasses.replace(base.stepping, recovery_single_support=0.5)
+        base,
+        stepping=dataclasses.replace(
+            base.stepping, recovery_single_support=0.5, recovery_double_support=0.05
+        ),
     )
     stepper = start(cfg, WalkCommand(6, 0.0))
     gait = cfg.gait
@@ -227,6 +230,12 @@ def test_recovery_single_support_shortens_the_steps_after_a_push() -> None:
     later = [p for p in singles if p.step > pushed.step]
     assert later and all(p.duration == pytest.approx(0.5) for p in later)
     assert pushed.duration == pytest.approx(gait.single_support_duration)
+    doubles = [p for p in walk.phases if p.kind.name == "DOUBLE"]
+    assert all(p.duration == pytest.approx(0.05) for p in doubles if p.step >= pushed.step)
+    assert all(
+        p.duration == pytest.approx(gait.double_support_duration)
+        for p in doubles if p.step < pushed.step
+    )
     # The rebuilt schedule leaves the commanded COG continuous: no jump beyond one
     # tick's motion at the push and at the first shortened phase.
     com = np.array([r.com_position[:2] for r in refs])
