@@ -13,6 +13,7 @@ sim_bridge_node:
     exit_when_done: true
     diagnostics_period: 1.0        # [s] simulated
     warn_throttle: 1.0             # [s] wall, per kind of warning
+    executor: events               # events (C++ events executor) | single_threaded
     qos_depth: 1000                # history of the sensor publishers
     lockstep_reference_topic: ""   # lockstep: between /clock and the sensors, wait for a PointStamped stamped t_k here (e.g. /reference/com; empty: no)
     lockstep_feedback_topic: ""    # lockstep: with the command of t_k, also wait for an Odometry stamped t_k here (e.g. /trunk_error; empty: no)

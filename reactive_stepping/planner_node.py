@@ -100,8 +100,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.executors import Executor, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -120,10 +118,13 @@ from reactive_stepping.params import (
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros_node import (
+    EXECUTOR_DESCRIPTION,
+    EXECUTORS,
     DeferredTick,
     LockstepReady,
     RosLogHandler,
     gather_node_params,
+    make_executor,
     parameter_overrides,
     run_node,
 )
@@ -235,9 +236,7 @@ class PlannerNodeConfig:
         "the previous tick before planning without it (0: never wait)",
     )
     executor: str = param(
-        "events", choices=("events", "single_threaded"), dynamic=False,
-        description="rclpy executor: the C++ events executor (about half the CPU per tick) "
-        "or the classic single-threaded one",
+        "events", choices=EXECUTORS, dynamic=False, description=EXECUTOR_DESCRIPTION
     )
     log_throttle: float = param(
         1.0, unit="s", description="minimum interval between two repeated warnings",
@@ -708,13 +707,6 @@ class PlannerNode(Node):
                 message="; ".join(problems) if problems else "planning",
             )
         )
-
-
-def make_executor(kind: str) -> Executor:
-    """The executor named by the ``executor`` parameter."""
-    if kind == "events":
-        return EventsExecutor()
-    return SingleThreadedExecutor()
 
 
 def main(args: Sequence[str] | None = None) -> int:

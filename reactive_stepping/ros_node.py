@@ -40,7 +40,9 @@ from typing import Any, Generic, TypeVar
 import rclpy
 import yaml
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -56,6 +58,12 @@ IGNORED_KEYS = ("use_sim_time",)  # ROS's own parameters that may sit in a node'
 LOCKSTEP_READY_TOPIC = "~/lockstep_ready"  # e.g. /planner_node/lockstep_ready
 LOCKSTEP_READY_POLL = 0.02  # [s] wall: how often the matches are checked until ready
 DEFERRED_POLL = 0.01  # [s] wall: how often a deferred tick checks its deadline
+
+EXECUTORS = ("events", "single_threaded")  # values of the nodes' `executor` parameter
+EXECUTOR_DESCRIPTION = (
+    "rclpy executor: the C++ events executor (about half the CPU per callback) or the "
+    "classic single-threaded one"
+)
 
 C = TypeVar("C")
 N = TypeVar("N", bound=Node)
@@ -253,6 +261,13 @@ def spin_until_shutdown(
     """
     while rclpy.ok() and not (stop is not None and stop.is_set()):
         executor.spin_once(timeout_sec=timeout)
+
+
+def make_executor(kind: str, context: Context | None = None) -> Executor:
+    """The executor named by a node's ``executor`` parameter (one of :data:`EXECUTORS`)."""
+    if kind == "events":
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 def _single_threaded(node: Node) -> Executor:

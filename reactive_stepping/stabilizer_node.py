@@ -40,6 +40,11 @@ the fields of :class:`~reactive_stepping.stabilizer.StabilizerConfig` plus
 :class:`StabilizerNodeConfig`; every one declared with a descriptor, changes
 validated (a bad value is refused with a reason). A malformed file or an
 out-of-range value stops the node with a message naming the key.
+
+Executor: ``executor: events`` (default) spins the node with rclpy's C++ events
+executor (five callbacks a tick: measured 0.66-0.76 real-time factor of the
+three-process lockstep loop against 0.39-0.49 with ``single_threaded``, which
+remains the fallback).
 """
 
 from __future__ import annotations
@@ -69,9 +74,12 @@ from reactive_stepping.reference import Reference
 from reactive_stepping.resources import config_path
 from reactive_stepping.robot_model import ANKLE_FRAME, SOLE_FRAME, RobotModel, load_talos
 from reactive_stepping.ros_node import (
+    EXECUTOR_DESCRIPTION,
+    EXECUTORS,
     DeferredTick,
     LockstepReady,
     gather_node_params,
+    make_executor,
     parameter_overrides,
     run_node,
 )
@@ -111,6 +119,9 @@ class StabilizerNodeConfig:
         0.5, unit="s", low=0.0, high=60.0,
         description="reference_sync: longest wall time a tick waits for its reference "
         "before running with the latest one",
+    )
+    executor: str = param(
+        "events", choices=EXECUTORS, dynamic=False, description=EXECUTOR_DESCRIPTION
     )
 
 
@@ -441,7 +452,11 @@ def main(args: Sequence[str] | None = None) -> int:
     a SIGINT stops the node promptly even while no sensor message arrives.
     """
     return run_node(
-        NODE_NAME, args, load=load_node_config, make_node=lambda c: StabilizerNode(*c)
+        NODE_NAME,
+        args,
+        load=load_node_config,
+        make_node=lambda c: StabilizerNode(*c),
+        make_executor=lambda node: make_executor(node.config.executor),
     )
 
 

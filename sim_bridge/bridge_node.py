@@ -98,7 +98,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -109,7 +108,13 @@ from std_srvs.srv import Trigger
 from reactive_stepping.errors import ConfigError, ReactiveSteppingError
 from reactive_stepping.params import load_config, param, replace_config
 from reactive_stepping.resources import config_path
-from reactive_stepping.ros_node import EXIT_CONFIG_ERROR, init_without_signal_handlers
+from reactive_stepping.ros_node import (
+    EXECUTOR_DESCRIPTION,
+    EXECUTORS,
+    EXIT_CONFIG_ERROR,
+    init_without_signal_handlers,
+    make_executor,
+)
 from reactive_stepping.ros_params import ConfigParameters
 from reactive_stepping.timing import NS_PER_S
 from sim_bridge.config import NODE_NAME, Scenario, SimConfig, load_scenario
@@ -223,6 +228,9 @@ class BridgeConfig:
         description="minimum wall time between repeated warnings",
         low=0.0,
         high=3600.0,
+    )
+    executor: str = param(
+        "events", choices=EXECUTORS, dynamic=False, description=EXECUTOR_DESCRIPTION
     )
     qos_depth: int = param(
         1000,
@@ -458,7 +466,7 @@ class SimBridgeNode(Node):
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/push", self._on_push)
         self.create_service(Trigger, "/sim/start", self._on_start)
-        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor = make_executor(self.cfg.executor, context=self.context)
         self._executor.add_node(self)
         self.obs: Observation = self.sim.reset()
         self.get_logger().info(
