@@ -1124,7 +1124,6 @@ class ReactiveStepper:
         self._quiet = 0
         self._disturbed = False
         self._retiming: Retiming | None = None  # phase durations changed after a push
-        self._push_handled = False  # the timing of this walk was adapted to a push
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
         self._stand_point = np.zeros(2)
@@ -1274,7 +1273,6 @@ class ReactiveStepper:
         )
         self._walk_t0 = t
         self._retiming = None
-        self._push_handled = False
         stance_pos, stance_yaw = self._feet[first.other]
         swing_pos, swing_yaw = self._feet[first]
         self._steps = [
