@@ -278,6 +278,23 @@ class Scenario:
         _check_duration(duration)
         return dataclasses.replace(self, duration=float(duration))
 
+    def with_push(self, **changes: Any) -> Scenario:
+        """A copy with pendulum fields changed (e.g. ``impact_time=2.1``), validated.
+
+        Raises:
+            ConfigError: the scenario has no push, or a field is unknown or out of range
+                (named ``push.<field>``).
+        """
+        if not changes:
+            return self
+        if self.push is None:
+            raise ConfigError("push", None, f"scenario {self.name} has no push to change")
+        try:
+            push = replace_config(self.push, changes)
+        except ConfigError as exc:
+            raise ConfigError(f"push.{exc.key}", exc.value, exc.reason, exc.bound) from exc
+        return dataclasses.replace(self, push=push)
+
 
 def with_overrides(cfg: SimConfig, overrides: Mapping[str, Any]) -> SimConfig:
     """``cfg`` with (nested or dotted) ``overrides`` applied and validated.

@@ -92,6 +92,22 @@ def stepper_overrides_of(scenario: Any) -> dict[str, Any]:
     return overrides
 
 
+def with_stepper_overrides(scenario: Any, overrides: Mapping[str, Any]) -> Any:
+    """A copy of ``scenario`` with dotted StepperConfig ``overrides`` on its ``gait.stepper``.
+
+    Validated at once (an unknown key or a bad value raises ConfigError naming it);
+    both transports then use them (in-process: :func:`stepper_config_of`; ROS: the
+    planner's parameter file).
+    """
+    if not overrides:
+        return scenario
+    gait = dict(getattr(scenario, "gait", None) or {})
+    merged = {**flatten_mapping(dict(gait.get("stepper") or {})), **dict(overrides)}
+    config_from_mapping(StepperConfig, merged)  # refuse bad keys before anything runs
+    gait["stepper"] = merged  # dotted keys: read back through flatten_mapping
+    return dataclasses.replace(scenario, gait=gait)
+
+
 def half_sitting_stance(robot: RobotModel) -> tuple[np.ndarray, dict[Side, np.ndarray], float]:
     """COM [m], sole positions [m] and COG height above the soles [m] of half-sitting.
 

@@ -281,3 +281,39 @@ def test_reactive_flag_is_refused_for_a_controller_without_stepper(tmp_path: Pat
     assert proc.returncode == 2
     assert "--reactive" in proc.stderr and "posture" in proc.stderr
     assert not (tmp_path / "summary.json").exists()
+
+
+def test_sweep_impact_time_and_set_reach_the_runs_and_the_row_commands(tmp_path: Path) -> None:
+    """``--impact-time`` / ``--set`` change both arms; each row's command reproduces it."""
+    from sim_bridge.full_controller import stepper_config_of, with_stepper_overrides
+
+    duration, impact = 2.4, 2.1  # [s]
+    flags = ["--impact-time", str(impact), "--set", "stepping.recovery_single_support=0.3"]
+    cmd = [CLI, "sweep", "--transport", "inproc", "--directions", "right", "--no-scaled",
+           "--duration", str(duration), "--out", str(tmp_path / "sweep"), "--json", *flags]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = json.loads(proc.stdout)
+    for row in rows:
+        assert row["command"].endswith(" ".join(flags)), row["command"]
+        summary = _summary(tmp_path / "sweep" / "paper_push_right" / row["reactive"])
+        assert impact <= summary["push"]["contact_time"] < impact + 0.1  # the strike moved
+    on = rows[1]
+    rerun = [*on["command"].split()[1:], "--out", str(tmp_path / "rerun")]
+    proc = subprocess.run([CLI, *rerun], capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    again = _summary(tmp_path / "rerun")
+    first = _summary(tmp_path / "sweep" / "paper_push_right" / "on")
+    for key in ("fell", "fall_time", "footsteps_modified", "push", "max_tilt_deg"):
+        assert again[key] == first[key], key
+    # --set reaches the planner configuration both transports build from the scenario
+    scenario = with_stepper_overrides(
+        load_scenario("paper_push_right"), {"stepping.recovery_single_support": 0.3}
+    )
+    assert stepper_config_of(scenario).stepping.recovery_single_support == 0.3
+    assert stepper_config_of(scenario).swing.apex_time_fraction == 0.8  # the scenario's own kept
+    bad = [CLI, "run", "--scenario", "paper_push_right", "--transport", "inproc",
+           "--set", "stepping.recovery_single_support=-1", "--out", str(tmp_path / "bad")]
+    proc = subprocess.run(bad, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 2 and "stepping.recovery_single_support" in proc.stderr
+    assert not (tmp_path / "bad" / "summary.json").exists()

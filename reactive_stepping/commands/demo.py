@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -49,12 +49,19 @@ def run_arm(
     out_dir: Path,
     video: bool,
     duration: float | None = None,
+    prepare: Callable[[Any], Any] | None = None,
 ) -> dict[str, Any]:
-    """One run of the A/B (full controller, ``reactive`` on or off); returns its summary."""
+    """One run of the A/B (full controller, ``reactive`` on or off); returns its summary.
+
+    ``prepare``: applied to the loaded scenario first (e.g. ``run``'s ``--set``).
+    """
     from sim_bridge.config import load_scenario
     from sim_bridge.full_controller import with_reactive
 
-    scenario = with_reactive(load_scenario(scenario_name).with_duration(duration), reactive)
+    scenario = load_scenario(scenario_name).with_duration(duration)
+    if prepare is not None:
+        scenario = prepare(scenario)
+    scenario = with_reactive(scenario, reactive)
     if transport == "inproc":
         from sim_bridge.runner import run_inproc
 

@@ -3,6 +3,13 @@
     reactive-stepping run --scenario NAME|FILE [--transport ros|inproc]
                           [--controller posture|full|...] [--reactive on|off]
                           [--out DIR] [--video] [--duration S]
+                          [--impact-time S] [--set KEY=VALUE ...]
+
+``--impact-time`` moves the pendulum's strike (``push.impact_time``); ``--set``
+changes one planner (StepperConfig) parameter of the scenario, e.g.
+``--set stepping.recovery_double_support=0.05`` (repeatable; the value is YAML;
+refused with the key named if unknown or out of range). Both apply to both
+transports.
 
 ``--reactive on|off`` (controller ``full``): off is the planner's
 ``stepping.fixed_footsteps`` mode (paper Fig. 7) — the only difference between the
@@ -27,6 +34,9 @@ import argparse
 import json
 import os
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports MuJoCo
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
@@ -65,6 +75,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, help="override the scenario duration [s]"
     )
+    add_scenario_arguments(parser)
+
+
+def _key_value(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), yaml.safe_load(value)
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--impact-time`` and ``--set``: changes of a scenario (``run``, ``sweep``)."""
+    parser.add_argument(
+        "--impact-time", type=float, default=None,
+        help="move the pendulum's strike to this simulated time [s] (push.impact_time)",
+    )
+    parser.add_argument(
+        "--set", dest="stepper_set", type=_key_value, action="append", default=[],
+        metavar="KEY=VALUE",
+        help="planner parameter of the scenario, e.g. stepping.recovery_double_support=0.05 "
+        "(repeatable)",
+    )
+
+
+def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
+    """The scenario with ``--impact-time`` / ``--set`` applied (ConfigError names a bad key)."""
+    from sim_bridge.full_controller import with_stepper_overrides
+
+    if args.impact_time is not None:
+        scenario = scenario.with_push(impact_time=args.impact_time)
+    return with_stepper_overrides(scenario, dict(args.stepper_set))
+
+
+def scenario_flags(args: argparse.Namespace) -> str:
+    """The ``--impact-time`` / ``--set`` flags of ``args`` as a command-line suffix."""
+    flags = f" --impact-time {args.impact_time:g}" if args.impact_time is not None else ""
+    for key, value in args.stepper_set:
+        flags += f" --set {key}={value}"
+    return flags
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,7 +122,9 @@ def run(args: argparse.Namespace) -> int:
     from sim_bridge.config import load_scenario
     from sim_bridge.full_controller import with_reactive
 
-    scenario = load_scenario(args.scenario).with_duration(args.duration)
+    scenario = apply_scenario_arguments(
+        load_scenario(args.scenario).with_duration(args.duration), args
+    )
     controller = args.controller if args.controller is not None else scenario.controller
     if args.reactive is not None:
         if controller in NO_STEPPER_CONTROLLERS:

@@ -2,6 +2,7 @@
 
     reactive-stepping sweep [--transport ros|inproc] [--directions front,back,...]
                             [--no-scaled] [--duration S] [--out DIR] [--json]
+                            [--impact-time S] [--set KEY=VALUE ...]
 
 Runs ``paper_push_<dir>`` (7.5 kg at 4.3 m/s) for every direction and, unless
 ``--no-scaled``, ``paper_push_scaled_<dir>`` (× 90.3/58) for the four sides,
@@ -19,6 +20,12 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+from reactive_stepping.commands.run import (
+    add_scenario_arguments,
+    apply_scenario_arguments,
+    scenario_flags,
+)
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports MuJoCo
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
@@ -55,6 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override the scenario duration [s]")
     parser.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
+    add_scenario_arguments(parser)
 
 
 def scenarios(directions: Sequence[str], scaled: bool) -> list[str]:
@@ -65,9 +73,11 @@ def scenarios(directions: Sequence[str], scaled: bool) -> list[str]:
     return names
 
 
-def command_of(scenario: str, arm: str, transport: str, duration: float | None) -> str:
-    """The ``reactive-stepping run`` command that reproduces one row."""
-    extra = f" --duration {duration:g}" if duration is not None else ""
+def command_of(
+    scenario: str, arm: str, transport: str, duration: float | None, flags: str = ""
+) -> str:
+    """The ``reactive-stepping run`` command that reproduces one row (``flags``: ``--set``...)."""
+    extra = (f" --duration {duration:g}" if duration is not None else "") + flags
     return (
         f"reactive-stepping run --scenario {scenario} --controller full --reactive {arm} "
         f"--transport {transport}{extra}"
@@ -75,7 +85,12 @@ def command_of(scenario: str, arm: str, transport: str, duration: float | None) 
 
 
 def row_of(
-    scenario: str, arm: str, transport: str, duration: float | None, summary: Mapping[str, Any]
+    scenario: str,
+    arm: str,
+    transport: str,
+    duration: float | None,
+    summary: Mapping[str, Any],
+    flags: str = "",
 ) -> dict[str, Any]:
     """One table row from a run's summary."""
     modified = summary.get("footsteps_modified") or {}
@@ -90,7 +105,7 @@ def row_of(
         "time_to_recover": summary.get("time_to_recover"),
         "com_tracking_rms": summary.get("com_tracking_rms"),
         "real_time_factor": float(summary["real_time_factor"]),
-        "command": command_of(scenario, arm, transport, duration),
+        "command": command_of(scenario, arm, transport, duration, flags),
     }
 
 
@@ -126,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
     """Run every scenario both ways and print the table."""
     from reactive_stepping.commands.demo import run_arm
 
+    flags = scenario_flags(args)
     rows: list[dict[str, Any]] = []
     for scenario in scenarios(args.directions, not args.no_scaled):
         for arm, reactive in ARMS:
@@ -133,9 +149,9 @@ def run(args: argparse.Namespace) -> int:
                 print(f"running {scenario} reactive {arm} ({args.transport}) ...", flush=True)
             summary = run_arm(
                 scenario, reactive, args.transport, args.out / scenario / arm, False,
-                args.duration,
+                args.duration, lambda sc: apply_scenario_arguments(sc, args),
             )
-            rows.append(row_of(scenario, arm, args.transport, args.duration, summary))
+            rows.append(row_of(scenario, arm, args.transport, args.duration, summary, flags))
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
