@@ -73,6 +73,10 @@ class Compensation:
         """True when nothing is compensated (everything inside the dead zone)."""
         return not (np.any(self.position) or np.any(self.velocity))
 
+    def capture_shift(self, omega: float) -> np.ndarray:
+        """(2,) [m] shift of the capture point, ``x_cmp + xdot_cmp / omega`` (omega [1/s])."""
+        return self.position + self.velocity / omega
+
 
 ZERO_COMPENSATION = Compensation(np.zeros(N_PLANES), np.zeros(N_PLANES))
 

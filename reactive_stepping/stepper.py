@@ -287,10 +287,10 @@ OUTWARD_PUSH_COS = 0.5  # [-] cos 60 deg: a capture shift this close to the stan
 def _pushed_outward(comp: Compensation, omega: float, stance: Side, stance_yaw: float) -> bool:
     """True if the compensation moves the capture point toward the stance foot's outer side.
 
-    Capture-point shift ``dxi = dx + dv / omega`` (eqs. 37-38, world) against the stance
-    sole's outward lateral axis (+y of its frame for the left foot, -y for the right).
+    Capture-point shift (eqs. 37-38, world) against the stance sole's outward lateral
+    axis (+y of its frame for the left foot, -y for the right).
     """
-    dxi = np.asarray(comp.position[:2], dtype=float) + np.asarray(comp.velocity[:2]) / omega
+    dxi = comp.capture_shift(omega)
     norm = float(np.hypot(dxi[0], dxi[1]))
     if norm <= 0.0:
         return False
@@ -1539,7 +1539,7 @@ class ReactiveStepper:
         self._advance(t)
         if self._walk is None and disturbed and cfg.stepping.on_demand:
             self._stats.on_demand_starts += 1
-            capture_y = comp.position[1] + comp.velocity[1] / self.omega
+            capture_y = float(comp.capture_shift(self.omega)[1])
             first = None
             if abs(capture_y) > CAPTURE_SIDE_EPS:
                 first = Side.RIGHT if capture_y > 0.0 else Side.LEFT  # stand on the pushed side

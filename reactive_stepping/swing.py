@@ -780,14 +780,9 @@ class SwingTrajectory:
         else:
             z_up = self.z_up
             z_down = solve_profile_414(t, new_end, AxisState(z, vz, az), AxisState(zf), fa, fd)
-        return SwingTrajectory(
-            t_start=self.t_start,
+        return replace(
+            self,
             t_end=new_end,
-            start_position=self.start_position,
-            start_yaw=self.start_yaw,
-            target_position=self.target_position,
-            target_yaw=self.target_yaw,
-            config=cfg,
             horizontal=(horizontal[_X], horizontal[_Y], horizontal[_YAW]),
             z_up=z_up,
             z_down=z_down,

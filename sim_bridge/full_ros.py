@@ -118,16 +118,14 @@ def write_node_parameters(
     None keeps the scenario's, else on (True) or fixed footsteps (False).
     """
     scenario = with_reactive(scenario, reactive)
-    walk_from_gait(dict(scenario.gait or {}))  # refuse a bad gait section before anything
+    planner = planner_parameters(scenario)  # refuses a bad gait section: nothing written
+    stabilizer = stabilizer_parameters(scenario)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    planner_file = _write(
-        out_dir / "planner_params.yaml", PLANNER_NODE, planner_parameters(scenario)
+    return (
+        _write(out_dir / "planner_params.yaml", PLANNER_NODE, planner),
+        _write(out_dir / "stabilizer_params.yaml", STABILIZER_NODE, stabilizer),
     )
-    stabilizer_file = _write(
-        out_dir / "stabilizer_params.yaml", STABILIZER_NODE, stabilizer_parameters(scenario)
-    )
-    return planner_file, stabilizer_file
 
 
 def full_plan(ctx: RunContext) -> ControllerPlan:

@@ -17,6 +17,7 @@ Reduced duration: the bob strikes at 2 s; 4 s covers the fall of the off arm.
 from __future__ import annotations
 
 import json
+import shlex
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -299,7 +300,7 @@ def test_sweep_impact_time_and_set_reach_the_runs_and_the_row_commands(tmp_path:
         summary = _summary(tmp_path / "sweep" / "paper_push_right" / row["reactive"])
         assert impact <= summary["push"]["contact_time"] < impact + 0.1  # the strike moved
     on = rows[1]
-    rerun = [*on["command"].split()[1:], "--out", str(tmp_path / "rerun")]
+    rerun = [*shlex.split(on["command"])[1:], "--out", str(tmp_path / "rerun")]
     proc = subprocess.run([CLI, *rerun], capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     again = _summary(tmp_path / "rerun")

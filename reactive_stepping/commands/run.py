@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -78,11 +79,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
 
 
-def _key_value(text: str) -> tuple[str, Any]:
+def _key_value(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` -> (key, value text); the value is read as YAML when applied."""
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    return key.strip(), yaml.safe_load(value)
+    return key.strip(), value
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -105,14 +107,16 @@ def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
 
     if args.impact_time is not None:
         scenario = scenario.with_push(impact_time=args.impact_time)
-    return with_stepper_overrides(scenario, dict(args.stepper_set))
+    return with_stepper_overrides(
+        scenario, {key: yaml.safe_load(value) for key, value in args.stepper_set}
+    )
 
 
 def scenario_flags(args: argparse.Namespace) -> str:
     """The ``--impact-time`` / ``--set`` flags of ``args`` as a command-line suffix."""
     flags = f" --impact-time {args.impact_time:g}" if args.impact_time is not None else ""
     for key, value in args.stepper_set:
-        flags += f" --set {key}={value}"
+        flags += " --set " + shlex.quote(f"{key}={value}")
     return flags
 
 
