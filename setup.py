@@ -26,11 +26,11 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "reactive-stepping = reactive_stepping.cli:main",
-            "planner_node = reactive_stepping.planner_node:main",
-            "stabilizer_node = reactive_stepping.stabilizer_node:main",
-            "sim_bridge_node = sim_bridge.bridge_node:main",
-            "recorder_node = reactive_stepping.recorder_node:main",
+            "reactive-stepping = reactive_stepping.cli.main:main",
+            "planner_node = reactive_stepping.ros.planner_node:main",
+            "stabilizer_node = reactive_stepping.ros.stabilizer_node:main",
+            "sim_bridge_node = sim_bridge.ros.bridge_node:main",
+            "recorder_node = reactive_stepping.ros.recorder_node:main",
         ],
     },
 )

@@ -1,11 +1,11 @@
-# Parameters of planner_node. The `gait:` section is reactive_stepping.gait.GaitConfig
+# Parameters of planner_node. The `gait:` section is reactive_stepping.planning.gait.GaitConfig
 # (the nominal walk of the analytic planner, Talos-like); other components add their
 # own sections next to it. `reactive-stepping plan` reads `gait:` (and an optional
-# `planner:` section with reactive_stepping.planner.PlannerConfig's other fields,
+# `planner:` section with reactive_stepping.planning.planner.PlannerConfig's other fields,
 # e.g. p4_method) and ignores the sections of other components.
 planner_node:
   ros__parameters:
-    # planner_node's own parameters (reactive_stepping.planner_node)
+    # planner_node's own parameters (reactive_stepping.ros.planner_node)
     control_rate: 200.0          # [Hz] re-planning and /reference rate
     trunk_error_timeout: 0.05    # [s] trunk errors older than this (by stamp) are dropped
     diagnostics_period: 1.0      # [s] period of /diagnostics

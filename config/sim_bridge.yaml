@@ -1,5 +1,5 @@
 # Parameters of sim_bridge_node (MuJoCo Talos). The `sim.` section is
-# sim_bridge.config.SimConfig (loaded by sim_bridge.config.load_sim_config);
+# sim_bridge.robot.config.SimConfig (loaded by sim_bridge.robot.config.load_sim_config);
 # the bridge node's own parameters sit next to it.
 sim_bridge_node:
   ros__parameters:

@@ -1,5 +1,5 @@
-# Parameters of stabilizer_node (reactive_stepping.stabilizer.StabilizerConfig).
-# Method and equations: reactive_stepping/stabilizer.py (DCM feedback, Englsberger 2015;
+# Parameters of stabilizer_node (reactive_stepping.wholebody.stabilizer.StabilizerConfig).
+# Method and equations: reactive_stepping/wholebody/stabilizer.py (DCM feedback, Englsberger 2015;
 # COM admittance, Caron 2019; foot damping, Kajita 2010; whole-body IK).
 # The in-process `full` controller reads the same section.
 stabilizer_node:

@@ -9,7 +9,7 @@ All nodes use simulated time from the bridge's /clock, in lockstep as
 scenario (its stepping-in-place walk, push-recovery settings and stabilizer
 overrides, the ``reactive`` flag, lockstep triggers), written to ``params_dir``
 (default ``out/<scenario>/launch``) by
-:func:`sim_bridge.full_ros.write_node_parameters`. The bridge waits for
+:func:`sim_bridge.ros.full_ros.write_node_parameters`. The bridge waits for
 ``/sim/start`` (``autostart:=true`` ticks at once). Pass ``planner_params:=FILE``
 etc. to replace the base files.
 """
@@ -30,8 +30,8 @@ TRUE_WORDS = ("true", "on", "1", "yes")
 
 def _nodes(context: LaunchContext, *args: object, **kwargs: object) -> list[Node]:
     """The four nodes, with the scenario's parameter files written first."""
-    from sim_bridge.config import load_scenario
-    from sim_bridge.full_ros import LOCKSTEP_BRIDGE_PARAMS, write_node_parameters
+    from sim_bridge.robot.config import load_scenario
+    from sim_bridge.ros.full_ros import LOCKSTEP_BRIDGE_PARAMS, write_node_parameters
 
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context)

@@ -2,10 +2,10 @@
 
 Implements Morisawa et al., "Reactive Stepping to Prevent Falling for
 Humanoids" (analytical COG/ZMP planning, footstep QP, 4-1-4 swing
-trajectories), with the corrections of ``shared/paper/ERRATA.md``.
+trajectories), with the corrections of ``docs/equations.md``.
 
 The core modules import only numpy, scipy, proxsuite and pinocchio; the
-``*_node`` modules and :mod:`reactive_stepping.ros_params` are the thin rclpy
+``*_node`` modules and :mod:`reactive_stepping.ros.parameters` are the thin rclpy
 layer.
 """
 

@@ -8,7 +8,7 @@ declared with :func:`param`. The same metadata serves three purposes:
 * loading from the ROS 2 parameter YAML layout
   (``node_name: ros__parameters: {...}``) by :func:`load_node_params` and
   :func:`config_from_mapping`;
-* declaring ROS parameters with descriptors (``reactive_stepping.ros_params``).
+* declaring ROS parameters with descriptors (``reactive_stepping.ros.parameters``).
 
 Nested dataclasses are flattened with dots: ``footstep.q1``.
 

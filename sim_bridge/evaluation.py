@@ -1,4 +1,4 @@
-"""Evaluation figures of a closed-loop run, the same for both transports (issues 5 and 6).
+"""Evaluation figures of a closed-loop run, the same for both transports.
 
 One :class:`EvaluationLog` row per control tick t_k holds what the figures need:
 the reference of t_k (COG, ZMP, feet and their contact flags, support phase),
@@ -50,9 +50,9 @@ from typing import Any
 import numpy as np
 
 from reactive_stepping.reference import Reference, TrunkError
-from reactive_stepping.stabilizer import convex_hull
 from reactive_stepping.timing import NS_PER_S
 from reactive_stepping.types import Support
+from reactive_stepping.wholebody.stabilizer import convex_hull
 
 RECOVERY_HOLD = 1.0  # [s] steady this long to count as recovered
 ZMP_TOLERANCE = 1e-3  # [m] reference ZMP this far outside the support polygon still counts in
@@ -152,7 +152,7 @@ class EvaluationLog:
 def sole_corners(x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:
     """(4, 2) horizontal corners [m] of a sole rectangle centred at (x, y) with ``yaw`` [rad].
 
-    Not :func:`reactive_stepping.stabilizer.sole_corners`: that one is the Talos
+    Not :func:`reactive_stepping.wholebody.stabilizer.sole_corners`: that one is the Talos
     box sole shrunk by a margin; here the size is the planner's
     (``stepping.foot_length`` x ``stepping.foot_width``), which may differ.
     """
@@ -292,8 +292,8 @@ def evaluation_log_from_mcap(path: str | Path, control_period: float) -> Evaluat
     Ticks lacking a reference or the true COM are left out; a tick without a
     ``/trunk_error`` counts as not steady (NaN).
     """
-    from reactive_stepping.mcap_io import iter_messages
-    from reactive_stepping.messages import reference_from_msg, trunk_error_from_odometry
+    from reactive_stepping.recording.mcap_io import iter_messages
+    from reactive_stepping.topic_layout import reference_from_msg, trunk_error_from_odometry
 
     references: dict[int, Reference] = {}
     com_true: dict[int, np.ndarray] = {}
@@ -336,7 +336,7 @@ def evaluation_log_from_mcap(path: str | Path, control_period: float) -> Evaluat
 
 
 def settings_from_stepper(config: Any, reactive: bool) -> EvaluationSettings:
-    """Settings from a :class:`~reactive_stepping.stepper.StepperConfig`."""
+    """Settings from a :class:`~reactive_stepping.stepping.stepper.StepperConfig`."""
     return EvaluationSettings(
         position_threshold=float(config.compensation.position_threshold),
         velocity_threshold=float(config.compensation.velocity_threshold),

@@ -3,11 +3,11 @@
 Per control period (the same core objects the ROS nodes run, without topics):
 
 1. the observation's sensors (joint encoders, IMU, sole F/T — never ground
-   truth) are converted to :mod:`reactive_stepping.estimator` conventions;
-2. the :class:`~reactive_stepping.stepper.ReactiveStepper` re-plans from the
+   truth) are converted to :mod:`reactive_stepping.wholebody.estimator` conventions;
+2. the :class:`~reactive_stepping.stepping.stepper.ReactiveStepper` re-plans from the
    previous tick's trunk error (desired − measured, eqs. 37–38) and gives the
    :class:`~reactive_stepping.reference.Reference` of this tick;
-3. the :class:`~reactive_stepping.stabilizer.Stabilizer` estimates the state,
+3. the :class:`~reactive_stepping.wholebody.stabilizer.Stabilizer` estimates the state,
    closes the balance loop and solves the whole-body IK -> joint command.
 
 Scenario ``gait`` section (all optional; absent -> stand)::
@@ -25,7 +25,7 @@ Scenario top-level ``reactive: true|false`` (default true; ``reactive-stepping r
 --reactive on|off`` sets it, :func:`with_reactive`): false is the planner's
 ``stepping.fixed_footsteps`` mode and the only thing that differs between the
 two arms of the A/B (:func:`stepper_config_of` applies it here and, through the
-planner's parameter file, in :mod:`sim_bridge.full_ros`).
+planner's parameter file, in :mod:`sim_bridge.ros.full_ros`).
 
 Ground truth is read only for the evaluation log (:attr:`FullController.evaluation`,
 figures defined in :mod:`sim_bridge.evaluation`), never fed back.
@@ -43,7 +43,6 @@ import numpy as np
 import pinocchio as pin
 
 from reactive_stepping.errors import ConfigError
-from reactive_stepping.estimator import ImuSample, WrenchSample
 from reactive_stepping.params import (
     config_from_mapping,
     flatten_mapping,
@@ -52,12 +51,13 @@ from reactive_stepping.params import (
 )
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
-from reactive_stepping.robot_model import RobotModel, load_talos
-from reactive_stepping.stabilizer import Stabilizer, StabilizerConfig
-from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.types import Side
+from reactive_stepping.wholebody.estimator import ImuSample, WrenchSample
+from reactive_stepping.wholebody.robot_model import RobotModel, load_talos
+from reactive_stepping.wholebody.stabilizer import Stabilizer, StabilizerConfig
 from sim_bridge.evaluation import EvaluationLog, EvaluationSettings, settings_from_stepper
-from sim_bridge.observation import Observation, SimInfo
+from sim_bridge.robot.observation import Observation, SimInfo
 
 LOG = logging.getLogger(__name__)
 

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sim_bridge.config import Scenario, SimConfig
 from sim_bridge.controllers import Controller, make_controller
 from sim_bridge.evaluation import NO_STEPPER, EvaluationLog, evaluate
-from sim_bridge.sim import RunLog, TalosSim
+from sim_bridge.robot.config import Scenario, SimConfig
+from sim_bridge.robot.sim import RunLog, TalosSim
 from sim_bridge.summary import build_summary, write_summary
 
 LOG = logging.getLogger(__name__)
@@ -111,7 +111,7 @@ def run_inproc(
     result = simulate(scenario.with_duration(duration), controller)
     write_summary(result.summary, out_dir)
     if video:
-        from sim_bridge.video import render_video
+        from sim_bridge.robot.video import render_video
 
         render_video(
             result.sim.model, result.sim.log.frames, out_dir / "run.mp4", result.sim.cfg.video

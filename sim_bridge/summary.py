@@ -1,6 +1,6 @@
-"""``summary.json`` of a run, built from the simulation's :class:`~sim_bridge.sim.RunLog`.
+"""``summary.json`` of a run, built from the simulation's :class:`~sim_bridge.robot.sim.RunLog`.
 
-Keys (issue 4; later issues pass theirs through ``extra``)::
+Keys (controllers add theirs through ``extra``)::
 
     scenario, transport, controller, fell, fall_time, duration,
     push {mass, speed, azimuth_deg, height, impulse}, max_tilt_deg, real_time_factor
@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from reactive_stepping.errors import InvalidInputError
-from sim_bridge.sim import PushRecord, RunLog
+from sim_bridge.robot.sim import PushRecord, RunLog
 
 SUMMARY_KEYS = (
     "scenario",

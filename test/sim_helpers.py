@@ -9,13 +9,13 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from reactive_stepping.estimator import EstimatedState, ImuSample, WrenchSample
 from reactive_stepping.reference import FootReference, Reference
-from reactive_stepping.robot_model import RobotModel
-from reactive_stepping.stabilizer import Stabilizer, StabilizerOutput
 from reactive_stepping.types import Side
-from sim_bridge.observation import Observation
-from sim_bridge.sim import TalosSim
+from reactive_stepping.wholebody.estimator import EstimatedState, ImuSample, WrenchSample
+from reactive_stepping.wholebody.robot_model import RobotModel
+from reactive_stepping.wholebody.stabilizer import Stabilizer, StabilizerOutput
+from sim_bridge.robot.observation import Observation
+from sim_bridge.robot.sim import TalosSim
 
 
 def sensors(

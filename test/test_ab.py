@@ -1,4 +1,4 @@
-"""The A/B of issue 6 at CI size: the paper's push from the front, reactive stepping on vs off.
+"""Reactive-stepping A/B at CI size: the paper's push from the front, reactive stepping on vs off.
 
 Three node processes (sim_bridge_node, planner_node, stabilizer_node) over real
 topics in lockstep, recorded to MCAP and read back:
@@ -27,12 +27,12 @@ import numpy as np
 import pytest
 import yaml
 
-from reactive_stepping.mcap_io import iter_messages, read_channels
-from reactive_stepping.messages import reference_from_msg
-from sim_bridge.config import load_scenario
+from reactive_stepping.recording.mcap_io import iter_messages, read_channels
+from reactive_stepping.ros.messages import reference_from_msg
 from sim_bridge.controllers import make_controller
 from sim_bridge.full_controller import with_reactive
-from sim_bridge.sim import TalosSim
+from sim_bridge.robot.config import load_scenario
+from sim_bridge.robot.sim import TalosSim
 
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 SCENARIO = "paper_push_front"
@@ -269,7 +269,7 @@ def test_sweep_prints_the_ab_rows_with_their_commands(tmp_path: Path) -> None:
         assert f"--reactive {row['reactive']}" in row["command"]
         assert summary["reactive"] is (row["reactive"] == "on")
     assert rows[0]["footsteps_modified"] == 0  # off never moves a footstep
-    from reactive_stepping.commands.sweep import markdown_table
+    from reactive_stepping.cli.sweep import markdown_table
 
     table = markdown_table(rows).splitlines()
     assert len(table) == 2 + len(rows) and table[0].startswith("| scenario | reactive | fell")

@@ -19,8 +19,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from reactive_stepping.ros_node import EXIT_CONFIG_ERROR
-from sim_bridge.bridge_node import COUNTERS_STATUS_NAME, check_command
+from reactive_stepping.ros.node_main import EXIT_CONFIG_ERROR
+from sim_bridge.ros.bridge_node import COUNTERS_STATUS_NAME, check_command
 
 DISCOVERY_TIMEOUT = 20.0  # [s]
 CONTROL_PERIOD = 5e-3  # [s] config/sim_bridge.yaml

@@ -22,7 +22,6 @@ import yaml
 
 from reactive_stepping.reference import FootReference, Reference, TrunkError
 from reactive_stepping.types import Support
-from sim_bridge.config import Scenario, scenario_from_mapping
 from sim_bridge.evaluation import (
     EvaluationLog,
     EvaluationSettings,
@@ -32,11 +31,12 @@ from sim_bridge.evaluation import (
     recovery_time,
     zmp_inside_support,
 )
+from sim_bridge.robot.config import Scenario, scenario_from_mapping
 from sim_bridge.runner import simulate
 
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
-COM_RMS_LIMIT = 0.02  # [m] issue 5
-WALK_TARGET_TOLERANCE = 0.10  # [m] issue 5
+COM_RMS_LIMIT = 0.02  # [m] COG tracking bound
+WALK_TARGET_TOLERANCE = 0.10  # [m] walk end point tolerance
 RUN_TIMEOUT = 240.0  # [s] wall
 N_STEPS = 4  # landings of the reduced step-in-place / walk
 STEP_LENGTH = 0.2  # [m]

@@ -8,10 +8,10 @@ import pytest
 import yaml
 
 from reactive_stepping.params import flatten_mapping, param_specs
-from reactive_stepping.planner_node import PlannerNodeParameters
-from reactive_stepping.stabilizer import StabilizerConfig
-from reactive_stepping.stabilizer_node import StabilizerNodeConfig
-from sim_bridge.bridge_node import BridgeConfig
+from reactive_stepping.ros.planner_node import PlannerNodeParameters
+from reactive_stepping.ros.stabilizer_node import StabilizerNodeConfig
+from reactive_stepping.wholebody.stabilizer import StabilizerConfig
+from sim_bridge.ros.bridge_node import BridgeConfig
 
 REPO = Path(__file__).resolve().parent.parent
 FOREIGN = ("planner.",)  # config/planner.yaml sections read by `reactive-stepping plan`

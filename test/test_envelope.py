@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reactive_stepping.commands.envelope import (
+from reactive_stepping.cli.envelope import (
     Scenario,
     _inside_hull,
     capture_bound,
@@ -18,7 +18,7 @@ from reactive_stepping.commands.envelope import (
     zmp_supported,
 )
 from reactive_stepping.reference import FootReference, Reference
-from reactive_stepping.stepper import ReactiveStepper
+from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.types import Side, Support
 
 
@@ -77,7 +77,7 @@ def test_envelope_command_reduced(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "reactive_stepping.cli",
+            "reactive_stepping.cli.main",
             "envelope",
             "--model",
             "lipm",

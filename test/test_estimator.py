@@ -11,17 +11,17 @@ from sim_helpers import run_closed_loop, sensors, standing_reference
 from walking_fixture import WalkingReference
 
 from reactive_stepping.errors import InvalidInputError
-from reactive_stepping.estimator import (
+from reactive_stepping.types import Side
+from reactive_stepping.wholebody.estimator import (
     ImuSample,
     StateEstimator,
     WrenchSample,
     foot_index,
     zmp_from_wrenches,
 )
-from reactive_stepping.robot_model import RobotModel, load_talos
-from reactive_stepping.stabilizer import Stabilizer
-from reactive_stepping.types import Side
-from sim_bridge.sim import TalosSim
+from reactive_stepping.wholebody.robot_model import RobotModel, load_talos
+from reactive_stepping.wholebody.stabilizer import Stabilizer
+from sim_bridge.robot.sim import TalosSim
 
 GRAVITY = 9.81  # [m/s^2]
 
@@ -77,7 +77,7 @@ def test_standing_estimate_matches_ground_truth(robot: RobotModel) -> None:
         tilt_error = pin.log3(state.base_rotation @ rot_true.T)
         worst_tilt = max(worst_tilt, float(np.linalg.norm(tilt_error)))
         obs = sim.step(sim.q_nominal)
-    assert worst_base < 0.01  # [m] issue 5: < 1 cm standing
+    assert worst_base < 0.01  # [m] < 1 cm standing
     assert worst_com < 0.01  # [m]
     assert worst_tilt < math.radians(0.1)
     # Both feet loaded, the vertical forces carry the robot's weight.
@@ -96,7 +96,7 @@ def test_walking_base_error_and_zmp_vs_contact_force_centre(robot: RobotModel) -
     log, sim = run_closed_loop(robot, Stabilizer(robot), walk, walk.t_end)
     assert not log.fell
     base_err = np.linalg.norm(np.array(log.base_error), axis=1)
-    assert base_err.max() < 0.03  # [m] issue 5: < 3 cm walking
+    assert base_err.max() < 0.03  # [m] < 3 cm walking
     assert sim.data.qpos[0] > 0.55  # it did walk (3 x 0.2 m forward, the last step closes)
     zmp_err = np.linalg.norm(np.array(log.zmp_error), axis=1)
     assert len(zmp_err) > 0.9 * len(log.t)

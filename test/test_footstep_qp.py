@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from reactive_stepping.footstep_qp import (
+from reactive_stepping.footstep.qp import (
     DecisionFootstep,
     FootstepQP,
     FootstepQPConfig,
@@ -20,8 +20,8 @@ from reactive_stepping.footstep_qp import (
     solve_closed_form,
     solve_footstep_qp,
 )
-from reactive_stepping.gait import GaitConfig, nominal_walk
-from reactive_stepping.planner import HorizonPlan, PlannerConfig, plan_horizon
+from reactive_stepping.planning.gait import GaitConfig, nominal_walk
+from reactive_stepping.planning.planner import HorizonPlan, PlannerConfig, plan_horizon
 
 LOOSE = FootstepQPConfig(
     reach_forward=1.0,
@@ -44,7 +44,7 @@ def horizon(
     """An analytic plan of the nominal walk at ``t``, from the nominal state plus a push."""
     cfg = PlannerConfig(gait=GaitConfig())
     walk = nominal_walk(cfg.gait, 6)
-    from reactive_stepping.planner import SequentialPlanner
+    from reactive_stepping.planning.planner import SequentialPlanner
 
     planner = SequentialPlanner(walk, cfg)
     tick = 5e-3  # [s]
@@ -128,7 +128,7 @@ def test_no_bound_active_qp_equals_closed_form(cost: str, tol: float) -> None:
 
 
 def test_terminal_target_moves_with_last_foothold() -> None:
-    """ERRATA: X(T_{m+1}) depends on the decision; with it left in N the COG misses the foot."""
+    """Corrected eq. (34): X(T_{m+1}) depends on the decision; left in N the COG misses the foot."""
     base, steps = horizon(push=PUSH)
     qp = build(base, steps, LOOSE)
     sol = solve_closed_form(qp)
@@ -215,7 +215,7 @@ def test_bounds_active_kkt_and_bounds_respected(push: tuple[float, float]) -> No
 
 
 def _sole_rows(base: HorizonPlan, steps: list, half: tuple[float, float]) -> tuple[np.ndarray, ...]:
-    from reactive_stepping.stepper import _stance_zmp_rows
+    from reactive_stepping.stepping.stepper import _stance_zmp_rows
 
     stance = steps[0]  # T_SINGLE is in single support 1, on footsteps[0]
     return _stance_zmp_rows(base, (np.array(stance.position[:2]), stance.yaw, *half))[:3]
@@ -228,7 +228,7 @@ def test_stance_zmp_rows_keep_the_zmp_in_the_sole() -> None:
     sol = solve_footstep_qp(qp, FootstepSolverState())
     assert sol.status == "qp"
     # Rebuild the first section's ZMP with the solution and sample it densely.
-    from reactive_stepping.lipm import SectionTrajectory
+    from reactive_stepping.planning.lipm import SectionTrajectory
 
     stance = np.array(steps[0].position[:2])
     pp = base.pass_points

@@ -8,7 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from reactive_stepping.ik import (
+from reactive_stepping.params import replace_config
+from reactive_stepping.types import Side
+from reactive_stepping.wholebody.ik import (
     IkConfig,
     IkProblem,
     IkTargets,
@@ -17,9 +19,7 @@ from reactive_stepping.ik import (
     solve_ik_qp,
     task_terms,
 )
-from reactive_stepping.params import replace_config
-from reactive_stepping.robot_model import BASE_NQ, RobotModel, load_talos
-from reactive_stepping.types import Side
+from reactive_stepping.wholebody.robot_model import BASE_NQ, RobotModel, load_talos
 
 EPS = 1e-7  # [rad] or [m] finite-difference step
 

@@ -70,11 +70,10 @@ def test_scenario_parameter_files_give_the_nodes_the_inproc_configuration(
     tmp_path: Path, reactive: bool
 ) -> None:
     """Planner and stabilizer loading the files get the in-process controller's configs."""
-    from reactive_stepping.planner_node import load_planner_config
-    from reactive_stepping.robot_model import load_talos
-    from reactive_stepping.stabilizer_node import load_node_config
+    from reactive_stepping.ros.planner_node import load_planner_node_config
+    from reactive_stepping.ros.stabilizer_node import load_node_config
     from reactive_stepping.types import Side
-    from sim_bridge.config import load_scenario
+    from reactive_stepping.wholebody.robot_model import load_talos
     from sim_bridge.full_controller import (
         half_sitting_stance,
         load_stabilizer_config,
@@ -82,11 +81,12 @@ def test_scenario_parameter_files_give_the_nodes_the_inproc_configuration(
         walk_from_gait,
         with_reactive,
     )
-    from sim_bridge.full_ros import write_node_parameters
+    from sim_bridge.robot.config import load_scenario
+    from sim_bridge.ros.full_ros import write_node_parameters
 
     scenario = load_scenario("paper_push_right")
     planner_file, stabilizer_file = write_node_parameters(scenario, tmp_path, reactive)
-    node_cfg, stepper_cfg, _ = load_planner_config(
+    node_cfg, stepper_cfg, _ = load_planner_node_config(
         [REPO / "config" / "planner.yaml", planner_file]
     )
     _, com_height = half_sitting_stance(load_talos())[1:]

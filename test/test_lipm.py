@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from reactive_stepping.errors import InvalidInputError, ReactiveSteppingError, SolverError
-from reactive_stepping.lipm import (
+from reactive_stepping.planning.lipm import (
     GRAVITY,
     P4Method,
     SectionTrajectory,

@@ -26,7 +26,7 @@ from ros_helpers import RosProbe
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
-from reactive_stepping.mcap_io import (
+from reactive_stepping.recording.mcap_io import (
     DEFINITION_DELIMITER,
     QosProfile,
     Ros2McapWriter,
@@ -101,7 +101,7 @@ def test_qos_yaml_roundtrip_and_legacy_integers() -> None:
 def test_rclpy_qos_roundtrip_through_the_recorded_form() -> None:
     from rclpy.duration import Duration
 
-    from reactive_stepping.recorder_node import qos_profile_from_rclpy, rclpy_qos_from_profile
+    from reactive_stepping.ros.recorder_node import qos_profile_from_rclpy, rclpy_qos_from_profile
 
     qos = QoSProfile(
         depth=7,

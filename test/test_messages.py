@@ -1,4 +1,4 @@
-"""Round trips of reactive_stepping.messages with real, wire-serialized message objects."""
+"""Round trips of reactive_stepping.ros.messages with real, wire-serialized message objects."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from reactive_stepping import messages as rmsg
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
+from reactive_stepping.ros import messages as rmsg
 from reactive_stepping.types import Side, Support
 
 YAW_TOL = 1e-15  # [rad] a yaw through a quaternion comes back to within a few ulp

@@ -11,11 +11,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from reactive_stepping.errors import InvalidInputError, ModelError
-from sim_bridge.config import FallConfig, PendulumConfig, SimConfig, load_scenario
-from sim_bridge.observation import EVENT_IMPACT, EVENT_RELEASE, tilt_from_quat
-from sim_bridge.pendulum import pivot_inertia, quarter_swing_time, release_angle
+from sim_bridge.robot.config import FallConfig, PendulumConfig, SimConfig, load_scenario
+from sim_bridge.robot.observation import EVENT_IMPACT, EVENT_RELEASE, tilt_from_quat
+from sim_bridge.robot.pendulum import pivot_inertia, quarter_swing_time, release_angle
+from sim_bridge.robot.sim import TalosSim
 from sim_bridge.runner import simulate
-from sim_bridge.sim import TalosSim
 
 G = 9.81  # [m/s^2]
 

@@ -18,7 +18,7 @@ GRAVITY = 9.81  # [m/s^2]
 
 def run_plan(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "reactive_stepping.cli", "plan", *args],
+        [sys.executable, "-m", "reactive_stepping.cli.main", "plan", *args],
         capture_output=True, text=True, timeout=120, check=False,
     )
 

@@ -12,10 +12,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from reactive_stepping.errors import ConfigError, InvalidInputError
-from reactive_stepping.gait import GaitConfig, PhaseKind, nominal_walk, schedule
-from reactive_stepping.lipm import SectionTrajectory
 from reactive_stepping.params import config_from_mapping
-from reactive_stepping.planner import (
+from reactive_stepping.planning.gait import GaitConfig, PhaseKind, nominal_walk, schedule
+from reactive_stepping.planning.lipm import SectionTrajectory
+from reactive_stepping.planning.planner import (
     HOLD,
     HorizonPlan,
     PlannerConfig,

@@ -31,12 +31,12 @@ from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from reactive_stepping import messages as rmsg
 from reactive_stepping.errors import ConfigError
-from reactive_stepping.gait import GaitConfig
-from reactive_stepping.planner_node import DIAGNOSTIC_NAME, NODE_NAME, load_planner_config
+from reactive_stepping.planning.gait import GaitConfig
 from reactive_stepping.reference import TrunkError
-from reactive_stepping.ros_node import EXIT_CONFIG_ERROR, ros_args_files_and_overrides
+from reactive_stepping.ros import messages as rmsg
+from reactive_stepping.ros.node_main import EXIT_CONFIG_ERROR, ros_args_files_and_overrides
+from reactive_stepping.ros.planner_node import DIAGNOSTIC_NAME, NODE_NAME, load_planner_node_config
 
 pytestmark = pytest.mark.ros
 
@@ -376,19 +376,19 @@ def test_command_line_parameters_are_validated_before_rclpy(tmp_path: Path) -> N
     files, overrides = ros_args_files_and_overrides(argv, NODE_NAME)
     assert files == [first, second]
     assert overrides == {"footstep.q1": 5, "trunk_error_timeout": 0.2}
-    node_cfg, stepper_cfg, typed = load_planner_config(files, overrides)
+    node_cfg, stepper_cfg, typed = load_planner_node_config(files, overrides)
     # Later files, then -p, win; integers become doubles; use_sim_time is left to rclpy.
     assert stepper_cfg.footstep.q1 == 5.0 and isinstance(typed["footstep.q1"], float)
     assert stepper_cfg.footstep.q2 == 7.0
     assert node_cfg.trunk_error_timeout == 0.2
     assert "use_sim_time" not in typed
     # Sections read by other tools (`reactive-stepping plan` reads planner.*) are let through.
-    _, _, typed = load_planner_config(files, {"planner.p4_method": "closed_form"})
+    _, _, typed = load_planner_node_config(files, {"planner.p4_method": "closed_form"})
     assert "planner.p4_method" not in typed
     with pytest.raises(ConfigError, match=r"footstep\.q1"):
-        load_planner_config(files, {"footstep.q1": -1.0})
+        load_planner_node_config(files, {"footstep.q1": -1.0})
     with pytest.raises(ConfigError, match=r"initial\.left_foot_position"):
-        load_planner_config(files, {"initial.left_foot_position": [0.0, -0.2, 0.0]})
+        load_planner_node_config(files, {"initial.left_foot_position": [0.0, -0.2, 0.0]})
 
 
 def test_planner_node_runs_in_lockstep_with_sim_time(

@@ -1,4 +1,4 @@
-"""Issue 6 acceptance in every direction, in-process: the paper's push, reactive on vs off.
+"""Push recovery in every direction, in-process: the paper's push, reactive on vs off.
 
 The real MuJoCo Talos and the full controller (``ReactiveStepper`` + ``Stabilizer``)
 in one process; ``test_ab.py`` shows that the three-process ROS run is this loop
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import pytest
 
-from sim_bridge.config import load_scenario
 from sim_bridge.full_controller import with_reactive
+from sim_bridge.robot.config import load_scenario
 from sim_bridge.runner import simulate
 
 DIRECTIONS = (
@@ -24,7 +24,7 @@ DIRECTIONS = (
 )
 ON_DURATION = 7.0  # [s] impact at 2.0 s, 5 s to recover (the 1 s steady window included)
 OFF_DURATION = 4.0  # [s] the off arm falls by 3.4 s in every direction (measured)
-RECOVERY_LIMIT = 5.0  # [s] after the first bob contact (issue 6)
+RECOVERY_LIMIT = 5.0  # [s] after the first bob contact
 
 
 @pytest.mark.parametrize("direction", DIRECTIONS)

@@ -33,14 +33,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from reactive_stepping.errors import InvalidInputError
-from reactive_stepping.mcap_io import (
+from reactive_stepping.recording.mcap_io import (
     INFINITE_DURATION_NS,
     QosProfile,
     Ros2McapWriter,
     iter_messages,
     read_channels,
 )
-from reactive_stepping.replay import (
+from reactive_stepping.ros.replay import (
     DEFAULT_CLOCK_RATE,
     DEFAULT_DEPTH,
     DEFAULT_RATE,

@@ -22,8 +22,8 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from reactive_stepping.mcap_io import Ros2McapWriter
-from reactive_stepping.report import FIGURES, extract_series, write_report
+from reactive_stepping.recording.mcap_io import Ros2McapWriter
+from reactive_stepping.recording.report import FIGURES, extract_series, write_report
 
 RATE = 200.0  # [Hz]
 DURATION = 2.0  # [s]

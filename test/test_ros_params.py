@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from ros_helpers import RosProbe
 
 from reactive_stepping.params import param
-from reactive_stepping.ros_params import ConfigParameters
+from reactive_stepping.ros.parameters import ConfigParameters
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from reactive_stepping.errors import ConfigError, InvalidInputError
-from sim_bridge.config import load_scenario
 from sim_bridge.controllers import controller_names, make_controller, register_controller
-from sim_bridge.observation import Observation, SimInfo
+from sim_bridge.robot.config import load_scenario
+from sim_bridge.robot.observation import Observation, SimInfo
 from sim_bridge.runner import simulate
 from sim_bridge.summary import SUMMARY_KEYS, build_summary
 

@@ -17,8 +17,13 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from reactive_stepping.mcap_io import bag_metadata, iter_messages, read_channels, read_contents
-from sim_bridge.bridge_node import TICK_TOPICS
+from reactive_stepping.recording.mcap_io import (
+    bag_metadata,
+    iter_messages,
+    read_channels,
+    read_contents,
+)
+from sim_bridge.ros.bridge_node import TICK_TOPICS
 
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 CONTROL_PERIOD = 5e-3  # [s] config/sim_bridge.yaml

@@ -11,11 +11,11 @@ import pytest
 
 from reactive_stepping.errors import ConfigError, InvalidInputError
 from reactive_stepping.params import replace_config
-from sim_bridge.config import SimConfig, load_scenario, load_sim_config, scenario_from_mapping
-from sim_bridge.observation import Observation, tilt_from_quat
-from sim_bridge.sim import TalosSim
+from sim_bridge.robot.config import SimConfig, load_scenario, load_sim_config, scenario_from_mapping
+from sim_bridge.robot.observation import Observation, tilt_from_quat
+from sim_bridge.robot.sim import TalosSim
 
-TALOS_MASS = 90.3  # [kg] issue 4
+TALOS_MASS = 90.3  # [kg] example-robot-data Talos
 STAND_TIME = 5.0  # [s]
 G = 9.81  # [m/s^2]
 

@@ -11,11 +11,12 @@ import pytest
 from sim_helpers import run_closed_loop, sensors, standing_reference, to_sim_order
 from walking_fixture import WalkingReference, steps_landed
 
-from reactive_stepping.estimator import ImuSample, WrenchSample
 from reactive_stepping.params import load_config, replace_config
 from reactive_stepping.resources import config_path
-from reactive_stepping.robot_model import SOLE_LENGTH, RobotModel, load_talos
-from reactive_stepping.stabilizer import (
+from reactive_stepping.types import Side
+from reactive_stepping.wholebody.estimator import ImuSample, WrenchSample
+from reactive_stepping.wholebody.robot_model import SOLE_LENGTH, RobotModel, load_talos
+from reactive_stepping.wholebody.stabilizer import (
     STATUS_BAD_REFERENCE,
     STATUS_BAD_SENSORS,
     STATUS_NO_REFERENCE,
@@ -26,12 +27,11 @@ from reactive_stepping.stabilizer import (
     clamp_to_polygon,
     convex_hull,
 )
-from reactive_stepping.types import Side
-from sim_bridge.config import Scenario
+from sim_bridge.robot.config import Scenario
+from sim_bridge.robot.sim import TalosSim
 from sim_bridge.runner import simulate
-from sim_bridge.sim import TalosSim
 
-COM_RMS_LIMIT = 0.02  # [m] issue 5 acceptance
+COM_RMS_LIMIT = 0.02  # [m] COG tracking bound
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def test_walks_forward_and_ends_near_target(robot: RobotModel) -> None:
     assert log.rms_com_error() < COM_RMS_LIMIT
     assert_commands_valid(robot, log.q_des)
     target_x = walk.walk.footsteps[-1].position[0]
-    assert abs(sim.data.qpos[0] - target_x) < 0.10  # [m] issue 5: within 10 cm of the target
+    assert abs(sim.data.qpos[0] - target_x) < 0.10  # [m] within 10 cm of the target
 
 
 @pytest.mark.slow

@@ -25,14 +25,14 @@ from sensor_msgs.msg import Imu, JointState
 from sim_helpers import standing_reference
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from reactive_stepping import messages
-from reactive_stepping.robot_model import load_talos
-from reactive_stepping.ros_node import EXIT_CONFIG_ERROR
-from reactive_stepping.stabilizer_node import DIAGNOSTIC_NAME
-from sim_bridge.config import Scenario
-from sim_bridge.ros_runner import run_ros
+from reactive_stepping.ros import messages
+from reactive_stepping.ros.node_main import EXIT_CONFIG_ERROR
+from reactive_stepping.ros.stabilizer_node import DIAGNOSTIC_NAME
+from reactive_stepping.wholebody.robot_model import load_talos
+from sim_bridge.robot.config import Scenario
+from sim_bridge.robot.sim import TalosSim
+from sim_bridge.ros.runner import run_ros
 from sim_bridge.runner import simulate
-from sim_bridge.sim import TalosSim
 
 pytestmark = pytest.mark.ros
 

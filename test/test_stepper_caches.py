@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-import reactive_stepping.planner as planner_module
-import reactive_stepping.stepper as stepper_module
+import reactive_stepping.planning.planner as planner_module
+import reactive_stepping.stepping.stepper as stepper_module
 from reactive_stepping.bench import footstep as footstep_bench
 from reactive_stepping.reference import Reference, TrunkError
-from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 
 DT = 5e-3  # [s] control tick
 N_TICKS = 1400  # [-] 7 s: several steps, pushes in x and y
@@ -101,7 +101,7 @@ def test_bench_times_qp_ticks_in_wall_and_cpu_time() -> None:
 def test_bound_checks_of_perturbed_plans_match_a_fresh_evaluation() -> None:
     """Plans with other pass points / P4 on the same sections (held QP plans) are
     checked against their own values, not against a cached plan's."""
-    from reactive_stepping.planner import plan_horizon
+    from reactive_stepping.planning.planner import plan_horizon
 
     cfg = StepperConfig()
     stepper = footstep_bench._stepper(400, cfg)

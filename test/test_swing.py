@@ -9,7 +9,7 @@ import pytest
 
 from reactive_stepping.errors import ConfigError, InvalidInputError
 from reactive_stepping.params import config_from_mapping
-from reactive_stepping.swing import (
+from reactive_stepping.planning.swing import (
     AxisState,
     Profile414,
     SwingConfig,
@@ -115,7 +115,7 @@ def test_closed_form_equals_linear_system_of_the_paper_conditions() -> None:
 
 
 def test_eq42_vmax_equals_measured_peak_velocity() -> None:
-    """Rest to rest, equal periods: v_max = (x(T4) - x(T1)) / (T4 - T2) (eq. 42 / ERRATA)."""
+    """Rest to rest, equal periods: v_max = (x(T4) - x(T1)) / (T4 - T2) (eq. 42)."""
     for fraction in (0.1, 0.25, 0.4):
         x_start, x_end, duration = 0.5, 1.0, 0.63  # [m], [m], [s]
         p = solve_profile_414(

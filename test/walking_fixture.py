@@ -1,7 +1,7 @@
 """Test fixture: a nominal walking reference (no push reaction) for the stabilizer tests.
 
-Only test code. It chains the planner core (``reactive_stepping.planner``'s
-analytic COG/ZMP plan over the walk of ``reactive_stepping.gait``) with a
+Only test code. It chains the planner core (``reactive_stepping.planning.planner``'s
+analytic COG/ZMP plan over the walk of ``reactive_stepping.planning.gait``) with a
 minimum-jerk swing foot, so the stabilizer can be exercised on stepping before
 (and independently of) the product's reactive stepper.
 """
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from reactive_stepping.gait import GaitConfig, nominal_walk
 from reactive_stepping.params import replace_config
-from reactive_stepping.planner import PlannerConfig, SequentialPlanner
+from reactive_stepping.planning.gait import GaitConfig, nominal_walk
+from reactive_stepping.planning.planner import PlannerConfig, SequentialPlanner
 from reactive_stepping.reference import FootReference, Reference
 from reactive_stepping.types import Side, Support
 

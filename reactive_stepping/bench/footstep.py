@@ -9,7 +9,7 @@ QP plan. The pushes are given as their excess over the dead zone
 (``compensation.velocity_threshold``), so the same compensation reaches the
 planner whatever the configured thresholds.
 
-``full_update_us`` is wall time (``perf_counter_ns``, the contract of issue 3):
+``full_update_us`` is wall time (``perf_counter_ns``):
 it includes preemption by other processes on a shared machine.
 ``full_update_cpu_us`` times the same ticks in thread CPU time
 (``thread_time_ns``): the stepper's own cost, what a dedicated real-time core
@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from reactive_stepping.reference import TrunkError
-from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.timing import percentiles_us
 
 DT = 5e-3  # [s] control tick (planner_node default rate, 200 Hz)

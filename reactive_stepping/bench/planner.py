@@ -18,8 +18,8 @@ import gc
 import math
 import time
 
-from reactive_stepping.gait import GaitConfig, nominal_walk
-from reactive_stepping.planner import PlannerConfig, SequentialPlanner
+from reactive_stepping.planning.gait import GaitConfig, nominal_walk
+from reactive_stepping.planning.planner import PlannerConfig, SequentialPlanner
 from reactive_stepping.timing import percentiles_us
 
 N_STEPS_AHEAD = 3  # [-] N of the benchmark

@@ -6,7 +6,7 @@ previous command, the IMU reports the IK's base attitude, and each contact
 foot carries its share of the weight at its sole centre — so every tick runs
 the full estimation, feedback and IK path on realistic, moving inputs.
 
-JSON keys: ``stabilizer_us`` (wall clock; issue 5 target: p99 <= 1000 us) and
+JSON keys: ``stabilizer_us`` (wall clock; target p99 <= 1000 us) and
 ``stabilizer_cpu_us`` (the thread's CPU time for the same cycles: the cost of
 the computation without the preemptions of a shared machine).
 """
@@ -18,13 +18,13 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from reactive_stepping.estimator import GRAVITY, ImuSample, WrenchSample
 from reactive_stepping.reference import Reference
-from reactive_stepping.robot_model import BASE_NQ, load_talos
-from reactive_stepping.stabilizer import Stabilizer
-from reactive_stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.timing import percentiles_us
 from reactive_stepping.types import Side
+from reactive_stepping.wholebody.estimator import GRAVITY, ImuSample, WrenchSample
+from reactive_stepping.wholebody.robot_model import BASE_NQ, load_talos
+from reactive_stepping.wholebody.stabilizer import Stabilizer
 
 CONTROL_PERIOD = 5e-3  # [s]
 WALK_STEPS = 6  # landings of the benchmark walk (0.2 m steps)

@@ -1,0 +1,1 @@
+"""Subcommands of the ``reactive-stepping`` CLI (see :mod:`reactive_stepping.cli.main`)."""

@@ -1,0 +1,392 @@
+"""``reactive-stepping envelope --model lipm``: push-recovery envelope on the ideal LIPM.
+
+The planner runs in the loop on the ideal linear inverted pendulum: the ZMP
+follows the plan exactly and the feet land where planned, so the COG is the
+commanded one except for the push. The robot steps in place (a
+:class:`~reactive_stepping.stepping.stepper.WalkCommand` of zero step length); at a
+given fraction of the second single support an instantaneous COG velocity
+change Δv is applied in one of 16 directions (the trunk error of that tick
+is −Δv, and the compensation dead zone is zero: there is no stabilizer to
+absorb anything). A push is *recovered* when, until the robot is standing
+again with the COG at rest, the reference ZMP stays inside the support
+region at every tick (the stance sole in single support, the convex hull of
+both soles in double support), no QP fallback happened and the executed
+footsteps respect the reach and no-crossing limits. Bisection finds the
+largest recovered |Δv| per direction and phase, for the reactive planner and
+for ``fixed_footsteps`` (eq. 24 fluctuation only, the paper's Fig. 7).
+
+Bound: the N-step capture-point bound of Koolen et al. (2012),
+``d_N = (l_max + d_{N-1} − r) e^(−ω Δt_s) + r`` with ``d_0 = r``, per
+direction e: r = support function of the sole rectangle along e (same foot
+size), l_max = largest step displacement along e allowed by the reach limits
+for the foot that steps (the no-crossing limit counts inward, so l_max < 0
+toward the stance side), Δt = the remaining swing time at the push for the
+first step, then one step period (single + double support) per step. The
+recoverable Δv along e is then ``ω (d_N − ξ0·e)`` with ξ0 the nominal
+capture point relative to the stance sole at the push.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reactive_stepping.geometry import convex_hull_2d, cross2
+from reactive_stepping.planning.compensation import CompensationConfig
+from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.types import Side, Support
+
+N_DIRECTIONS = 16  # [-]
+DEFAULT_PHASES = (0.2, 0.4, 0.6)  # [-] fractions of the pushed single support
+DEFAULT_ITERATIONS = 7  # [-] bisection steps
+DV_MAX = 1.6  # [m/s] upper end of the bisection bracket
+DT = 5e-3  # [s] control tick (200 Hz, the planner_node default)
+WALK_STEPS = 8  # [-] in-place steps commanded
+PUSHED_STEP = 2  # [-] the push happens during the single support of this step
+SETTLE_SPEED = 2e-3  # [m/s] the COG is at rest below this
+SETTLE_TIME = 1.0  # [s] standing time after the walk before the final check
+ZMP_TOL = 1e-6  # [m] support-region tolerance
+GEOM_TOL = 1e-6  # [m] reach tolerance
+MAX_SIM_TIME = 20.0  # [s] a run that has not settled by then failed
+
+
+@dataclass
+class Scenario:
+    """The stepper state just before a push (shared by every Δv of one phase)."""
+
+    stepper: ReactiveStepper
+    t_push: float
+    stance: Side
+    capture_point: np.ndarray  # (2,) nominal ICP relative to the stance sole [m]
+    remaining_swing: float  # [s]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``envelope``."""
+    parser.add_argument("--model", choices=("lipm",), default="lipm", help="plant model")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", type=Path, default=Path("envelope.png"), help="polar plot PNG")
+    parser.add_argument(
+        "--phases",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_PHASES),
+        help="fractions of the single support at which to push",
+    )
+    parser.add_argument("--directions", type=int, default=N_DIRECTIONS, help="push directions")
+    parser.add_argument(
+        "--iterations", type=int, default=DEFAULT_ITERATIONS, help="bisection steps per value"
+    )
+    parser.add_argument(
+        "--dv-max", type=float, default=DV_MAX, help="upper end of the bisection bracket [m/s]"
+    )
+
+
+def lipm_config(base: StepperConfig | None = None, *, fixed: bool = False) -> StepperConfig:
+    """The stepper config of the harness: no dead zone (ideal LIPM), reactive or fixed."""
+    cfg = base if base is not None else StepperConfig()
+    return dataclasses.replace(
+        cfg,
+        compensation=CompensationConfig(position_threshold=0.0, velocity_threshold=0.0),
+        # ideal tracking: the plan may use the whole sole (the check uses the whole sole)
+        stepping=dataclasses.replace(cfg.stepping, fixed_footsteps=fixed, zmp_margin=0.0),
+    )
+
+
+def _start(cfg: StepperConfig) -> ReactiveStepper:
+    half = 0.5 * cfg.gait.step_width
+    stepper = ReactiveStepper(cfg)
+    stepper.reset(
+        0.0,
+        np.array([0.0, 0.0, cfg.gait.com_height]),
+        left_foot=(np.array([0.0, half, 0.0]), 0.0),
+        right_foot=(np.array([0.0, -half, 0.0]), 0.0),
+        walk=WalkCommand(WALK_STEPS, step_length=0.0),
+    )
+    return stepper
+
+
+def scenario(cfg: StepperConfig, phase: float) -> Scenario:
+    """Run the nominal in-place walk up to the push tick of ``phase``."""
+    gait = cfg.gait
+    t_ss0 = gait.initial_double_support_duration + (PUSHED_STEP - 1) * (
+        gait.single_support_duration + gait.double_support_duration
+    )
+    t_push = round((t_ss0 + phase * gait.single_support_duration) / DT) * DT
+    stepper = _start(cfg)
+    k = 0
+    while k * DT < t_push - 1e-9:
+        stepper.update(k * DT, None)
+        k += 1
+    ref = stepper.update(t_push, None)  # the state at the push, before it
+    stance = ref.support.stance
+    assert stance is not None, "the push must happen in single support"
+    foot = ref.foot(stance)
+    omega = cfg.gait.omega
+    xi = ref.com_position[:2] + ref.com_velocity[:2] / omega - foot.position[:2]
+    remaining = ref.phase_duration - ref.phase_elapsed
+    stepper2 = _start(cfg)  # a clean copy advanced to just before the push tick
+    for j in range(k):
+        stepper2.update(j * DT, None)
+    return Scenario(stepper2, t_push, stance, xi, remaining)
+
+
+def _sole_corners(ref_foot_pos: np.ndarray, yaw: float, half: tuple[float, float]) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = []
+    for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+        dx, dy = sx * half[0], sy * half[1]
+        out.append((ref_foot_pos[0] + c * dx - s * dy, ref_foot_pos[1] + s * dx + c * dy))
+    return np.array(out)
+
+
+def _inside_hull(point: np.ndarray, pts: np.ndarray, tol: float) -> bool:
+    """Point in the convex hull of ``pts`` (monotone chain, then half-planes)."""
+    hull = convex_hull_2d((float(q[0]), float(q[1])) for q in pts)
+    x = (float(point[0]), float(point[1]))
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        edge = math.hypot(b[0] - a[0], b[1] - a[1])
+        if cross2(a, b, x) < -tol * edge:
+            return False
+    return True
+
+
+def zmp_supported(ref: Reference, half: tuple[float, float], tol: float = ZMP_TOL) -> bool:
+    """The reference ZMP is inside the support region of the reference's contact phase."""
+    stance = ref.support.stance
+    if stance is not None:
+        foot = ref.foot(stance)
+        c, s = math.cos(foot.yaw), math.sin(foot.yaw)
+        d = ref.zmp[:2] - foot.position[:2]
+        return (
+            abs(c * d[0] + s * d[1]) <= half[0] + tol and abs(-s * d[0] + c * d[1]) <= half[1] + tol
+        )
+    pts = np.vstack(
+        [
+            _sole_corners(ref.left_foot.position, ref.left_foot.yaw, half),
+            _sole_corners(ref.right_foot.position, ref.right_foot.yaw, half),
+        ]
+    )
+    return _inside_hull(ref.zmp[:2], pts, tol)
+
+
+def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
+    qp = cfg.footstep
+    width = cfg.gait.step_width
+    lat_lo = max(width - qp.reach_inward, qp.min_foot_separation)
+    lat_hi = max(width + qp.reach_outward, lat_lo)
+    steps = stepper.executed_footsteps
+    last = {f.side: f for f in steps if f.index == 0}
+    for f in steps:
+        if f.index == 0:
+            continue
+        prev = last[f.side.other]
+        c, s = math.cos(prev.yaw), math.sin(prev.yaw)
+        dx = f.position[0] - prev.position[0]
+        dy = f.position[1] - prev.position[1]
+        fwd = c * dx + s * dy
+        lat = f.side.lateral_sign * (-s * dx + c * dy)
+        if not (-qp.reach_backward - GEOM_TOL <= fwd <= qp.reach_forward + GEOM_TOL):
+            return False
+        if not (lat_lo - GEOM_TOL <= lat <= lat_hi + GEOM_TOL):
+            return False
+        last[f.side] = f
+    return True
+
+
+def recovered(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> bool:
+    """Simulate the push ``dv`` [m/s] (2,) from the scenario; True if brought to rest safely."""
+    stepper = copy.deepcopy(sc.stepper)
+    half = (0.5 * cfg.stepping.foot_length, 0.5 * cfg.stepping.foot_width)
+    fallbacks0 = stepper.stats.qp_fallbacks
+    t = sc.t_push
+    error: TrunkError | None = TrunkError(np.zeros(3), -np.array([dv[0], dv[1], 0.0]), t)
+    t_stand: float | None = None
+    while t < MAX_SIM_TIME:
+        ref = stepper.update(t, error)
+        error = None
+        if not zmp_supported(ref, half):
+            return False
+        if stepper.stats.qp_fallbacks != fallbacks0:
+            return False
+        if not stepper.walking:
+            if t_stand is None:
+                t_stand = t
+            if t - t_stand >= SETTLE_TIME:
+                return bool(
+                    np.linalg.norm(ref.com_velocity[:2]) < SETTLE_SPEED
+                ) and _footsteps_valid(stepper, cfg)
+        t += DT
+    return False
+
+
+def largest_push(
+    sc: Scenario, direction: np.ndarray, cfg: StepperConfig, iterations: int, dv_max: float = DV_MAX
+) -> float:
+    """Bisection of the largest recovered |Δv| [m/s] along ``direction``."""
+    lo, hi = 0.0, dv_max
+    if recovered(sc, hi * direction, cfg):
+        return hi
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if recovered(sc, mid * direction, cfg):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def capture_bound(sc: Scenario, direction: np.ndarray, cfg: StepperConfig) -> float:
+    """N-step capture-point bound on |Δv| [m/s] along ``direction`` (Koolen et al. 2012)."""
+    gait = cfg.gait
+    qp = cfg.footstep
+    omega = gait.omega
+    half = (0.5 * cfg.stepping.foot_length, 0.5 * cfg.stepping.foot_width)
+    ex, ey = float(direction[0]), float(direction[1])
+    r = half[0] * abs(ex) + half[1] * abs(ey)  # support function of the sole along e
+    width = gait.step_width
+    lat_lo = max(width - qp.reach_inward, qp.min_foot_separation)
+    lat_hi = max(width + qp.reach_outward, lat_lo)
+
+    def l_max(swing: Side) -> float:
+        fwd = qp.reach_forward if ex >= 0 else -qp.reach_backward
+        lat = swing.lateral_sign * (lat_hi if swing.lateral_sign * ey >= 0 else lat_lo)
+        return fwd * ex + lat * ey
+
+    n = gait.n_steps_ahead
+    step_period = gait.single_support_duration + gait.double_support_duration
+    swings = [sc.stance.other if i % 2 == 0 else sc.stance for i in range(n)]
+    intervals = [sc.remaining_swing] + [step_period] * (n - 1)
+    d = r  # d_0
+    for i in reversed(range(n)):
+        d = (l_max(swings[i]) + d - r) * math.exp(-omega * intervals[i]) + r
+    return max(omega * (d - float(sc.capture_point @ direction)), 0.0)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure the envelope and print it (table or JSON)."""
+    base = StepperConfig()
+    cfgs = {"reactive": lipm_config(base), "fixed": lipm_config(base, fixed=True)}
+    n_dir = int(args.directions)
+    angles = [2.0 * math.pi * i / n_dir for i in range(n_dir)]
+    phases = [float(p) for p in args.phases]
+    table: dict[str, list[list[float]]] = {"reactive": [], "fixed": [], "bound": []}
+    for phase in phases:
+        scs = {name: scenario(cfg, phase) for name, cfg in cfgs.items()}
+        rows: dict[str, list[float]] = {"reactive": [], "fixed": [], "bound": []}
+        for a in angles:
+            e = np.array([math.cos(a), math.sin(a)])
+            for name, cfg in cfgs.items():
+                rows[name].append(
+                    largest_push(scs[name], e, cfg, int(args.iterations), float(args.dv_max))
+                )
+            rows["bound"].append(capture_bound(scs["reactive"], e, cfgs["reactive"]))
+        for key in table:
+            table[key].append(rows[key])
+    result = summarize(angles, phases, table)
+    plot(args.plot, angles, result)
+    result["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"LIPM push envelope, |dv| [m/s], min over phases {phases} of the 2nd single support")
+    print(f"{'dir [deg]':>9} {'reactive':>9} {'fixed':>9} {'bound':>9} {'ratio':>7}")
+    per_direction = result["per_direction"]
+    assert isinstance(per_direction, list)
+    for row in per_direction:
+        print(
+            f"{row['direction_deg']:9.1f} {row['reactive']:9.3f} {row['fixed']:9.3f}"
+            f" {row['bound']:9.3f} {row['ratio_to_bound']:7.2f}"
+        )
+    print(f"min reactive/bound over directions and phases: {result['min_ratio_to_bound']:.3f}")
+    print(f"polar plot: {args.plot}")
+    sys.stdout.flush()
+    return 0
+
+
+def summarize(
+    angles: Sequence[float], phases: Sequence[float], table: dict[str, list[list[float]]]
+) -> dict[str, object]:
+    """Per-direction values (worst phase) and the minimum ratio reactive / bound."""
+    react = np.array(table["reactive"])
+    fixed = np.array(table["fixed"])
+    bound = np.array(table["bound"])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(bound > 0, react / np.where(bound > 0, bound, 1.0), np.inf)
+    per_direction = []
+    for i, a in enumerate(angles):
+        j = int(np.argmin(ratio[:, i]))
+        per_direction.append(
+            {
+                "direction_deg": math.degrees(a),
+                "reactive": float(react[:, i].min()),
+                "fixed": float(fixed[:, i].min()),
+                "bound": float(bound[:, i].min()),
+                "ratio_to_bound": float(ratio[j, i]),
+                "worst_phase": phases[j],
+                "by_phase": {
+                    f"{p:g}": {
+                        "reactive": float(react[k, i]),
+                        "fixed": float(fixed[k, i]),
+                        "bound": float(bound[k, i]),
+                    }
+                    for k, p in enumerate(phases)
+                },
+            }
+        )
+    finite = ratio[np.isfinite(ratio)]
+    return {
+        "model": "lipm",
+        "phases": list(phases),
+        "min_ratio_to_bound": float(finite.min()) if finite.size else float("nan"),
+        "reactive_above_fixed": bool(np.all(react >= fixed)),
+        "mean_reactive_over_fixed": float(np.mean(react) / max(float(np.mean(fixed)), 1e-9)),
+        "per_direction": per_direction,
+    }
+
+
+def plot(path: Path, angles: Sequence[float], result: dict[str, object]) -> None:
+    """Polar plot of the three envelopes (worst phase per direction)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result["per_direction"]
+    assert isinstance(rows, list)
+    th = [*angles, angles[0]]
+    fig = plt.figure(figsize=(6, 6))
+    ax = fig.add_subplot(111, projection="polar")
+    for key, style in (("bound", "k--"), ("reactive", "b-o"), ("fixed", "r-s")):
+        vals = [r[key] for r in rows]
+        ax.plot(th, [*vals, vals[0]], style, label=key, markersize=3)
+    ax.set_title("largest recovered push |dv| [m/s] (ideal LIPM)")
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, -0.1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
+__all__ = [
+    "Scenario",
+    "capture_bound",
+    "largest_push",
+    "lipm_config",
+    "recovered",
+    "scenario",
+    "summarize",
+    "zmp_supported",
+]
+
+_ = Support  # re-exported vocabulary for callers that inspect references

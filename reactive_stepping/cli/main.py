@@ -1,0 +1,66 @@
+"""The ``reactive-stepping`` command line.
+
+Each subcommand lives in ``reactive_stepping/cli/<name>.py`` and exposes
+``add_arguments(parser)`` and ``run(args) -> int``; the module is imported only
+when its subcommand runs, so ``plan`` does not pay for importing MuJoCo.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from reactive_stepping.errors import ReactiveSteppingError
+
+# name -> (module, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "plan": (
+        "reactive_stepping.cli.plan", "simulate the planner along a walk, write PLAN.csv"
+    ),
+    "bench": ("reactive_stepping.cli.bench", "time the planner, QP, baseline MPC, stabilizer"),
+    "envelope": ("reactive_stepping.cli.envelope", "push-recovery envelope on the ideal LIPM"),
+    "run": ("reactive_stepping.cli.run", "run a MuJoCo scenario (bridge + controllers)"),
+    "replay": (
+        "reactive_stepping.cli.replay", "republish an MCAP recording, like ros2 bag play"
+    ),
+    "report": ("reactive_stepping.cli.report", "plots and a summary from an MCAP recording"),
+    "demo": ("reactive_stepping.cli.demo", "the paper's push, reactive off then on"),
+    "sweep": ("reactive_stepping.cli.sweep", "A/B over every push direction"),
+}
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; only the chosen subcommand's module is imported."""
+    parser = argparse.ArgumentParser(prog="reactive-stepping", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if a in SUBCOMMANDS), None)
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text)
+        if name == chosen:
+            importlib.import_module(module).add_arguments(p)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``reactive-stepping``."""
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    module = importlib.import_module(SUBCOMMANDS[args.command][0])
+    try:
+        return int(module.run(args) or 0)
+    except (ReactiveSteppingError, FileNotFoundError) as exc:
+        print(f"reactive-stepping {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

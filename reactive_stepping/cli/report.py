@@ -1,0 +1,28 @@
+"""``reactive-stepping report FILE.mcap [--out DIR] [--compare OTHER.mcap]``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``report``."""
+    parser.add_argument("mcap", type=Path, help="recorded run (run.mcap)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: report/ beside FILE)"
+    )
+    parser.add_argument("--compare", type=Path, default=None,
+                        help="second recording overlaid on the plots (e.g. reactive off)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the figures and summary; print their paths."""
+    from reactive_stepping.recording.report import write_report
+
+    out = args.out if args.out is not None else args.mcap.parent / "report"
+    written = write_report(args.mcap, out, compare=args.compare)
+    for f in written["figures"]:
+        print(f)
+    print(written["summary"])
+    return 0

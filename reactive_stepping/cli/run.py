@@ -1,0 +1,154 @@
+"""``reactive-stepping run``: a MuJoCo scenario with a controller, summary.json (+ run.mp4).
+
+    reactive-stepping run --scenario NAME|FILE [--transport ros|inproc]
+                          [--controller posture|full|...] [--reactive on|off]
+                          [--out DIR] [--video] [--duration S]
+                          [--impact-time S] [--set KEY=VALUE ...]
+
+``--impact-time`` moves the pendulum's strike (``push.impact_time``); ``--set``
+changes one planner (StepperConfig) parameter of the scenario, e.g.
+``--set stepping.recovery_double_support=0.05`` (repeatable; the value is YAML;
+refused with the key named if unknown or out of range). Both apply to both
+transports.
+
+``--reactive on|off`` (controller ``full``): off is the planner's
+``stepping.fixed_footsteps`` mode (paper Fig. 7) — the only difference between the
+two arms of the A/B; absent: the scenario's ``reactive`` (default on).
+
+* ``inproc``: :func:`sim_bridge.runner.run_inproc` — the simulation core and
+  the controller in this process (fast; no topics).
+* ``ros``: ``sim_bridge.ros.runner.run_ros`` — the bridge (and the controller
+  nodes) as their own processes over topics, lockstep, recording
+  ``DIR/run.mcap``::
+
+      run_ros(scenario: Scenario, controller: str, out_dir: Path, video: bool,
+              duration: float | None) -> dict   # the summary written to DIR/summary.json
+
+Both write ``DIR/summary.json`` (keys in :mod:`sim_bridge.summary`); the
+controller defaults to the scenario's ``controller`` field.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports MuJoCo
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+TRANSPORTS = ("ros", "inproc")
+REACTIVE_CHOICES = {"on": True, "off": False}
+NO_STEPPER_CONTROLLERS = ("posture", "posture_node")  # --reactive means nothing to them
+DEFAULT_TRANSPORT = "ros"  # the issue: the bridge plays the hardware over topics
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``run``."""
+    parser.add_argument(
+        "--scenario", required=True, help="scenario name (config/scenarios) or YAML file"
+    )
+    parser.add_argument(
+        "--transport",
+        choices=TRANSPORTS,
+        default=DEFAULT_TRANSPORT,
+        help=f"ros: bridge process, topics, MCAP; inproc: one process ({DEFAULT_TRANSPORT})",
+    )
+    parser.add_argument(
+        "--controller", default=None, help="controller name (default: the scenario's), e.g. posture"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output directory (default out/<scenario>)"
+    )
+    parser.add_argument(
+        "--reactive",
+        choices=tuple(REACTIVE_CHOICES),
+        default=None,
+        help="full controller: footstep modification on, or off = fixed footsteps "
+        "(default: the scenario's, on)",
+    )
+    parser.add_argument("--video", action="store_true", help="also write DIR/run.mp4")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="override the scenario duration [s]"
+    )
+    add_scenario_arguments(parser)
+
+
+def _key_value(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` -> (key, value text); the value is read as YAML when applied."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), value
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--impact-time`` and ``--set``: changes of a scenario (``run``, ``sweep``)."""
+    parser.add_argument(
+        "--impact-time", type=float, default=None,
+        help="move the pendulum's strike to this simulated time [s] (push.impact_time)",
+    )
+    parser.add_argument(
+        "--set", dest="stepper_set", type=_key_value, action="append", default=[],
+        metavar="KEY=VALUE",
+        help="planner parameter of the scenario, e.g. stepping.recovery_double_support=0.05 "
+        "(repeatable)",
+    )
+
+
+def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
+    """The scenario with ``--impact-time`` / ``--set`` applied (ConfigError names a bad key)."""
+    from sim_bridge.full_controller import with_stepper_overrides
+
+    if args.impact_time is not None:
+        scenario = scenario.with_push(impact_time=args.impact_time)
+    return with_stepper_overrides(
+        scenario, {key: yaml.safe_load(value) for key, value in args.stepper_set}
+    )
+
+
+def scenario_flags(args: argparse.Namespace) -> str:
+    """The ``--impact-time`` / ``--set`` flags of ``args`` as a command-line suffix."""
+    flags = f" --impact-time {args.impact_time:g}" if args.impact_time is not None else ""
+    for key, value in args.stepper_set:
+        flags += " --set " + shlex.quote(f"{key}={value}")
+    return flags
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the scenario and print the summary."""
+    from reactive_stepping.errors import ConfigError
+    from sim_bridge.full_controller import with_reactive
+    from sim_bridge.robot.config import load_scenario
+
+    scenario = apply_scenario_arguments(
+        load_scenario(args.scenario).with_duration(args.duration), args
+    )
+    controller = args.controller if args.controller is not None else scenario.controller
+    if args.reactive is not None:
+        if controller in NO_STEPPER_CONTROLLERS:
+            raise ConfigError(
+                "--reactive", args.reactive, f"controller {controller} has no stepper (use full)"
+            )
+        scenario = with_reactive(scenario, REACTIVE_CHOICES[args.reactive])
+    out_dir = args.out if args.out is not None else Path("out") / scenario.name
+    if args.transport == "inproc":
+        from sim_bridge.controllers import make_controller
+        from sim_bridge.runner import run_inproc
+
+        make_controller(controller, scenario=scenario)  # fail fast on an unknown name
+        summary = run_inproc(scenario, controller, out_dir, args.video)
+    else:
+        from sim_bridge.ros.runner import run_ros
+
+        summary = run_ros(scenario, controller, out_dir, args.video, None)
+    print(json.dumps(summary, indent=2, sort_keys=True))
+    print(
+        f"wrote {out_dir / 'summary.json'}" + (f" and {out_dir / 'run.mp4'}" if args.video else "")
+    )
+    return 0

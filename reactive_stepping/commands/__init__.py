@@ -1,1 +1,0 @@
-"""Subcommands of the ``reactive-stepping`` CLI (see :mod:`reactive_stepping.cli`)."""

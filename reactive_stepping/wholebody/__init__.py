@@ -1,0 +1,3 @@
+"""Whole-body control: robot model (pinocchio), state estimator, whole-body IK and the
+stabilizer.
+"""

@@ -1,0 +1,639 @@
+"""Balance stabilizer of a position-controlled humanoid: DCM, COM admittance, foot damping.
+
+Method (per control tick, all quantities in the world frame):
+
+1. **State estimation** (:mod:`reactive_stepping.wholebody.estimator`): base from IMU and
+   leg kinematics, COM and its velocity, measured ZMP p_m from the ankle F/T.
+2. **DCM feedback** (Englsberger, Ott, Albu-Schäffer, "Three-dimensional
+   bipedal walking control based on divergent component of motion", IEEE T-RO
+   2015, eq. 39 in its horizontal LIPM form): with omega = sqrt(g / h),
+   xi = c + c_dot / omega,
+
+       p_d = p_ref + (1 + k_xi / omega) (xi_m - xi_ref),
+
+   then p_d is clamped to the support polygon of the contact soles (shrunk by
+   a margin) — the ZMP a real contact can produce.
+3. **COM admittance** (Caron, Kheddar, Tempier, "Stair climbing stabilization
+   of the HRP-4 humanoid robot using whole-body admittance control", ICRA
+   2019, sec. IV): the COM target of the IK is shifted by an offset dc with
+
+       dc_ddot = A_c (p_m - p_d) - 2 dc_dot / T_c - dc / T_c^2,
+
+   a ZMP error moves the COM so the pendulum produces the wanted ZMP, and the
+   offset returns to zero with the critically damped time constant T_c.
+4. **Foot damping** (Kajita et al., "Biped walking stabilization based on
+   linear inverted pendulum tracking", IROS 2010, sec. III-C): p_d is
+   distributed over the contact feet (force ratio by the distance of p_d to
+   each sole, desired CoP = nearest point of that sole); each sole's roll and
+   pitch yield to the ankle-torque error,
+
+       dtheta_dot = A_f (tau_m - tau_d) - dtheta / T_f,
+
+   a spring-like ground makes tau_m follow tau_d (rotating a sole by +dtheta
+   about a horizontal axis adds -K dtheta of ground torque about that axis).
+   With ``landed_feet: measured`` a landed foot counts where the estimator saw it
+   land (latched at the reference's touchdown), not where it was planned: a swing
+   foot that touched down short of a modified target is neither dragged by the
+   IK nor given a support polygon it does not have.
+5. **Torso attitude**: the trunk's target attitude is the reference (yaw of
+   the feet, upright) rotated by k_t times the measured roll/pitch error.
+6. **Whole-body IK** (:mod:`reactive_stepping.wholebody.ik`) on the corrected COM, sole
+   and torso targets gives the joint commands.
+
+Trunk error for the planner (eqs. 37–38): ``TrunkError`` = reference COM minus
+measured COM (position and velocity), the convention of
+:mod:`reactive_stepping.reference`.
+
+A missing, non-finite or stale reference (older than ``reference_timeout``),
+or unusable sensor data, holds the last joint command and says so in
+``diagnostics["status"]``; nothing non-finite is ever returned.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.geometry import convex_hull_2d
+from reactive_stepping.params import param
+from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.wholebody.estimator import (
+    GRAVITY,
+    SIDES,
+    EstimatedState,
+    EstimatorConfig,
+    ImuSample,
+    StateEstimator,
+    WrenchSample,
+)
+from reactive_stepping.wholebody.ik import IkConfig, IkTargets, WholeBodyIk
+from reactive_stepping.wholebody.robot_model import BASE_NQ, SOLE_LENGTH, SOLE_WIDTH, RobotModel
+
+LOG = logging.getLogger(__name__)
+
+MIN_PENDULUM_HEIGHT = 0.3  # [m] below this the reference COM height is refused for omega
+LOG_PERIOD = 1.0  # [s] rate limit of repeated warnings
+
+STATUS_OK = "ok"
+STATUS_NO_REFERENCE = "no_reference"
+STATUS_STALE_REFERENCE = "stale_reference"
+STATUS_BAD_REFERENCE = "nonfinite_reference"
+STATUS_BAD_SENSORS = "bad_sensors"
+
+
+@dataclass(frozen=True)
+class StabilizerConfig:
+    """Gains and limits of the stabilizer (ROS node ``stabilizer_node``)."""
+
+    control_period: float = param(
+        5e-3, unit="s", description="period of update() calls", low=1e-4, high=0.1
+    )
+    reference_timeout: float = param(
+        0.1,
+        unit="s",
+        description="reference older than this is stale: hold the last command",
+        low=0.0,
+    )
+    dcm_gain: float = param(
+        3.0,
+        unit="1/s",
+        description="k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi",
+        low=0.0,
+        high=50.0,
+    )
+    zmp_margin: float = param(
+        0.02,
+        unit="m",
+        description="support polygon shrink for the commanded ZMP",
+        low=0.0,
+        high=0.05,
+    )
+    com_admittance: float = param(
+        0.0,
+        unit="1/s^2",
+        description="A_c: COM acceleration per metre of ZMP error (0: off; in the MuJoCo "
+        "runs any A_c > 0 raised the COM tracking error)",
+        low=0.0,
+        high=500.0,
+    )
+    com_offset_time_constant: float = param(
+        0.5, unit="s", description="T_c: return time of the COM offset", low=0.01, high=10.0
+    )
+    com_offset_max: float = param(
+        0.04, unit="m", description="largest horizontal COM offset", low=0.0, high=0.2
+    )
+    foot_damping_gain: float = param(
+        0.001,
+        unit="rad/(N*m*s)",
+        description="A_f: sole rotation rate per N m of ankle torque error",
+        low=0.0,
+        high=0.1,
+    )
+    foot_damping_time_constant: float = param(
+        0.3, unit="s", description="T_f: return time of the sole rotation", low=0.01, high=10.0
+    )
+    foot_rotation_max: float = param(
+        0.1, unit="rad", description="largest sole roll/pitch correction", low=0.0, high=0.5
+    )
+    torso_gain: float = param(
+        0.3,
+        description="k_t: trunk attitude correction per rad of measured tilt",
+        low=0.0,
+        high=2.0,
+    )
+    torso_correction_max: float = param(
+        0.15, unit="rad", description="largest trunk attitude correction", low=0.0, high=0.5
+    )
+    trunk_error_cutoff: float = param(
+        0.0,
+        unit="Hz",
+        description="low-pass cutoff of the trunk error sent to the planner (0: unfiltered)",
+        low=0.0,
+        high=100.0,
+    )
+    landed_feet: str = param(
+        "reference",
+        choices=("reference", "measured"),
+        description="where a landed foot is: its reference pose, or (measured) its estimated "
+        "sole position latched when the reference puts it in contact (support polygon, ZMP "
+        "clamp, foot damping and IK target then use where the foot actually landed; the "
+        "stepper still plans from its own landings, so keep 'reference' for long walks)",
+    )
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    ik: IkConfig = field(default_factory=IkConfig)
+
+
+@dataclass
+class StabilizerOutput:
+    """Result of one :meth:`Stabilizer.update`.
+
+    Attributes:
+        q_des: Joint command (n_joints,) [rad], model joint order, within limits.
+        trunk_error: Reference minus measured COM, world frame.
+        com_measured: Estimated COM [m], (3,).
+        zmp_measured: Measured ZMP [m], (3,).
+        diagnostics: Status string and figures (see :meth:`Stabilizer.update`).
+    """
+
+    q_des: np.ndarray
+    trunk_error: TrunkError
+    com_measured: np.ndarray
+    zmp_measured: np.ndarray
+    diagnostics: dict[str, float | str]
+
+
+def sole_corners(foot_to_world: pin.SE3, margin: float) -> np.ndarray:
+    """Horizontal corners (4, 2) of a sole rectangle shrunk by ``margin`` [m]."""
+    hx = max(SOLE_LENGTH / 2 - margin, 1e-3)
+    hy = max(SOLE_WIDTH / 2 - margin, 1e-3)
+    local = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+    world = local @ foot_to_world.rotation.T + foot_to_world.translation
+    return world[:, :2]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of 2D points (k, 2)."""
+    return np.array(convex_hull_2d((float(x), float(y)) for x, y in points))
+
+
+def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Nearest point of a convex CCW polygon (k, 2) to a 2D point (itself if inside)."""
+    p = np.asarray(point, dtype=float)[:2]
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    rel = p - polygon
+    if ((edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]) >= 0.0).all():
+        return p.copy()
+    along = np.clip(
+        np.einsum("ij,ij->i", rel, edges) / np.maximum(np.einsum("ij,ij->i", edges, edges), 1e-12),
+        0.0,
+        1.0,
+    )
+    nearest = polygon + along[:, None] * edges
+    dist2 = np.einsum("ij,ij->i", nearest - p, nearest - p)
+    return np.asarray(nearest[int(np.argmin(dist2))])
+
+
+def clamp_to_sole_xy(
+    x: float, y: float, foot_to_world: pin.SE3, margin: float
+) -> tuple[float, float]:
+    """Nearest point of a sole rectangle shrunk by ``margin`` [m] to (x, y), as floats."""
+    rot = foot_to_world.rotation
+    centre = foot_to_world.translation
+    c, s = float(rot[0, 0]), float(rot[1, 0])  # the sole assumed flat: yaw only
+    cx, cy = float(centre[0]), float(centre[1])
+    dx, dy = x - cx, y - cy
+    lx, ly = c * dx + s * dy, -s * dx + c * dy  # sole-frame coordinates
+    hx = max(SOLE_LENGTH / 2 - margin, 1e-3)
+    hy = max(SOLE_WIDTH / 2 - margin, 1e-3)
+    lx = min(max(lx, -hx), hx)
+    ly = min(max(ly, -hy), hy)
+    return cx + c * lx - s * ly, cy + s * lx + c * ly
+
+
+def sole_centre_line_point(x: float, y: float, foot_to_world: pin.SE3) -> tuple[float, float]:
+    """Point of a sole's longitudinal centre line (within its length) nearest to (x, y)."""
+    rot = foot_to_world.rotation
+    centre = foot_to_world.translation
+    c, s = float(rot[0, 0]), float(rot[1, 0])
+    cx, cy = float(centre[0]), float(centre[1])
+    lx = c * (x - cx) + s * (y - cy)
+    hx = SOLE_LENGTH / 2
+    lx = min(max(lx, -hx), hx)
+    return cx + c * lx, cy + s * lx
+
+
+def clamp_to_sole(point: np.ndarray, foot_to_world: pin.SE3, margin: float) -> np.ndarray:
+    """Nearest point (2,) of a sole rectangle shrunk by ``margin`` [m] to a horizontal point."""
+    return np.array(clamp_to_sole_xy(float(point[0]), float(point[1]), foot_to_world, margin))
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """Rotation (3, 3) about world z by ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def mean_yaw(a: float, b: float) -> float:
+    """Mean of two angles [rad] on the circle."""
+    return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
+
+
+class Stabilizer:
+    """Estimation + DCM/COM-admittance/foot-damping feedback + whole-body IK, once per tick.
+
+    Per-foot internals are indexed 0 (left), 1 (right), as :data:`SIDES`.
+    """
+
+    def __init__(self, robot: RobotModel, config: StabilizerConfig | None = None) -> None:
+        self.robot = robot
+        self.config = config if config is not None else StabilizerConfig()
+        self.estimator = StateEstimator(robot, self.config.estimator)
+        self.ik = WholeBodyIk(robot, self.config.ik)
+        self._last_q_des = robot.half_sitting_joints()
+        self._last_reference: Reference | None = None
+        self._com_offset = np.zeros(2)  # [m] dc (horizontal)
+        self._com_offset_rate = np.zeros(2)  # [m/s]
+        self._foot_rotation = np.zeros((2, 2))  # [rad] per foot: roll, pitch (world x, y)
+        self._last_log = -math.inf
+        self.counters: dict[str, int] = {
+            "ticks": 0,
+            "held": 0,
+            "stale_reference": 0,
+            "bad_sensors": 0,
+            "ik_failures": 0,
+        }
+        self._initialized = False
+        self._polygon_key: tuple[float, ...] = ()
+        self._polygon = np.zeros((0, 2))
+        self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
+        self._trunk_v: np.ndarray | None = None  # [m/s]
+        self._landed: list[np.ndarray | None] = [None, None]  # latched sole xy [m] per foot
+
+    @property
+    def last_command(self) -> np.ndarray:
+        """The last joint command (n_joints,) [rad] (half-sitting before the first)."""
+        return self._last_q_des.copy()
+
+    def set_config(self, config: StabilizerConfig) -> None:
+        """New gains and weights (validated by the caller), kept state (IK configuration)."""
+        self.config = config
+        self.estimator.config = config.estimator
+        q = self.ik.q.copy()
+        self.ik = WholeBodyIk(self.robot, config.ik)
+        self.ik.q = q
+
+    @property
+    def initialized(self) -> bool:
+        """True once a reference and valid sensors have started the stabilizer."""
+        return self._initialized
+
+    def reset(
+        self,
+        joint_q: np.ndarray,
+        imu: ImuSample,
+        left_wrench: WrenchSample,
+        right_wrench: WrenchSample,
+        reference: Reference,
+    ) -> None:
+        """Start from the robot's measured state, the feet at the reference's poses.
+
+        Raises:
+            InvalidInputError: the sensor data cannot start the estimator.
+        """
+        feet = feet_from_reference(reference)
+        self.estimator.reset({side: feet[i] for i, side in enumerate(SIDES)})
+        est = self.estimator.update(reference.t, joint_q, imu, left_wrench, right_wrench)
+        q0 = est.q.copy()
+        # Arms, head and grippers are held at the half-sitting posture (not at their
+        # measured, gravity-sagged angles); legs and torso start where they are.
+        held = np.setdiff1d(np.arange(self.robot.n_joints), self.ik.problem.free_joints)
+        q0[BASE_NQ + held] = self.robot.half_sitting_joints()[held]
+        self.ik.reset(q0)
+        self._last_q_des = self.robot.clamp_joints(np.asarray(joint_q, dtype=float))
+        self._last_reference = reference
+        self._com_offset[:] = 0.0
+        self._com_offset_rate[:] = 0.0
+        self._foot_rotation[:] = 0.0
+        self._trunk_p = self._trunk_v = None
+        self._landed = [None, None]
+        self._initialized = True
+
+    def _hold(
+        self, status: str, t: float, est: EstimatedState | None, cycle_start: float
+    ) -> StabilizerOutput:
+        self.counters["held"] += 1
+        if t - self._last_log > LOG_PERIOD:
+            LOG.warning("stabilizer holds the last command: %s (t = %.3f s)", status, t)
+            self._last_log = t
+        com = est.com if est is not None else np.zeros(3)
+        zmp = est.zmp if est is not None else np.zeros(3)
+        ref = self._last_reference
+        err = TrunkError(stamp=t)
+        if est is not None and ref is not None:
+            err = TrunkError(ref.com_position - est.com, ref.com_velocity - est.com_velocity, t)
+        return StabilizerOutput(
+            self._last_q_des.copy(),
+            err,
+            com.copy(),
+            zmp.copy(),
+            {"status": status, "cycle_s": time.perf_counter() - cycle_start, **self.counters},
+        )
+
+    def update(
+        self,
+        t: float,
+        joint_q: np.ndarray,
+        joint_dq: np.ndarray,
+        imu: ImuSample,
+        left_wrench: WrenchSample,
+        right_wrench: WrenchSample,
+        reference: Reference | None,
+    ) -> StabilizerOutput:
+        """One control tick at time t [s].
+
+        Args:
+            t: Current time [s] (same clock as ``reference.t``).
+            joint_q: Measured joint vector (n_joints,) [rad], model order.
+            joint_dq: Measured joint velocities (n_joints,) [rad/s] (checked, not used yet).
+            imu: Trunk IMU sample.
+            left_wrench: Left foot F/T (ground on robot, sensor frame).
+            right_wrench: Right foot F/T.
+            reference: The latest planner reference, or None if none arrived.
+
+        Returns:
+            The joint command and measured quantities. ``diagnostics`` holds
+            ``status`` (``ok`` or why the last command is held), the DCM error,
+            the commanded ZMP, the COM offset, timings and counters.
+        """
+        start = time.perf_counter()
+        cfg = self.config
+        self.counters["ticks"] += 1
+
+        if reference is not None and not reference_is_finite(reference):
+            self.counters["stale_reference"] += 1
+            return self._hold(STATUS_BAD_REFERENCE, t, self.estimator.last, start)
+        if reference is None and self._last_reference is None:
+            return self._hold(STATUS_NO_REFERENCE, t, None, start)
+        if not self._initialized and reference is not None:
+            try:
+                self.reset(joint_q, imu, left_wrench, right_wrench, reference)
+            except InvalidInputError as exc:
+                self.counters["bad_sensors"] += 1
+                LOG.warning("stabilizer cannot start: %s", exc)
+                return self._hold(STATUS_BAD_SENSORS, t, None, start)
+
+        try:
+            if not np.isfinite(np.asarray(joint_dq, dtype=float)).all():
+                raise InvalidInputError("joint_dq", joint_dq, "not finite")
+            t_est = time.perf_counter()
+            est = self.estimator.update(t, joint_q, imu, left_wrench, right_wrench)
+            t_est = time.perf_counter() - t_est
+        except InvalidInputError as exc:
+            self.counters["bad_sensors"] += 1
+            if t - self._last_log > LOG_PERIOD:
+                LOG.warning("sensor data refused: %s", exc)
+            return self._hold(STATUS_BAD_SENSORS, t, self.estimator.last, start)
+
+        if reference is None or t - reference.t > cfg.reference_timeout:
+            self.counters["stale_reference"] += 1
+            status = STATUS_NO_REFERENCE if reference is None else STATUS_STALE_REFERENCE
+            return self._hold(status, t, est, start)
+        self._last_reference = reference
+        ref = reference
+        dt = cfg.control_period
+
+        # DCM feedback (Englsberger 2015), clamped to the support polygon.
+        height = max(float(ref.com_position[2] - ref.zmp[2]), MIN_PENDULUM_HEIGHT)
+        omega = math.sqrt(GRAVITY / height)
+        xi_ref = ref.com_position[:2] + ref.com_velocity[:2] / omega
+        xi_meas = est.com[:2] + est.com_velocity[:2] / omega
+        dcm_error = xi_meas - xi_ref
+        feet_ref = feet_from_reference(ref)
+        if cfg.landed_feet == "measured":
+            self._use_landed_feet(ref, est, feet_ref)
+        contacts = [i for i, f in enumerate((ref.left_foot, ref.right_foot)) if f.in_contact]
+        if not contacts:
+            contacts = [0, 1]
+        zmp_cmd_raw = ref.zmp[:2] + (1.0 + cfg.dcm_gain / omega) * dcm_error
+        if len(contacts) == 1:
+            zmp_cmd = clamp_to_sole(zmp_cmd_raw, feet_ref[contacts[0]], cfg.zmp_margin)
+        else:
+            zmp_cmd = clamp_to_polygon(zmp_cmd_raw, self._support_polygon(feet_ref))
+
+        # COM admittance (Caron 2019), critically damped return to zero.
+        tc = cfg.com_offset_time_constant
+        zmp_error = est.zmp[:2] - zmp_cmd if est.zmp_valid else np.zeros(2)
+        accel = (
+            cfg.com_admittance * zmp_error
+            - 2.0 * self._com_offset_rate / tc
+            - self._com_offset / tc**2
+        )
+        self._com_offset_rate += dt * accel
+        self._com_offset += dt * self._com_offset_rate
+        norm = float(np.linalg.norm(self._com_offset))
+        if norm > cfg.com_offset_max:
+            self._com_offset *= cfg.com_offset_max / norm
+            self._com_offset_rate[:] = 0.0
+
+        # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
+        self._foot_damping(est, feet_ref, contacts, zmp_cmd, dt)
+
+        # Torso attitude: upright at the feet's mean yaw, corrected by the measured tilt.
+        torso_ref = yaw_rotation(mean_yaw(ref.left_foot.yaw, ref.right_foot.yaw))
+        tilt = pin.log3(torso_ref @ est.torso_rotation.T)
+        tilt[2] = 0.0
+        correction = np.clip(
+            cfg.torso_gain * tilt, -cfg.torso_correction_max, cfg.torso_correction_max
+        )
+        torso_target = pin.exp3(correction) @ torso_ref
+
+        # Whole-body IK on the corrected targets.
+        com_target = np.array(ref.com_position, dtype=float)
+        com_target[:2] += self._com_offset
+        foot_targets = {}
+        for i, side in enumerate(SIDES):
+            rot = pin.exp3(np.array([self._foot_rotation[i, 0], self._foot_rotation[i, 1], 0.0]))
+            foot_targets[side] = pin.SE3(rot @ feet_ref[i].rotation, feet_ref[i].translation)
+        targets = IkTargets(com_target, foot_targets, torso_target)
+        failures_before = self.ik.solver.failures
+        t_ik = time.perf_counter()
+        result = self.ik.solve(targets, report_errors=False)
+        t_ik = time.perf_counter() - t_ik
+        self.counters["ik_failures"] += self.ik.solver.failures - failures_before
+        q_des = self.robot.clamp_joints(result.q[BASE_NQ:])
+        if not np.isfinite(q_des).all():  # defensive: never command NaN
+            self.counters["ik_failures"] += 1
+            self.ik.reset(est.q)
+            return self._hold(STATUS_BAD_SENSORS, t, est, start)
+        self._last_q_des = q_des
+
+        trunk_error = self._filtered_trunk_error(ref, est, t, dt)
+        diagnostics: dict[str, float | str] = {
+            "status": STATUS_OK,
+            "dcm_error_x": float(dcm_error[0]),
+            "dcm_error_y": float(dcm_error[1]),
+            "zmp_cmd_x": float(zmp_cmd[0]),
+            "zmp_cmd_y": float(zmp_cmd[1]),
+            "zmp_cmd_clamped": float(abs(zmp_cmd - zmp_cmd_raw).max() > 1e-9),
+            "com_offset_x": float(self._com_offset[0]),
+            "com_offset_y": float(self._com_offset[1]),
+            "left_foot_roll": float(self._foot_rotation[0, 0]),
+            "left_foot_pitch": float(self._foot_rotation[0, 1]),
+            "right_foot_roll": float(self._foot_rotation[1, 0]),
+            "right_foot_pitch": float(self._foot_rotation[1, 1]),
+            "ik_iterations": float(result.iterations),
+            "cycle_s": time.perf_counter() - start,
+            "estimation_s": t_est,
+            "ik_s": t_ik,
+            **self.counters,
+        }
+        return StabilizerOutput(q_des, trunk_error, est.com.copy(), est.zmp.copy(), diagnostics)
+
+    def _filtered_trunk_error(
+        self, ref: Reference, est: EstimatedState, t: float, dt: float
+    ) -> TrunkError:
+        """Desired minus measured COM, low-passed at ``trunk_error_cutoff`` (0: raw)."""
+        raw_p = ref.com_position - est.com
+        raw_v = ref.com_velocity - est.com_velocity
+        cutoff = self.config.trunk_error_cutoff
+        if cutoff <= 0.0 or self._trunk_p is None or self._trunk_v is None:
+            self._trunk_p, self._trunk_v = raw_p, raw_v
+        else:
+            alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
+            self._trunk_p = self._trunk_p + alpha * (raw_p - self._trunk_p)
+            self._trunk_v = self._trunk_v + alpha * (raw_v - self._trunk_v)
+        return TrunkError(self._trunk_p.copy(), self._trunk_v.copy(), t)
+
+    def _use_landed_feet(
+        self, ref: Reference, est: EstimatedState, feet_ref: list[pin.SE3]
+    ) -> None:
+        """Replace the horizontal position of each landed foot by where it landed.
+
+        The estimated sole position is latched on the first tick where the reference
+        puts the foot in contact and the estimator sees it loaded (a swing foot that
+        touched down short of its target stays where it is), kept while the reference
+        keeps it in contact, released at the reference's lift-off.
+        """
+        for i, f in enumerate((ref.left_foot, ref.right_foot)):
+            if not f.in_contact:
+                self._landed[i] = None
+                continue
+            if self._landed[i] is None and bool(est.contact[i]):
+                self._landed[i] = np.array(est.sole_position[i, :2], dtype=float)
+            landed = self._landed[i]
+            if landed is not None:
+                feet_ref[i].translation = np.array(
+                    [landed[0], landed[1], float(feet_ref[i].translation[2])]
+                )
+
+    def _support_polygon(self, feet: list[pin.SE3]) -> np.ndarray:
+        """Convex hull of both shrunk soles, cached while the feet do not move."""
+        key = tuple(float(v) for f in feet for v in (*f.translation[:2], f.rotation[0, 1]))
+        if key != self._polygon_key:
+            corners = np.vstack([sole_corners(f, self.config.zmp_margin) for f in feet])
+            self._polygon = convex_hull(corners)
+            self._polygon_key = key
+        return self._polygon
+
+    def _foot_damping(
+        self,
+        est: EstimatedState,
+        feet_ref: list[pin.SE3],
+        contacts: list[int],
+        zmp_cmd: np.ndarray,
+        dt: float,
+    ) -> None:
+        """Sole roll/pitch admittance on the ankle-torque error (Kajita 2010)."""
+        cfg = self.config
+        loaded = [i for i in contacts if est.contact[i]]
+        normal = est.normal_force
+        total_fz = sum(max(float(normal[i]), 0.0) for i in loaded)  # [N]
+        rot = self._foot_rotation
+        leak = dt / cfg.foot_damping_time_constant
+        if total_fz <= 0.0 or not loaded:
+            rot -= leak * rot
+            return
+        # Desired CoP and force share of each loaded sole. Single support: the stance sole's
+        # point nearest the commanded ZMP, all the force. Double support: the share from the
+        # commanded ZMP's position along the segment between the sole centres (Kajita 2010,
+        # sec. III-B), each CoP on its sole's centre line at the ZMP's longitudinal position
+        # (no edge loading when the ZMP lies between the feet).
+        zx, zy = float(zmp_cmd[0]), float(zmp_cmd[1])
+        share = {i: 1.0 for i in loaded}
+        if len(loaded) == 2:
+            cl, cr = feet_ref[0].translation, feet_ref[1].translation
+            ax, ay = float(cl[0] - cr[0]), float(cl[1] - cr[1])
+            norm2 = ax * ax + ay * ay
+            alpha = ((zx - cr[0]) * ax + (zy - cr[1]) * ay) / norm2 if norm2 > 1e-12 else 0.5
+            alpha = min(max(float(alpha), 0.0), 1.0)
+            share = {0: alpha, 1: 1.0 - alpha}
+            cops = {i: sole_centre_line_point(zx, zy, feet_ref[i]) for i in loaded}
+        else:
+            cops = {i: clamp_to_sole_xy(zx, zy, feet_ref[i], 0.0) for i in loaded}
+        gain = dt * cfg.foot_damping_gain
+        for i in range(2):
+            if i not in loaded:
+                rot[i] -= leak * rot[i]
+                continue
+            ratio = share[i]
+            px, py, pz = est.foot_wrench_point[i]
+            lx, ly = cops[i][0] - px, cops[i][1] - py
+            lz = float(est.sole_position[i, 2]) - pz
+            fx, fy = float(est.foot_force[i, 0]), float(est.foot_force[i, 1])
+            fz = ratio * total_fz
+            # Desired torque about the sensor point: lever x (f_x, f_y, f_z,des).
+            tau_x, tau_y = ly * fz - lz * fy, lz * fx - lx * fz
+            rot[i, 0] += gain * (float(est.foot_torque[i, 0]) - tau_x) - leak * rot[i, 0]
+            rot[i, 1] += gain * (float(est.foot_torque[i, 1]) - tau_y) - leak * rot[i, 1]
+        np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)
+
+
+def reference_is_finite(ref: Reference) -> bool:
+    """Whether every number of ``ref`` that the stabilizer reads is finite (one numpy pass)."""
+    left, right = ref.left_foot, ref.right_foot
+    values = np.concatenate(
+        (
+            ref.com_position,
+            ref.com_velocity,
+            ref.com_acceleration,
+            ref.zmp,
+            left.position,
+            right.position,
+            (ref.t, left.yaw, right.yaw),
+        )
+    )
+    return bool(np.isfinite(values).all())
+
+
+def feet_from_reference(reference: Reference) -> list[pin.SE3]:
+    """Sole poses [left, right] of a reference (yaw-only attitudes)."""
+    return [
+        pin.SE3(yaw_rotation(f.yaw), np.asarray(f.position, dtype=float))
+        for f in (reference.left_foot, reference.right_foot)
+    ]

@@ -1,0 +1,1 @@
+"""The ROS side of the simulated robot: the bridge node, the posture node and the ROS runner."""
