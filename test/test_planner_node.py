@@ -337,7 +337,7 @@ def test_planner_node_over_topics(
     # SIGINT: a clean exit, no traceback.
     returncode = node.stop()
     log = node.log_path.read_text(errors="replace")
-    assert returncode == 0 and "Traceback" not in log, log
+    assert returncode == 0 and "Traceback" not in log and "FATAL" not in log, log
 
 
 @pytest.mark.parametrize(
@@ -478,7 +478,7 @@ def test_planner_node_runs_in_lockstep_with_sim_time(
     # A paused sim clock must not keep the node from stopping on SIGINT.
     returncode = node.stop()
     log = node.log_path.read_text(errors="replace")
-    assert returncode == 0 and "Traceback" not in log, log
+    assert returncode == 0 and "Traceback" not in log and "FATAL" not in log, log
 
 
 def test_trigger_clock_ticks_on_every_clock_and_waits_for_the_previous_trunk_error(

@@ -198,7 +198,7 @@ def test_sigint_stops_an_idle_node_with_a_paused_sim_clock(
     log = node.log_path.read_text(errors="replace")
     assert returncode == 0, log  # not killed after the timeout
     assert time.monotonic() - t0 < SIGINT_TIMEOUT
-    assert "Traceback" not in log, log
+    assert "Traceback" not in log and "FATAL" not in log and "File \"" not in log, log
 
 
 def test_out_of_range_parameter_stops_the_node_with_the_key(start_node: Any) -> None:

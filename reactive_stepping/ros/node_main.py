@@ -11,12 +11,15 @@ What every node's ``main()`` does the same way lives here:
 * :class:`RosLogHandler`: the core's :mod:`logging` records on the node's logger;
 * :func:`spin_until_shutdown`: the bounded ``spin_once`` loop — with a paused
   sim clock nothing else wakes the executor, and a SIGINT must still stop it;
-* :func:`run_node`: ``rclpy.init`` without rclpy's signal handlers (SIGINT
-  raises :class:`KeyboardInterrupt` in Python), the node, the loop, then
-  ``destroy_node`` / ``try_shutdown``; exit status :data:`EXIT_CONFIG_ERROR`
-  with a message naming the key when the configuration is refused;
-* :func:`stop_on_signals`: for nodes that must finish their work in hand
-  (the recorder finalizes its file), SIGINT/SIGTERM set an event instead;
+* :func:`run_node`: ``rclpy.init`` without rclpy's signal handlers, the node,
+  the loop, then ``destroy_node`` / ``try_shutdown``; SIGINT and SIGTERM only
+  set an event (:func:`stop_on_signals`, installed before the node is built),
+  so a signal never raises inside a callback (no ``Exception in 'timers'
+  callback``, no stack) and the tick in hand finishes; exit status 0, or
+  :data:`EXIT_CONFIG_ERROR` with a message naming the key when the
+  configuration is refused;
+* :func:`stop_on_signals`: SIGINT/SIGTERM set an event (every node, the
+  recorder, which finalizes its file);
 * :class:`LockstepReady`: ``~/lockstep_ready`` (std_msgs/Bool, latched), true
   once every input a lockstep node waits on has a matched publisher, so that a
   runner starts the clock only when the nodes see each other;
@@ -297,27 +300,32 @@ def run_node(
     """
     args = list(sys.argv if argv is None else argv)
     logger = rclpy.logging.get_logger(node_name)
+    # SIGINT/SIGTERM set `stop` (installed even if SIGINT was inherited as ignored): a
+    # signal never raises inside a callback, where the C++ events executor would log it
+    # as FATAL with a partial stack; the tick in hand finishes publishing, then the loop
+    # ends, the node is destroyed and the context shut down.
+    stop = stop_on_signals()
     try:
         files, overrides = ros_args_files_and_overrides(args, node_name)
         config = load(files, overrides)
     except ConfigError as exc:
         logger.fatal(f"invalid configuration, not starting: {exc}")
         return EXIT_CONFIG_ERROR
-    # SIGINT raises KeyboardInterrupt here (not inside rcl), so a tick in progress
-    # finishes publishing before the node is destroyed and the context shut down.
     init_without_signal_handlers(args)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # even if inherited as ignored
     node: N | None = None
     try:
         node = make_node(config)
+        if stop.is_set():
+            logger.info("signal received while starting: exiting")
+            return 0
         executor = make_executor(node)
         executor.add_node(node)
-        spin_until_shutdown(executor)
+        spin_until_shutdown(executor, stop)
     except ConfigError as exc:
         logger.fatal(f"invalid configuration, not starting: {exc}")
         return EXIT_CONFIG_ERROR
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        pass  # a KeyboardInterrupt only from code that raises it itself
     finally:
         if node is not None:
             node.destroy_node()
