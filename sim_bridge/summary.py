@@ -11,7 +11,11 @@ Keys (controllers add theirs through ``extra``)::
   ``mass`` [kg], ``speed`` [m/s] of the bob measured just before contact (null
   if it never touched), ``azimuth_deg`` [deg] (side it came from), ``height``
   [m] aimed impact height, ``impulse`` [N*s] |integrated contact force on the
-  robot|; plus ``speed_requested`` and ``contact_time``;
+  robot| over the strike (first contact to separation: one swing is one strike,
+  see :mod:`sim_bridge.robot.sim`), ``com_velocity_change`` {``x``, ``y``,
+  ``norm``} [m/s] the true COM velocity change over the strike (null if the
+  bob never separated within the run); plus ``impulse_vector`` [N*s] (x, y, z,
+  world), ``speed_requested``, ``contact_time`` and ``separation_time`` [s];
 * ``real_time_factor``: simulated time / wall-clock time of the loop.
 
 ``extra`` entries are merged last and may add keys but not silently replace the
@@ -26,9 +30,12 @@ the one function :func:`sim_bridge.evaluation.evaluate` (definitions there):
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
 from sim_bridge.robot.sim import PushRecord, RunLog
@@ -56,9 +63,19 @@ def push_summary(rec: PushRecord | None) -> dict[str, Any] | None:
         "azimuth_deg": float(rec.azimuth_deg),
         "height": float(rec.height),
         "impulse": rec.impulse_norm,
+        "impulse_vector": [float(v) for v in rec.impulse],
         "speed_requested": float(rec.speed_requested),
         "contact_time": None if rec.contact_time is None else float(rec.contact_time),
+        "separation_time": None if rec.separation_time is None else float(rec.separation_time),
+        "com_velocity_change": velocity_change_summary(rec.com_velocity_change),
     }
+
+
+def velocity_change_summary(dv: np.ndarray | None) -> dict[str, float] | None:
+    """``{"x", "y", "norm"}`` [m/s] of a horizontal velocity change (None: none measured)."""
+    if dv is None:
+        return None
+    return {"x": float(dv[0]), "y": float(dv[1]), "norm": float(math.hypot(dv[0], dv[1]))}
 
 
 def build_summary(

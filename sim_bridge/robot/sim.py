@@ -33,6 +33,15 @@ API (stable; used unchanged by ``sim_bridge.ros.bridge_node`` and the in-process
   coming from ``azimuth_deg`` (base frame), touching the robot's collision
   surface at ``height`` when the rod is vertical. Its speed at contact and the
   integrated contact force on the robot (impulse) are in ``sim.log.pushes``.
+* One swing is one strike: from the first bob/robot contact to the first
+  physics step without one (separation) the contact force on the robot, the
+  floor's force on the robot and the ground-truth COM and bob velocities at
+  both ends are recorded (:class:`PushRecord`); at separation the bob leaves
+  the scene (its collisions are switched off, the rig is held and parked
+  :data:`PARK_HEIGHT` above the floor), so a robot stepping back into it or
+  falling onto it never touches it again. The next release (``fire_push``)
+  brings it back. :meth:`TalosSim.configure_push` changes the push of a
+  compiled simulation (same bob: no recompilation) for the next ``reset``.
 * Fall: trunk (base_link) tilt > ``fall.tilt_deg``, base height <
   ``fall.height_ratio`` × nominal, or any robot geom other than the soles
   touching the floor; the first time is ``obs.fall_time``. The simulation goes
@@ -82,6 +91,8 @@ __all__ = [
 LOG = logging.getLogger(__name__)
 
 AIM_DISTANCE = 3.0  # [m] ray start from the robot's vertical axis when aiming the bob
+PARK_HEIGHT = 50.0  # [m] the rig's pivot is parked this high after the strike (out of the scene)
+ARM_MARGIN = 0.2  # [s] strike bookkeeping starts this long before the predicted impact
 GEOMGROUP_COLLISION = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # robot collision geoms only
 
 
@@ -98,11 +109,31 @@ class PushRecord:
     contact_time: float | None = None  # [s] first bob/robot contact
     contact_speed: float | None = None  # [m/s] bob speed just before contact
     impulse: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [N*s] on the robot, world
+    separation_time: float | None = None  # [s] first physics step without bob contact
+    floor_impulse: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [N*s] floor on robot
+    com_velocity_before: np.ndarray | None = None  # [m/s] true robot COM velocity at contact
+    com_velocity_after: np.ndarray | None = None  # [m/s] ... at separation
+    bob_velocity_before: np.ndarray | None = None  # [m/s] bob centre velocity at contact
+    bob_velocity_after: np.ndarray | None = None  # [m/s] ... at separation
 
     @property
     def impulse_norm(self) -> float:
         """|integrated contact force| [N*s]."""
         return float(np.linalg.norm(self.impulse))
+
+    @property
+    def com_velocity_change(self) -> np.ndarray | None:
+        """(3,) [m/s] true COM velocity change over the strike (None: no separation yet)."""
+        if self.com_velocity_before is None or self.com_velocity_after is None:
+            return None
+        return np.asarray(self.com_velocity_after - self.com_velocity_before)
+
+    @property
+    def strike_duration(self) -> float | None:
+        """[s] first contact to separation."""
+        if self.contact_time is None or self.separation_time is None:
+            return None
+        return self.separation_time - self.contact_time
 
 
 @dataclass(frozen=True)
@@ -139,18 +170,10 @@ class TalosSim:
         self.data = mujoco.MjData(self.model)
         self._substeps = self.cfg.substeps
         self._g = float(-self.model.opt.gravity[2])  # [m/s^2]
-        p = self._push_cfg
-        self._inertia = pivot_inertia(p.mass, p.rod_length, p.bob_radius)
-        self._theta0 = release_angle(p.speed, p.mass, p.rod_length, self._inertia, self._g)
-        self._t_swing = quarter_swing_time(
-            self._theta0, p.mass, p.rod_length, self._inertia, self._g
-        )
-        if p.enabled and p.impact_time < self._t_swing:
-            raise InvalidInputError(
-                "push.impact_time",
-                p.impact_time,
-                f"earlier than the swing time {self._t_swing:.3f} s from release to impact",
-            )
+        self._inertia = 0.0  # [kg*m^2]
+        self._theta0 = 0.0  # [rad]
+        self._t_swing = 0.0  # [s]
+        self.configure_push(self._push_cfg)
         self.clamped_commands = 0
         self.log = RunLog()
         self._events: list[SimEvent] = []
@@ -163,6 +186,15 @@ class TalosSim:
         self._sole_geom_mask = np.zeros(self.model.ngeom, dtype=bool)
         self._sole_geom_mask[list(self.talos.sole_geoms)] = True
         self._pendulum_body = int(self.model.geom_bodyid[self.talos.bob_geom])
+        bob = self.talos.bob_geom
+        self._bob_collision = (
+            int(self.model.geom_contype[bob]),
+            int(self.model.geom_conaffinity[bob]),
+        )
+        self._vel6 = np.zeros(6)
+        self._pre_com_vel = np.zeros(3)  # [m/s] state at the start of the current physics step
+        self._pre_bob_vel = np.zeros(3)  # [m/s]
+        self._armed_from: float | None = None  # [s] strike bookkeeping from this time
         self._force6 = np.zeros(6)
         self._not_sole_robot_geom = self.talos.robot_geom_mask & ~self._sole_geom_mask
         self._cos_fall_tilt = math.cos(math.radians(self.cfg.fall.tilt_deg))
@@ -182,6 +214,38 @@ class TalosSim:
         assert n == self.model.nu
 
     # ------------------------------------------------------------------ construction
+    def same_bob(self, push: PendulumConfig | None) -> bool:
+        """True if ``push`` has the compiled bob (mass, radius, rod length): no recompilation."""
+        p = push if push is not None else PendulumConfig(enabled=False)
+        c = self._push_cfg
+        return (p.mass, p.bob_radius, p.rod_length) == (c.mass, c.bob_radius, c.rod_length)
+
+    def configure_push(self, push: PendulumConfig | None) -> None:
+        """Use ``push`` (speed, azimuth, height, impact time) from the next :meth:`reset`.
+
+        Raises:
+            InvalidInputError: the bob differs from the compiled one (build a new
+                ``TalosSim``), or the impact is earlier than the swing from release.
+        """
+        p = push if push is not None else PendulumConfig(enabled=False)
+        if hasattr(self, "talos") and not self.same_bob(p) and p is not self._push_cfg:
+            raise InvalidInputError(
+                "push",
+                (p.mass, p.bob_radius, p.rod_length),
+                "another bob (mass, radius, rod length) needs a new TalosSim",
+            )
+        inertia = pivot_inertia(p.mass, p.rod_length, p.bob_radius)
+        theta0 = release_angle(p.speed, p.mass, p.rod_length, inertia, self._g)
+        t_swing = quarter_swing_time(theta0, p.mass, p.rod_length, inertia, self._g)
+        if p.enabled and p.impact_time < t_swing:
+            raise InvalidInputError(
+                "push.impact_time",
+                p.impact_time,
+                f"earlier than the swing time {t_swing:.3f} s from release to impact",
+            )
+        self._push_cfg = p
+        self._inertia, self._theta0, self._t_swing = inertia, theta0, t_swing
+
     @classmethod
     def from_scenario(cls, scenario: Scenario, base: SimConfig | None = None) -> TalosSim:
         """A simulation with the scenario's physics overrides and pendulum."""
@@ -236,6 +300,8 @@ class TalosSim:
         self._next_frame_t = 0.0
         self._held = True
         self._active_push = None
+        self._armed_from = None
+        self._set_bob_collision(True)
         p = self._push_cfg
         self._release_at = p.impact_time - self._t_swing if p.enabled else None
         mujoco.mj_forward(self.model, self.data)
@@ -328,7 +394,9 @@ class TalosSim:
             LOG.warning("pendulum released from its previous place: %s", exc)
         self._held = False
         self._release_at = None
+        self._set_bob_collision(True)
         t = self.t
+        self._armed_from = t + self._t_swing - ARM_MARGIN
         rec = PushRecord(
             mass=p.mass,
             speed_requested=p.speed,
@@ -352,8 +420,42 @@ class TalosSim:
             d.qvel[tm.hinge_dof] = 0.0
         t_before = float(d.time)
         bob_speed = abs(float(d.qvel[tm.hinge_dof])) * self._push_cfg.rod_length
+        if self._armed_from is not None and t_before >= self._armed_from:
+            self._sample_strike_state()
         mujoco.mj_step(self.model, d)
         self._after_step(t_before, bob_speed)
+
+    def _sample_strike_state(self) -> None:
+        """True COM and bob velocities of the state at the start of this physics step.
+
+        ``mj_forward`` reads the state and writes only derived quantities, so the
+        ``mj_step`` that follows is unchanged; it runs only around the strike.
+        """
+        m, d, tm = self.model, self.data, self.talos
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        self._pre_com_vel[:] = d.subtree_linvel[tm.base_body]
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, tm.bob_geom, self._vel6, 0)
+        self._pre_bob_vel[:] = self._vel6[3:]
+
+    def _set_bob_collision(self, on: bool) -> None:
+        bob = self.talos.bob_geom
+        contype, conaffinity = self._bob_collision if on else (0, 0)
+        self.model.geom_contype[bob] = contype
+        self.model.geom_conaffinity[bob] = conaffinity
+
+    def _end_strike(self, t: float) -> None:
+        """Separation at ``t`` [s]: record the state, the bob leaves the scene."""
+        rec = self._active_push
+        assert rec is not None
+        rec.separation_time = t
+        rec.com_velocity_after = self._pre_com_vel.copy()
+        rec.bob_velocity_after = self._pre_bob_vel.copy()
+        self._active_push = None
+        self._armed_from = None
+        self._set_bob_collision(False)
+        self._held = True
+        self.data.mocap_pos[self.talos.pivot_mocap][2] = PARK_HEIGHT
 
     def _after_step(self, t_before: float, bob_speed: float) -> None:
         """Tilt, fall criteria and the bob's blow, after each physics step (hot path)."""
@@ -388,6 +490,10 @@ class TalosSim:
                 with_bob = np.flatnonzero((geom[:, 0] == tm.bob_geom) | (geom[:, 1] == tm.bob_geom))
                 if with_bob.size:
                     self._accumulate_push(with_bob, t_before, bob_speed)
+                elif self._active_push.contact_time is not None:
+                    self._end_strike(t_before)
+        elif self._active_push is not None and self._active_push.contact_time is not None:
+            self._end_strike(t_before)
         if reason is not None:
             self._fallen = True
             self.log.fall_time = t_before + self.cfg.timestep
@@ -402,6 +508,11 @@ class TalosSim:
         if rec.contact_time is None:
             rec.contact_time = t_before
             rec.contact_speed = bob_speed
+            if self._armed_from is not None and t_before >= self._armed_from:
+                rec.com_velocity_before = self._pre_com_vel.copy()
+                rec.bob_velocity_before = self._pre_bob_vel.copy()
+            else:  # contact more than ARM_MARGIN before the predicted impact: not sampled
+                LOG.warning("bob contact at %.3f s before the strike window", t_before)
             self._events.append(
                 SimEvent(t_before, EVENT_IMPACT, {"speed": bob_speed, "mass": rec.mass})
             )
@@ -411,6 +522,18 @@ class TalosSim:
             f_on_geom2 = frame.T @ self._force6[:3]  # world; geom1 pushes geom2 along +normal
             f_on_robot = f_on_geom2 if d.contact.geom2[i] != tm.bob_geom else -f_on_geom2
             rec.impulse += f_on_robot * self.cfg.timestep
+        rec.floor_impulse += self._floor_force_on_robot() * self.cfg.timestep
+
+    def _floor_force_on_robot(self) -> np.ndarray:
+        """(3,) [N] total force of the floor on the robot (every floor contact), world."""
+        d, tm = self.data, self.talos
+        total = np.zeros(3)
+        geom = d.contact.geom[: d.ncon]
+        for i in np.flatnonzero((geom[:, 0] == tm.floor_geom) | (geom[:, 1] == tm.floor_geom)):
+            mujoco.mj_contactForce(self.model, d, int(i), self._force6)
+            f_on_geom2 = d.contact.frame[i].reshape(3, 3).T @ self._force6[:3]
+            total += f_on_geom2 if d.contact.geom1[i] == tm.floor_geom else -f_on_geom2
+        return total
 
     def _record_frame(self, force: bool = False) -> None:
         if not self.cfg.record_frames:
