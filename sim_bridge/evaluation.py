@@ -336,7 +336,7 @@ def evaluation_log_from_mcap(path: str | Path, control_period: float) -> Evaluat
 
 
 def settings_from_stepper(config: Any, reactive: bool) -> EvaluationSettings:
-    """Settings from a :class:`~reactive_stepping.stepping.stepper.StepperConfig`."""
+    """Settings from a :class:`~reactive_stepping.stepping.config.StepperConfig`."""
     return EvaluationSettings(
         position_threshold=float(config.compensation.position_threshold),
         velocity_threshold=float(config.compensation.velocity_threshold),

@@ -51,7 +51,8 @@ from reactive_stepping.params import (
 )
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
-from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.types import Side
 from reactive_stepping.wholebody.estimator import ImuSample, WrenchSample
 from reactive_stepping.wholebody.robot_model import RobotModel, load_talos

@@ -215,10 +215,10 @@ def test_bounds_active_kkt_and_bounds_respected(push: tuple[float, float]) -> No
 
 
 def _sole_rows(base: HorizonPlan, steps: list, half: tuple[float, float]) -> tuple[np.ndarray, ...]:
-    from reactive_stepping.stepping.stepper import _stance_zmp_rows
+    from reactive_stepping.footstep.rows import stance_zmp_rows
 
     stance = steps[0]  # T_SINGLE is in single support 1, on footsteps[0]
-    return _stance_zmp_rows(base, (np.array(stance.position[:2]), stance.yaw, *half))[:3]
+    return stance_zmp_rows(base, (np.array(stance.position[:2]), stance.yaw, *half))[:3]
 
 
 def test_stance_zmp_rows_keep_the_zmp_in_the_sole() -> None:

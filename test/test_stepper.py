@@ -7,13 +7,14 @@ import math
 
 import numpy as np
 import pytest
-from reactive_stepping.planning.compensation import CompensationConfig
 from scipy.integrate import solve_ivp
 
 from reactive_stepping.cli.envelope import lipm_config, recovered, scenario, zmp_supported
 from reactive_stepping.footstep.qp import FootstepQPConfig
+from reactive_stepping.planning.compensation import CompensationConfig
 from reactive_stepping.reference import Reference, TrunkError
-from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.types import Side, Support
 
 DT = 5e-3  # [s] control tick

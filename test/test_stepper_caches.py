@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
+import reactive_stepping.footstep.feasibility as feasibility_module
+import reactive_stepping.footstep.hulls as hulls_module
 import reactive_stepping.planning.planner as planner_module
-import reactive_stepping.stepping.stepper as stepper_module
 from reactive_stepping.bench import footstep as footstep_bench
 from reactive_stepping.reference import Reference, TrunkError
-from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
 
 DT = 5e-3  # [s] control tick
 N_TICKS = 1400  # [-] 7 s: several steps, pushes in x and y
@@ -24,9 +26,9 @@ TOL = 1e-10  # [m, m/s, m/s^2] (seen 7.5e-12: rounding through the soft QP, weig
 
 def _clear_caches() -> None:
     planner_module._SKELETONS.clear()
-    stepper_module._FEASIBILITY_TAILS.clear()
-    stepper_module._support_hull_cached.cache_clear()
-    stepper_module._support_hull_edges_cached.cache_clear()
+    feasibility_module._FEASIBILITY_TAILS.clear()
+    hulls_module._support_hull_cached.cache_clear()
+    hulls_module._support_hull_edges_cached.cache_clear()
 
 
 def _flat(ref: Reference) -> list[float]:
@@ -72,7 +74,7 @@ def _run(clear_every_tick: bool) -> tuple[list[list[float]], list[str], Reactive
 
 def test_cached_update_equals_uncached_update() -> None:
     cached_rows, cached_status, cached = _run(clear_every_tick=False)
-    assert stepper_module._FEASIBILITY_TAILS and planner_module._SKELETONS, "caches in use"
+    assert feasibility_module._FEASIBILITY_TAILS and planner_module._SKELETONS, "caches in use"
     fresh_rows, fresh_status, fresh = _run(clear_every_tick=True)
     assert cached.stats.qp_solves > 0, "the pushes must make the QP run"
     assert cached.stats.held_solutions > 0 and cached.stats.closed_form_solves > 0
@@ -132,11 +134,11 @@ def test_bound_checks_of_perturbed_plans_match_a_fresh_evaluation() -> None:
                 p4_y=[v + float(rng.normal(0.0, 0.5)) for v in base.p4_y],
             )
             for plan in (base, variant):
-                warm = stepper_module._analytic_plan_feasible(
+                warm = feasibility_module.analytic_plan_feasible(
                     plan, walk, steps, t, cfg.footstep, half
                 )
                 _clear_caches()
-                fresh = stepper_module._analytic_plan_feasible(
+                fresh = feasibility_module.analytic_plan_feasible(
                     plan, walk, steps, t, cfg.footstep, half
                 )
                 assert warm == fresh, (i, plan is base)

@@ -26,7 +26,8 @@ import time
 import numpy as np
 
 from reactive_stepping.reference import TrunkError
-from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.timing import percentiles_us
 
 DT = 5e-3  # [s] control tick (planner_node default rate, 200 Hz)

@@ -19,7 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from reactive_stepping.reference import Reference
-from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.timing import percentiles_us
 from reactive_stepping.types import Side
 from reactive_stepping.wholebody.estimator import GRAVITY, ImuSample, WrenchSample

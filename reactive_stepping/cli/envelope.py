@@ -43,7 +43,8 @@ import numpy as np
 from reactive_stepping.geometry import convex_hull_2d, cross2
 from reactive_stepping.planning.compensation import CompensationConfig
 from reactive_stepping.reference import Reference, TrunkError
-from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.types import Side, Support
 
 N_DIRECTIONS = 16  # [-]

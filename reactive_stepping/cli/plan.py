@@ -114,7 +114,8 @@ def replan_for(args: argparse.Namespace, cfg: PlannerConfig) -> ReplanFn:
     analytic planner with the planned footsteps with ``--fixed-footsteps``."""
     if getattr(args, "fixed_footsteps", False):
         return nominal_replan
-    from reactive_stepping.stepping.stepper import load_stepper_config, make_reactive_replan
+    from reactive_stepping.stepping.config import load_stepper_config
+    from reactive_stepping.stepping.replan import make_reactive_replan
 
     path = args.config if args.config is not None else config_path("planner.yaml")
     own = load_stepper_config(path, sections=("footstep", "stepping"))  # QP weights, limits

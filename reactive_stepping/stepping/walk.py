@@ -1,0 +1,336 @@
+"""Walk bookkeeping of the reactive stepper: planned steps, landings, lift-offs, retiming.
+
+:class:`WalkBookkeeping` holds the methods of
+:class:`~reactive_stepping.stepping.stepper.ReactiveStepper` that manage the
+current walk (which steps remain, which foot swings, when a push shortens the
+following phases, when appended in-place steps are dropped); the facade owns
+the state they act on (declared here).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.planning.compensation import Compensation
+from reactive_stepping.planning.gait import GaitConfig, Phase, PhaseKind, Retiming, Walk, schedule
+from reactive_stepping.planning.swing import SwingTrajectory
+from reactive_stepping.reference import Footstep
+from reactive_stepping.stepping.config import StepperConfig
+from reactive_stepping.types import Side
+
+MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its first plan "moved"
+
+
+@dataclass
+class StepperStats:
+    """Counters of :class:`ReactiveStepper` (published in ``/diagnostics``)."""
+
+    updates: int = 0
+    qp_solves: int = 0
+    closed_form_solves: int = 0
+    qp_fallbacks: int = 0
+    relaxed_solves: int = 0
+    soft_solves: int = 0  # infeasible QPs solved with soft ZMP bounds
+    held_solutions: int = 0
+    last_qp_status: str = "none"
+    footsteps_modified: int = 0
+    largest_footstep_change: float = 0.0  # [m]
+    on_demand_starts: int = 0
+    planner_failures: int = 0
+    nonfinite_trunk_errors: int = 0
+    compensated_ticks: int = 0
+
+
+@dataclass
+class _Step:
+    """Mutable planned footstep of the current walk."""
+
+    side: Side
+    position: np.ndarray  # (3,) [m]
+    yaw: float  # [rad]
+    relative: tuple[float, float]  # nominal offset from the previous foothold, its frame [m]
+    first_plan: np.ndarray  # (3,) where it was first planned [m]
+    commanded: bool  # part of the commanded walk (not an appended in-place step)
+
+
+OUTWARD_PUSH_COS = 0.5  # [-] cos 60 deg: a capture shift this close to the stance's outward axis
+
+
+def _pushed_outward(comp: Compensation, omega: float, stance: Side, stance_yaw: float) -> bool:
+    """True if the compensation moves the capture point toward the stance foot's outer side.
+
+    Capture-point shift (eqs. 37-38, world) against the stance sole's outward lateral
+    axis (+y of its frame for the left foot, -y for the right).
+    """
+    dxi = comp.capture_shift(omega)
+    norm = float(np.hypot(dxi[0], dxi[1]))
+    if norm <= 0.0:
+        return False
+    outward = stance.lateral_sign * _rot(stance_yaw, (0.0, 1.0))
+    return float(dxi @ outward) > OUTWARD_PUSH_COS * norm
+
+
+def _rot(yaw: float, v: tuple[float, float]) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+class WalkBookkeeping:
+    """The walk-management half of :class:`~reactive_stepping.stepping.stepper.ReactiveStepper`."""
+
+    _cfg: StepperConfig
+    _stats: StepperStats
+    _executed: list[Footstep]
+    _walk: Walk | None
+    _gait_walk: GaitConfig
+    _walk_t0: float
+    _steps: list[_Step]
+    _fs: list[Footstep]
+    _fs_tuple: tuple[Footstep, ...] | None
+    _initial_swing: Footstep | None
+    _feet: dict[Side, tuple[np.ndarray, float]]
+    _swing: SwingTrajectory | None
+    _swing_step: int
+    _landed: int
+    _quiet: int
+    _disturbed: bool
+    _retiming: Retiming | None
+    _plan_from_qp: bool
+    _stand_point: np.ndarray
+    _t_phase0: float
+
+    @property
+    def omega(self) -> float:
+        """sqrt(g / z~) [1/s]."""
+        return self._cfg.gait.omega
+
+    def _start_walk(
+        self,
+        t: float,
+        n_steps: int,
+        step_length: float | None,
+        first: Side | None,
+        *,
+        commanded: bool,
+        initial_ds: float | None = None,
+    ) -> None:
+        gait = self._cfg.gait
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise InvalidInputError("walk.n_steps", n_steps, "must be an integer >= 1")
+        first = first if first is not None else Side(gait.first_swing)
+        length = gait.step_length if step_length is None else float(step_length)
+        if not math.isfinite(length):
+            raise InvalidInputError("walk.step_length", step_length, "must be finite [m]")
+        self._gait_walk = dataclasses.replace(
+            gait,
+            first_swing=first.value,
+            initial_double_support_duration=(
+                gait.initial_double_support_duration if initial_ds is None else initial_ds
+            ),
+        )
+        self._walk_t0 = t
+        self._retiming = None
+        stance_pos, stance_yaw = self._feet[first.other]
+        swing_pos, swing_yaw = self._feet[first]
+        self._steps = [
+            _Step(first.other, stance_pos.copy(), stance_yaw, (0.0, 0.0), stance_pos.copy(), True)
+        ]
+        self._initial_swing = Footstep(0, first, t, tuple(float(v) for v in swing_pos), swing_yaw)  # type: ignore[arg-type]
+        width = gait.step_width
+        for k in range(1, n_steps + 1):
+            side = first if k % 2 == 1 else first.other
+            rel = (length if k < n_steps else 0.0, side.lateral_sign * width)
+            self._append_step(side, rel, commanded)
+        self._landed = 0
+        self._quiet = 0
+        self._swing = None
+        self._rebuild_walk()
+
+    def _append_step(self, side: Side, rel: tuple[float, float], commanded: bool) -> None:
+        prev = self._steps[-1]
+        pos = prev.position.copy()
+        pos[:2] += _rot(prev.yaw, rel)
+        self._steps.append(_Step(side, pos, prev.yaw, rel, pos.copy(), commanded))
+
+    def _rebuild_walk(self) -> None:
+        n = len(self._steps) - 1
+        phases = schedule(self._gait_walk, n, self._walk_t0, self._retiming)
+        assert self._initial_swing is not None
+        self._fs = list(self._footsteps_tuple(phases))
+        self._fs_tuple = None
+        self._plan_from_qp = False
+        self._walk = Walk(self._gait_walk, phases, tuple(self._fs), self._initial_swing)
+
+    def _footsteps_tuple(self, phases: Sequence[Phase] | None = None) -> tuple[Footstep, ...]:
+        if phases is not None:
+            ph = phases
+        else:
+            assert self._walk is not None
+            ph = self._walk.phases
+        out = []
+        for k, s in enumerate(self._steps):
+            t_land = self._walk_t0 if k == 0 else ph[2 * k - 1].t_end
+            out.append(
+                Footstep(
+                    k,
+                    s.side,
+                    t_land,
+                    (float(s.position[0]), float(s.position[1]), float(s.position[2])),
+                    s.yaw,
+                )
+            )
+        return tuple(out)
+
+    def _future_footsteps(self, count: int) -> list[Footstep]:
+        if self._walk is None:
+            return []
+        return self._fs[self._landed + 1 : self._landed + 1 + count]
+
+    def _adapt_timing_to_push(self, t: float, comp: Compensation) -> None:
+        """Step timing after the first push detected in a single support of this walk.
+
+        * ``recovery_single_support`` / ``recovery_double_support``: the single supports
+          after the current one, and the double supports from the next one on, last
+          that long (the next steps come sooner);
+        * ``recovery_landing_time``: when the push moves the capture point toward the
+          outer side of the stance foot (within 60 deg of its outward lateral axis),
+          where the swing foot cannot catch it, the swing foot lands that long after
+          the detection (if earlier than planned) so that the stance foot can step out.
+        """
+        st = self._cfg.stepping
+        durations = (
+            st.recovery_single_support,
+            st.recovery_double_support,
+            st.recovery_landing_time,
+        )
+        if self._retiming is not None or not any(d > 0.0 for d in durations):
+            return
+        assert self._walk is not None
+        phase = self._walk.phases[self._walk.phase_index_at(t)]
+        if phase.kind is not PhaseKind.SINGLE:
+            return
+        k = phase.step
+        singles: dict[int, float] = {}
+        stance = phase.support.stance
+        swing = self._swing
+        if (
+            st.recovery_landing_time > 0.0
+            and stance is not None
+            and swing is not None
+            and self._swing_step == k
+            and _pushed_outward(comp, self.omega, stance, self._feet[stance][1])
+        ):
+            retimed = swing.retime(t, t + st.recovery_landing_time)
+            if retimed is not swing:
+                self._swing = retimed
+                singles[k] = retimed.t_end - phase.t_start
+        self._retiming = Retiming(
+            singles_from=(k + 1, st.recovery_single_support)
+            if st.recovery_single_support > 0.0
+            else None,
+            doubles_from=(k, st.recovery_double_support)
+            if st.recovery_double_support > 0.0
+            else None,
+            singles=singles,
+        )
+        self._rebuild_walk()
+
+    def _extend_for_disturbance(self, t: float) -> None:
+        """While disturbed, keep N steps ahead by appending in-place steps."""
+        assert self._walk is not None
+        i = self._walk.phase_index_at(t)
+        n = len(self._steps) - 1
+        if i >= 2 * n:  # final double support / settle: too late to extend this walk
+            return
+        need = self._landed + 1 + self._cfg.gait.n_steps_ahead
+        if n >= need:
+            return
+        width = self._cfg.gait.step_width
+        while len(self._steps) - 1 < need:
+            side = self._steps[-1].side.other
+            self._append_step(side, (0.0, side.lateral_sign * width), False)
+        self._rebuild_walk()
+
+    def _truncate_when_quiet(self) -> None:
+        """After ``quiet_steps`` quiet landings, drop appended steps after the next one."""
+        keep = self._landed + 1
+        n = len(self._steps) - 1
+        while n > keep and not self._steps[n].commanded:
+            n -= 1
+        if n < len(self._steps) - 1:
+            del self._steps[n + 1 :]
+            self._rebuild_walk()
+
+    # ----------------------------------------------------------------- advance
+    def _advance(self, t: float) -> None:
+        """Landings and lift-offs up to ``t``; end of the walk."""
+        walk = self._walk
+        if walk is None:
+            return
+        n = len(self._steps) - 1
+        while self._landed < n and t >= walk.phases[2 * self._landed + 1].t_end:
+            self._land(self._landed + 1)
+            walk = self._walk
+            assert walk is not None
+            n = len(self._steps) - 1
+        if t >= walk.t_end:
+            a = self._feet[Side.LEFT][0][:2]
+            b = self._feet[Side.RIGHT][0][:2]
+            self._stand_point = 0.5 * (a + b)
+            self._walk = None
+            self._steps = []
+            self._swing = None
+            self._t_phase0 = walk.t_end
+            return
+        i = walk.phase_index_at(t)
+        phase = walk.phases[i]
+        if phase.kind is PhaseKind.SINGLE and (
+            self._swing is None or self._swing_step != phase.step
+        ):
+            k = phase.step
+            step = self._steps[k]
+            start_pos, start_yaw = self._feet[step.side]
+            self._swing = SwingTrajectory.plan(
+                start_pos,
+                start_yaw,
+                step.position,
+                step.yaw,
+                phase.t_start,
+                phase.duration,
+                self._cfg.swing,
+            )
+            self._swing_step = k
+
+    def _land(self, k: int) -> None:
+        step = self._steps[k]
+        walk = self._walk
+        assert walk is not None
+        if self._swing is not None and self._swing_step == k:
+            step.position = np.array(self._swing.target_position, dtype=float)
+            step.yaw = self._swing.target_yaw
+        self._feet[step.side] = (step.position.copy(), step.yaw)
+        t_land = walk.phases[2 * k - 1].t_end
+        p = step.position
+        landed = Footstep(k, step.side, t_land, (float(p[0]), float(p[1]), float(p[2])), step.yaw)
+        if landed != self._fs[k]:  # equal: keep the snapshot (and the caches keyed by it)
+            self._fs[k] = landed
+            self._fs_tuple = None
+        self._executed.append(self._fs[k])  # the same landing (frozen)
+        dx = float(p[0] - step.first_plan[0])
+        dy = float(p[1] - step.first_plan[1])
+        change = math.sqrt(dx * dx + dy * dy)
+        if change > MOVED_TOLERANCE:
+            self._stats.footsteps_modified += 1
+        self._stats.largest_footstep_change = max(self._stats.largest_footstep_change, change)
+        self._landed = k
+        self._swing = None
+        self._quiet = 0 if self._disturbed else self._quiet + 1
+        self._disturbed = False
+        if self._quiet >= self._cfg.stepping.quiet_steps:
+            self._truncate_when_quiet()
