@@ -14,6 +14,8 @@ planner_node:
     trigger: timer               # timer | clock (lockstep simulation: one tick per /clock)
     feedback_wait: 0.5           # [s] wall, trigger clock: longest wait for the previous tick's trunk error
     log_throttle: 1.0            # [s] minimum interval between repeated warnings
+    trunk_error_max_position: 1.0  # [m] plausibility limit: beyond it a trunk error is dropped
+    trunk_error_max_velocity: 5.0  # [m/s] plausibility limit: beyond it a trunk error is dropped
     initial:                     # initial stance (Talos half-sitting soles)
       com_xy: [0.0, 0.0]                      # [m]
       left_foot_position: [0.0, 0.085, 0.0]   # [m]

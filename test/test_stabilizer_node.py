@@ -130,15 +130,20 @@ def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
     obs = sim.reset()
     ref = standing_reference(robot)
     n_ticks = 200  # 1 s
-    bad_tick = 150
+    bad_tick = 150  # a non-finite IMU orientation
+    implausible_tick = 170  # a finite IMU orientation of norm 1e6: not a rotation
     names = list(sim.joint_names)
     previous: np.ndarray | None = None
     for k in range(n_ticks):
         ns = round(k * CONTROL_PERIOD * messages.NS_PER_S)
         ref.t = ns / messages.NS_PER_S
         probe.pub_ref.publish(messages.reference_to_msg(ref))
-        nan_imu = np.array([math.nan, 0.0, 0.0, 0.0]) if k == bad_tick else None
-        probe.publish_tick(ns, sim, obs, nan_imu)
+        bad_imu = None
+        if k == bad_tick:
+            bad_imu = np.array([math.nan, 0.0, 0.0, 0.0])
+        elif k == implausible_tick:
+            bad_imu = 1e6 * np.asarray(obs.imu.quat, dtype=float)
+        probe.publish_tick(ns, sim, obs, bad_imu)
         tick_ns = ns
 
         def answered(tick_ns: int = tick_ns) -> bool:
@@ -150,7 +155,7 @@ def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
         q_des = np.array([by_name[n] for n in names])
         assert np.isfinite(q_des).all()
         assert np.all(q_des >= sim.lower) and np.all(q_des <= sim.upper)
-        if k == bad_tick:
+        if k in (bad_tick, implausible_tick):
             assert previous is not None
             np.testing.assert_array_equal(q_des, previous)  # last command held
         previous = q_des
@@ -171,11 +176,12 @@ def test_closes_the_loop_over_topics_and_holds_on_bad_sensors(
         v for d in probe.diag if (v := messages.diagnostic_values(d, DIAGNOSTIC_NAME)) is not None
     ][-1]
     assert int(values["dropped_nonfinite"]) == 1
-    assert int(values["held_ticks"]) >= 1
+    assert int(values["dropped_implausible"]) == 1
+    assert int(values["held_ticks"]) >= 2
     assert int(values["ticks"]) == n_ticks
     assert float(values["cycle_p50_us"]) > 0.0
     # Trunk error, COM and ZMP published every tick, finite, and physically sensible.
-    assert len(probe.trunk) >= n_ticks - 1 and len(probe.com) >= n_ticks - 1
+    assert len(probe.trunk) >= n_ticks - 2 and len(probe.com) >= n_ticks - 2  # 2 held ticks
     com = np.array([[m.point.x, m.point.y, m.point.z] for m in probe.com])
     zmp = np.array([[m.point.x, m.point.y, m.point.z] for m in probe.zmp])
     assert np.isfinite(com).all() and np.isfinite(zmp).all()

@@ -242,6 +242,16 @@ class PlannerNodeConfig:
         1.0, unit="s", description="minimum interval between two repeated warnings",
         low=0.0, high=60.0,
     )
+    trunk_error_max_position: float = param(
+        1.0, unit="m", low=1e-3, high=100.0,
+        description="plausibility limit: a trunk position error at or beyond this (any axis) is "
+        "not a measurement; the message is dropped and counted (dropped_implausible)",
+    )
+    trunk_error_max_velocity: float = param(
+        5.0, unit="m/s", low=1e-3, high=1000.0,
+        description="plausibility limit: a trunk velocity error at or beyond this (any axis) is "
+        "not a measurement; the message is dropped and counted (dropped_implausible)",
+    )
     initial: InitialStanceConfig = field(default_factory=InitialStanceConfig)
     walk: WalkAtStartConfig = field(default_factory=WalkAtStartConfig)
 
@@ -336,6 +346,7 @@ class InputCounters:
     dropped_nonfinite: int = 0
     dropped_stale: int = 0
     dropped_invalid: int = 0
+    dropped_implausible: int = 0  # finite, but beyond trunk_error_max_position / _velocity
     trunk_errors_superseded: int = 0  # replaced by a newer one before a tick used it
     ticks: int = 0
     references_published: int = 0
@@ -347,7 +358,10 @@ class InputCounters:
     @property
     def dropped_inputs(self) -> int:
         """All dropped trunk errors."""
-        return self.dropped_nonfinite + self.dropped_stale + self.dropped_invalid
+        return (
+            self.dropped_nonfinite + self.dropped_stale + self.dropped_invalid
+            + self.dropped_implausible
+        )
 
 
 class PlannerNode(Node):
@@ -468,6 +482,15 @@ class PlannerNode(Node):
                 throttle_duration_sec=self.config.log_throttle,
             )
             return
+        implausible = self._implausible(error)
+        if implausible:
+            self.counters.dropped_implausible += 1
+            self.get_logger().warning(
+                f"/trunk_error dropped: implausible {implausible}; "
+                f"{self.counters.dropped_implausible} so far",
+                throttle_duration_sec=self.config.log_throttle,
+            )
+            return
         age = self._now() - error.stamp  # [s]
         if abs(age) > self.config.trunk_error_timeout:
             self.counters.dropped_stale += 1
@@ -482,6 +505,21 @@ class PlannerNode(Node):
         self._pending_error = error
         if self._deferred is not None:
             self._deferred.release_if(self._has_feedback_for)
+
+    def _implausible(self, error: TrunkError) -> str:
+        """Why a finite trunk error cannot be a measurement ("" when it can)."""
+        cfg = self.config
+        for what, values, limit, unit in (
+            ("position", error.position, cfg.trunk_error_max_position, "m"),
+            ("velocity", error.velocity, cfg.trunk_error_max_velocity, "m/s"),
+        ):
+            largest = float(np.max(np.abs(values)))
+            if largest >= limit:  # at the limit is already beyond a measurement
+                return (
+                    f"{what} error {largest:.3g} {unit} "
+                    f"(trunk_error_max_{what} = {limit:g} {unit})"
+                )
+        return ""
 
     # -- trigger clock (lockstep) ------------------------------------------------------
 

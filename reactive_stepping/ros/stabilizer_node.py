@@ -22,7 +22,11 @@ Published, once per sensor tick (the four sensor messages with the same
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, every
   ``diagnostics_period``): status, cycle time p50/p99, dropped-input counters.
 
-Bad input, nothing lost: a sensor message that is non-finite, of unknown
+Bad input, nothing lost: a sensor message that is non-finite, beyond a
+plausibility limit (``joint_position_margin``, ``joint_max_velocity``,
+``imu_max_angular_velocity``, ``imu_max_acceleration``,
+``imu_quaternion_tolerance``, ``wrench_max_force``, ``wrench_max_torque``;
+counted in ``dropped_implausible``, warned once per second and kind), of unknown
 joints, in an unexpected frame or older than the last tick is dropped and
 counted; a tick whose sensor set contains a dropped message is answered with
 the last command (held). With ``reference_sync`` (lockstep simulation; the
@@ -123,6 +127,43 @@ class StabilizerNodeConfig:
     executor: str = param(
         "events", choices=EXECUTORS, dynamic=False, description=EXECUTOR_DESCRIPTION
     )
+    # Plausibility limits: finite values no sensor of the robot reports. A message beyond
+    # one is dropped (the tick is held) and counted in dropped_implausible.
+    joint_position_margin: float = param(
+        0.2, unit="rad", low=0.0, high=10.0,
+        description="plausibility limit: a /joint_states position this far beyond the "
+        "model's joint limits is not a measurement",
+    )
+    joint_max_velocity: float = param(
+        50.0, unit="rad/s", low=0.1, high=1e4,
+        description="plausibility limit: a /joint_states velocity beyond this is not a "
+        "measurement",
+    )
+    imu_max_angular_velocity: float = param(
+        30.0, unit="rad/s", low=0.1, high=1e4,
+        description="plausibility limit: an /imu angular velocity beyond this (any axis) is "
+        "not a measurement",
+    )
+    imu_max_acceleration: float = param(
+        300.0, unit="m/s^2", low=1.0, high=1e5,
+        description="plausibility limit: an /imu linear acceleration beyond this (any axis) "
+        "is not a measurement",
+    )
+    imu_quaternion_tolerance: float = param(
+        0.1, low=1e-6, high=1.0,
+        description="plausibility limit: an /imu orientation whose norm differs from 1 by "
+        "more than this is not a rotation",
+    )
+    wrench_max_force: float = param(
+        10000.0, unit="N", low=1.0, high=1e6,
+        description="plausibility limit: a foot force beyond this (any axis; Talos weighs "
+        "886 N) is not a measurement",
+    )
+    wrench_max_torque: float = param(
+        2000.0, unit="N*m", low=0.1, high=1e6,
+        description="plausibility limit: a foot torque beyond this (any axis) is not a "
+        "measurement",
+    )
 
 
 @dataclass
@@ -134,6 +175,7 @@ class InputCounters:
     dropped_nonfinite: int = 0
     dropped_stale: int = 0
     dropped_invalid: int = 0
+    dropped_implausible: int = 0  # finite, but beyond a plausibility limit
     references_received: int = 0
     references_dropped: int = 0
     ticks_without_reference: int = 0  # reference_sync: ran with an older reference
@@ -260,11 +302,13 @@ class StabilizerNode(Node):
                 dq = self.robot.joint_vector_from_names(
                     list(msg.name), np.asarray(msg.velocity), default=dq
                 )
-            if np.isfinite(q).all() and np.isfinite(dq).all():
-                value = (q, dq)
-            else:
+            if not (np.isfinite(q).all() and np.isfinite(dq).all()):
                 self.counters.dropped_nonfinite += 1
                 self._warn("joints", "non-finite /joint_states dropped")
+            elif why := self._implausible_joints(q, dq):
+                self._drop_implausible("joints", f"/joint_states dropped: implausible {why}")
+            else:
+                value = (q, dq)
         except InvalidInputError as exc:
             self.counters.dropped_invalid += 1
             self._warn("joints", f"/joint_states dropped: {exc}")
@@ -283,6 +327,8 @@ class StabilizerNode(Node):
         ):
             self.counters.dropped_nonfinite += 1
             self._warn("imu", "non-finite /imu dropped")
+        elif why := self._implausible_imu(sample):
+            self._drop_implausible("imu", f"/imu dropped: implausible {why}")
         else:
             value = sample
         self._add(1, msg, value)
@@ -303,9 +349,72 @@ class StabilizerNode(Node):
         elif not sample.is_finite():
             self.counters.dropped_nonfinite += 1
             self._warn("wrench", f"non-finite {SENSOR_TOPICS[index]} dropped")
+        elif why := self._implausible_wrench(sample):
+            self._drop_implausible(
+                "wrench", f"{SENSOR_TOPICS[index]} dropped: implausible {why}"
+            )
         else:
             value = sample
         self._add(index, msg, value)
+
+    # -------------------------------------------------------------- plausibility
+    def _drop_implausible(self, key: str, text: str) -> None:
+        self.counters.dropped_implausible += 1
+        self._warn(f"implausible {key}", f"{text}; {self.counters.dropped_implausible} so far")
+
+    def _implausible_joints(self, q: np.ndarray, dq: np.ndarray) -> str:
+        """Why finite joint states cannot be a measurement ("" when they can)."""
+        cfg, robot = self.config, self.robot
+        beyond = np.maximum(robot.joint_lower - q, q - robot.joint_upper)  # [rad]
+        if beyond.max(initial=0.0) > cfg.joint_position_margin:
+            i = int(np.argmax(beyond))
+            return (
+                f"position {q[i]:.3g} rad of joint {i}, {beyond[i]:.3g} rad beyond its limit "
+                f"(joint_position_margin = {cfg.joint_position_margin:g} rad)"
+            )
+        fastest = float(np.max(np.abs(dq), initial=0.0))
+        if fastest > cfg.joint_max_velocity:
+            return (
+                f"joint velocity {fastest:.3g} rad/s "
+                f"(joint_max_velocity = {cfg.joint_max_velocity:g} rad/s)"
+            )
+        return ""
+
+    def _implausible_imu(self, sample: ImuSample) -> str:
+        """Why a finite IMU sample cannot be a measurement ("" when it can)."""
+        cfg = self.config
+        norm = float(np.linalg.norm(sample.orientation))
+        if abs(norm - 1.0) > cfg.imu_quaternion_tolerance:
+            return (
+                f"orientation norm {norm:.3g} "
+                f"(imu_quaternion_tolerance = {cfg.imu_quaternion_tolerance:g})"
+            )
+        gyro = float(np.max(np.abs(sample.angular_velocity)))
+        if gyro > cfg.imu_max_angular_velocity:
+            return (
+                f"angular velocity {gyro:.3g} rad/s "
+                f"(imu_max_angular_velocity = {cfg.imu_max_angular_velocity:g} rad/s)"
+            )
+        acc = np.asarray(sample.linear_acceleration, dtype=float)
+        if np.isfinite(acc).all() and float(np.max(np.abs(acc))) > cfg.imu_max_acceleration:
+            return (
+                f"acceleration {float(np.max(np.abs(acc))):.3g} m/s^2 "
+                f"(imu_max_acceleration = {cfg.imu_max_acceleration:g} m/s^2)"
+            )
+        return ""
+
+    def _implausible_wrench(self, sample: WrenchSample) -> str:
+        """Why a finite wrench cannot be a measurement ("" when it can)."""
+        cfg = self.config
+        force = float(np.max(np.abs(sample.force)))
+        if force > cfg.wrench_max_force:
+            return f"force {force:.3g} N (wrench_max_force = {cfg.wrench_max_force:g} N)"
+        torque = float(np.max(np.abs(sample.torque)))
+        if torque > cfg.wrench_max_torque:
+            return (
+                f"torque {torque:.3g} N*m (wrench_max_torque = {cfg.wrench_max_torque:g} N*m)"
+            )
+        return ""
 
     def _add(self, index: int, msg: Any, value: Any) -> None:
         """File a sensor message under its tick; run the tick once its four messages are in."""
@@ -411,6 +520,7 @@ class StabilizerNode(Node):
             self.counters.dropped_nonfinite
             + self.counters.dropped_stale
             + self.counters.dropped_invalid
+            + self.counters.dropped_implausible
             + self.counters.references_dropped
         )
         level = "ok" if self._last_status == STATUS_OK and dropped == 0 else "warn"
