@@ -43,6 +43,11 @@ def evaluation_extra(ctrl: Controller, log: RunLog) -> dict[str, Any]:
     return extra
 
 
+def reusable(sim: TalosSim, scenario: Scenario, base: SimConfig | None = None) -> bool:
+    """``sim`` can run ``scenario`` after a reset: same SimConfig and the same bob."""
+    return sim.cfg == scenario.sim_config(base) and sim.same_bob(scenario.push)
+
+
 @dataclass
 class InprocResult:
     """The summary, the simulation and the controller (for video, inspection in tests)."""
@@ -58,14 +63,20 @@ def simulate(
     *,
     base: SimConfig | None = None,
     stop_after_fall: float | None = None,
+    sim: TalosSim | None = None,
 ) -> InprocResult:
     """Run ``scenario`` with ``controller`` (default: the scenario's); no files written.
 
     ``stop_after_fall`` [s]: end the run this long after a fall (None: run the full
     duration, as the ROS transport does, so both summaries compare key by key).
+    ``sim``: a compiled simulation to reuse (reset with the scenario's push) when it
+    has the scenario's physics and bob (:func:`reusable`); else a new one is built.
     """
     name = controller if controller is not None else scenario.controller
-    sim = TalosSim.from_scenario(scenario, base)
+    if sim is not None and reusable(sim, scenario, base):
+        sim.configure_push(scenario.push)
+    else:
+        sim = TalosSim.from_scenario(scenario, base)
     ctrl = make_controller(name, scenario=scenario)
     obs = sim.reset()
     ctrl.reset(obs, sim.info)

@@ -3,9 +3,12 @@
     reactive-stepping run --scenario NAME|FILE [--transport ros|inproc]
                           [--controller posture|full|...] [--reactive on|off]
                           [--out DIR] [--video] [--duration S]
-                          [--impact-time S] [--set KEY=VALUE ...]
+                          [--impact-time S] [--azimuth DEG] [--push-mass KG]
+                          [--push-speed M/S] [--set KEY=VALUE ...]
 
-``--impact-time`` moves the pendulum's strike (``push.impact_time``); ``--set``
+``--impact-time`` moves the pendulum's strike (``push.impact_time``),
+``--azimuth`` the side it comes from (``push.azimuth_deg``: 0 front, 90 left),
+``--push-mass`` / ``--push-speed`` its bob (``push.mass``, ``push.speed``); ``--set``
 changes one planner (StepperConfig) parameter of the scenario, e.g.
 ``--set stepping.recovery_double_support=0.05`` (repeatable; the value is YAML;
 refused with the key named if unknown or out of range). Both apply to both
@@ -34,6 +37,7 @@ import argparse
 import json
 import os
 import shlex
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -94,6 +98,17 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
         help="move the pendulum's strike to this simulated time [s] (push.impact_time)",
     )
     parser.add_argument(
+        "--azimuth", type=float, default=None, metavar="DEG",
+        help="side the bob comes from [deg], 0 front, 90 left (push.azimuth_deg)",
+    )
+    parser.add_argument(
+        "--push-mass", type=float, default=None, metavar="KG", help="bob mass [kg] (push.mass)"
+    )
+    parser.add_argument(
+        "--push-speed", type=float, default=None, metavar="M/S",
+        help="bob speed at impact [m/s] (push.speed)",
+    )
+    parser.add_argument(
         "--set", dest="stepper_set", type=_key_value, action="append", default=[],
         metavar="KEY=VALUE",
         help="planner parameter of the scenario, e.g. stepping.recovery_double_support=0.05 "
@@ -105,8 +120,18 @@ def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
     """The scenario with ``--impact-time`` / ``--set`` applied (ConfigError names a bad key)."""
     from sim_bridge.full_controller import with_stepper_overrides
 
-    if args.impact_time is not None:
-        scenario = scenario.with_push(impact_time=args.impact_time)
+    changes = {
+        key: value
+        for key, value in (
+            ("impact_time", args.impact_time),
+            ("azimuth_deg", getattr(args, "azimuth", None)),
+            ("mass", getattr(args, "push_mass", None)),
+            ("speed", getattr(args, "push_speed", None)),
+        )
+        if value is not None
+    }
+    if changes:
+        scenario = scenario.with_push(**changes)
     return with_stepper_overrides(
         scenario, {key: yaml.safe_load(value) for key, value in args.stepper_set}
     )
@@ -115,13 +140,41 @@ def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
 def scenario_flags(args: argparse.Namespace) -> str:
     """The ``--impact-time`` / ``--set`` flags of ``args`` as a command-line suffix."""
     flags = f" --impact-time {args.impact_time:g}" if args.impact_time is not None else ""
+    for flag, attr in (("--azimuth", "azimuth"), ("--push-mass", "push_mass"),
+                       ("--push-speed", "push_speed")):
+        value = getattr(args, attr, None)
+        if value is not None:
+            flags += f" {flag} {value:g}"
     for key, value in args.stepper_set:
         flags += " --set " + shlex.quote(f"{key}={value}")
     return flags
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the scenario and print the summary."""
+    """Run the scenario and print the summary.
+
+    Over ROS, SIGINT/SIGTERM are taken over first thing (before MuJoCo and rclpy are
+    imported): the first one stops the run cleanly (summary.json with ``interrupted:
+    true``, the MCAP finalized), later ones are ignored with one line each; before
+    anything was recorded, one line says so and the exit status is 130.
+    """
+    if args.transport == "ros":
+        from sim_bridge.ros.shutdown import EXIT_INTERRUPTED, ShutdownSignals
+
+        signals = ShutdownSignals(
+            "stopping the run: clock, nodes, then the recording (further Ctrl-C are ignored)"
+        ).install()
+        try:
+            return _run(args, signals)
+        except KeyboardInterrupt:  # only from code that raises it itself
+            print("reactive-stepping run: interrupted: nothing was recorded yet", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        finally:
+            signals.restore()
+    return _run(args, None)
+
+
+def _run(args: argparse.Namespace, signals: Any) -> int:
     from reactive_stepping.errors import ConfigError
     from sim_bridge.full_controller import with_reactive
     from sim_bridge.robot.config import load_scenario
@@ -144,9 +197,14 @@ def run(args: argparse.Namespace) -> int:
         make_controller(controller, scenario=scenario)  # fail fast on an unknown name
         summary = run_inproc(scenario, controller, out_dir, args.video)
     else:
-        from sim_bridge.ros.runner import run_ros
+        from sim_bridge.ros.runner import RunInterruptedError, run_ros
+        from sim_bridge.ros.shutdown import EXIT_INTERRUPTED
 
-        summary = run_ros(scenario, controller, out_dir, args.video, None)
+        try:
+            summary = run_ros(scenario, controller, out_dir, args.video, None, signals=signals)
+        except RunInterruptedError as exc:
+            print(f"reactive-stepping run: {exc}", file=sys.stderr)
+            return EXIT_INTERRUPTED
     print(json.dumps(summary, indent=2, sort_keys=True))
     print(
         f"wrote {out_dir / 'summary.json'}" + (f" and {out_dir / 'run.mp4'}" if args.video else "")
