@@ -29,6 +29,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "report": ("reactive_stepping.cli.report", "plots and a summary from an MCAP recording"),
     "demo": ("reactive_stepping.cli.demo", "the paper's push, reactive off then on"),
     "sweep": ("reactive_stepping.cli.sweep", "A/B over every push direction"),
+    "robustness": (
+        "reactive_stepping.cli.robustness", "push survival over directions x moments x gaits"
+    ),
 }
 
 
@@ -46,8 +49,19 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``reactive-stepping``."""
+    """Entry point of ``reactive-stepping`` (a Ctrl-C: one line, exit status 130)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("reactive-stepping: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     logging.basicConfig(
