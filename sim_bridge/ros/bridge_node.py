@@ -114,6 +114,7 @@ from reactive_stepping.ros.node_main import (
     EXIT_CONFIG_ERROR,
     init_without_signal_handlers,
     make_executor,
+    stop_on_signals,
 )
 from reactive_stepping.ros.parameters import ConfigParameters
 from reactive_stepping.timing import NS_PER_S
@@ -847,6 +848,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``sim_bridge_node``."""
     args = list(sys.argv if argv is None else argv)
     logger = rclpy.logging.get_logger(BRIDGE_NODE_NAME)
+    # A signal while the model is built (seconds) only sets `early`: no traceback.
+    early = stop_on_signals()
     try:
         init_without_signal_handlers(args)
     except RCLError as exc:  # e.g. a malformed --params-file
@@ -866,6 +869,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    if early.is_set():
+        logger.info("signal received while starting: exiting")
+        node.request_stop()
     try:
         node.run()
         while not node.cfg.exit_when_done and not node._stop:

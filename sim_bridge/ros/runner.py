@@ -18,6 +18,15 @@
 5. waits for the bridge's ``done`` event, then until the recorder holds every
    message the bridge reports having published (nothing lost), stops the
    controllers and finalizes the MCAP file;
+Signals (:class:`~sim_bridge.ros.shutdown.ShutdownSignals`): the first SIGINT or
+SIGTERM starts a clean shutdown (the bridge stops the clock and writes summary.json,
+the children are stopped, the MCAP finalized; the summary gets ``interrupted:
+true``); further ones while shutting down are ignored with one line saying so. A
+signal before the bridge ticked raises :class:`RunInterruptedError` ("nothing was
+recorded yet"). Every child runs in a session of its own with a parent-death
+signal (:func:`~sim_bridge.ros.shutdown.child_preexec`): it is stopped when the
+runner exits for any reason, SIGKILL included.
+
 6. returns the bridge's summary (``DIR/summary.json``, plus ``recording``:
    messages in run.mcap and the number lost, 0 unless the recorder fell
    behind, plus the evaluation keys of :mod:`sim_bridge.evaluation` computed
@@ -71,6 +80,7 @@ from sim_bridge.evaluation import (
     impact_time_of,
 )
 from sim_bridge.robot.config import BRIDGE_NODE_NAME, Scenario, load_scenario
+from sim_bridge.ros.shutdown import ShutdownSignals, child_preexec
 
 LOG = logging.getLogger(__name__)
 
@@ -79,8 +89,7 @@ SUMMARY_NAME = "summary.json"
 VIDEO_NAME = "run.mp4"
 STARTUP_TIMEOUT = 60.0  # [s] wall: processes up, discovery complete
 DRAIN_TIMEOUT = 15.0  # [s] wall: recorder catching up after the bridge's last tick
-STOP_TIMEOUT = 10.0  # [s] wall: a node process exits after SIGINT
-SIGINT_GRACE = 3.0  # [s] wall: then SIGTERM (a node blocked in rcl may ignore SIGINT)
+STOP_TIMEOUT = 10.0  # [s] wall: a node process exits after SIGTERM, else SIGKILL
 MIN_REAL_TIME_FACTOR = 0.02  # bounds the wall-time budget of a run: duration / this
 VIDEO_BUDGET = 600.0  # [s] wall: extra time allowed for rendering the video
 POLL = 0.02  # [s]
@@ -97,6 +106,11 @@ BRIDGE_TOPICS = (
     "/sim/events",
     "/diagnostics",
 )
+
+
+class RunInterruptedError(ReactiveSteppingError):
+    """A SIGINT/SIGTERM stopped the run (raised out of :func:`run_ros` only before the
+    bridge simulated anything: then nothing was recorded)."""
 
 
 @dataclass(frozen=True)
@@ -205,35 +219,43 @@ def scenario_document(scenario: Scenario) -> dict[str, Any]:
 
 
 class _Process:
-    """A node process with its log file."""
+    """A node process with its log file, in a session of its own, dying with the runner."""
 
     def __init__(self, cmd: Sequence[str], env: Mapping[str, str], log_path: Path) -> None:
         self.cmd = list(cmd)
         self.log_path = log_path
         self._log = log_path.open("wb")
         self.proc = subprocess.Popen(
-            self.cmd, env=dict(env), stdout=self._log, stderr=subprocess.STDOUT
+            self.cmd,
+            env=dict(env),
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,  # a terminal's Ctrl-C reaches the runner only
+            preexec_fn=child_preexec(),  # prctl + SIGINT ignored, no Python state
         )
 
     def alive(self) -> bool:
         return self.proc.poll() is None
 
     def interrupt(self) -> None:
-        """Send SIGINT (non-blocking; :meth:`stop` waits)."""
+        """Send SIGTERM (non-blocking; :meth:`stop` waits).
+
+        Every node handles it as SIGINT (a clean stop); a child still importing
+        (SIGINT ignored there, see :func:`child_preexec`) just ends.
+        """
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
+            self.proc.send_signal(signal.SIGTERM)
 
     def stop(self, timeout: float = STOP_TIMEOUT) -> int:
-        """SIGINT, then SIGTERM after SIGINT_GRACE, then SIGKILL; returns the exit code."""
+        """SIGTERM, then SIGKILL after ``timeout``; returns the exit code."""
         self.interrupt()
-        for sig, wait in ((signal.SIGTERM, SIGINT_GRACE), (signal.SIGKILL, timeout)):
-            try:
-                self.proc.wait(wait)
-                break
-            except subprocess.TimeoutExpired:
-                LOG.warning("%s did not stop; sending %s", Path(self.cmd[0]).name, sig.name)
-                self.proc.send_signal(sig)
-        self.proc.wait(timeout)
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            LOG.warning("%s did not stop; sending SIGKILL", Path(self.cmd[0]).name)
+            self.proc.kill()
+            self.proc.wait(timeout)
         self._log.close()
         return int(self.proc.returncode)
 
@@ -244,10 +266,16 @@ class _Process:
 
 
 def _wait_until(
-    predicate: Callable[[], bool], timeout: float, alive: Sequence[_Process] = ()
+    predicate: Callable[[], bool],
+    timeout: float,
+    alive: Sequence[_Process] = (),
+    stop: threading.Event | None = None,
 ) -> bool:
+    """Poll ``predicate`` until true or ``timeout`` [s]; RunInterruptedError if ``stop`` set."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        if stop is not None and stop.is_set():
+            raise RunInterruptedError("interrupted")
         if predicate():
             return True
         for p in alive:
@@ -255,7 +283,10 @@ def _wait_until(
                 raise ReactiveSteppingError(
                     f"{Path(p.cmd[0]).name} exited with code {p.proc.returncode}:\n{p.tail()}"
                 )
-        time.sleep(POLL)
+        if stop is not None:
+            stop.wait(POLL)
+        else:
+            time.sleep(POLL)
     return predicate()
 
 
@@ -272,6 +303,7 @@ def run_ros(
     options: Mapping[str, Any] | None = None,
     bridge_params: Mapping[str, Any] | None = None,
     env: Mapping[str, str] | None = None,
+    signals: ShutdownSignals | None = None,
 ) -> dict[str, Any]:
     """Run a scenario over ROS (bridge process + controller processes), recorded to MCAP.
 
@@ -284,11 +316,44 @@ def run_ros(
         options: Extra run options handed to the controller factory (``reactive``...).
         bridge_params: Extra ``sim_bridge_node`` parameters (e.g. ``mode``).
         env: Base environment (default: this process's).
+        signals: SIGINT/SIGTERM handling already installed by the caller (the CLI
+            installs it first thing); None: installed here for the run, then restored.
 
     Returns:
         The summary dict (also written to ``out_dir/summary.json``), with
-        ``transport: "ros"``.
+        ``transport: "ros"`` (and ``interrupted: true`` after a signal).
+
+    Raises:
+        RunInterruptedError: a signal came before the bridge simulated anything.
     """
+    own_signals = signals is None
+    shutdown = signals if signals is not None else ShutdownSignals(_STOPPING).install()
+    try:
+        return _run_ros(
+            scenario, controller, out_dir, video, duration, options, bridge_params, env,
+            shutdown.requested,
+        )
+    finally:
+        if own_signals:
+            shutdown.restore()
+
+
+_STOPPING = "stopping the run: clock, nodes, then the recording (further Ctrl-C are ignored)"
+
+
+def _run_ros(
+    scenario: Scenario | str | Path,
+    controller: str,
+    out_dir: Path,
+    video: bool,
+    duration: float | None,
+    options: Mapping[str, Any] | None,
+    bridge_params: Mapping[str, Any] | None,
+    env: Mapping[str, str] | None,
+    stop: threading.Event,
+) -> dict[str, Any]:
+    if stop.is_set():
+        raise RunInterruptedError("interrupted before the run started: nothing was recorded yet")
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     sc = sc.with_duration(duration)
     factory = controller_plan_factory(controller)
@@ -338,6 +403,8 @@ def run_ros(
     )
     session.watch_ready_flags(plan.ready_topics)
     try:
+        if stop.is_set():
+            raise RunInterruptedError("interrupted")
         for spec in plan.nodes:
             name = spec.name or spec.executable
             processes.append(
@@ -367,6 +434,7 @@ def run_ros(
             ),
             STARTUP_TIMEOUT,
             processes,
+            stop,
         )
         if not ready:
             raise ReactiveSteppingError(
@@ -374,11 +442,11 @@ def run_ros(
                 f"{session.recorder.subscribed_topics}, expected {list(expected)}; "
                 f"lockstep ready flags {session.ready_flags}"
             )
-        if plan.nodes:
-            time.sleep(CONTROLLER_SETTLE)  # the bridge's own matching may trail ours
-        session.start()
+        if plan.nodes and stop.wait(CONTROLLER_SETTLE):  # the bridge's matching may trail ours
+            raise RunInterruptedError("interrupted")
+        session.start(stop)
         budget = sc.duration / MIN_REAL_TIME_FACTOR + (VIDEO_BUDGET if video else 0.0)
-        if not _wait_until(lambda: session.done is not None, budget, processes):
+        if not _wait_until(lambda: session.done is not None, budget, processes, stop):
             raise ReactiveSteppingError(
                 f"the bridge did not finish {sc.duration} s within {budget:.0f} s"
             )
@@ -388,7 +456,7 @@ def run_ros(
             for k, v in session.done.items()
             if k.startswith("published.")
         }
-        if not _wait_until(lambda: session.has_all(published), DRAIN_TIMEOUT):
+        if not _wait_until(lambda: session.has_all(published), DRAIN_TIMEOUT, (), stop):
             LOG.warning(
                 "recorder missed messages: published %s, recorded %s",
                 published,
@@ -396,12 +464,12 @@ def run_ros(
             )
         recorded = session.recorder.counts()
         lost = sum(max(0, n - recorded.get(topic, 0)) for topic, n in published.items())
-        bridge.proc.wait(budget)
+        _wait_until(lambda: not bridge.alive(), budget, (), stop)
         if bridge.proc.returncode != 0:
             raise ReactiveSteppingError(
                 f"sim_bridge_node exited with {bridge.proc.returncode}:\n{bridge.tail()}"
             )
-    except KeyboardInterrupt:
+    except RunInterruptedError:
         interrupted = True
         LOG.warning("interrupted: stopping the nodes, finalizing %s", out_dir / MCAP_NAME)
     finally:
@@ -409,10 +477,15 @@ def run_ros(
             p.interrupt()  # all at once: the waits below overlap
         for p in reversed(processes):
             p.stop()  # the bridge writes the summary of what it simulated
-        if interrupted:
+        if interrupted or stop.is_set():
+            interrupted = True
             recorded, lost = session.recorder.counts(), None
         session.close()
     if not summary_path.exists():
+        if interrupted:
+            raise RunInterruptedError(
+                f"interrupted before the run started: nothing was recorded yet (no {SUMMARY_NAME})"
+            )
         raise ReactiveSteppingError(f"the bridge wrote no {summary_path}")
     summary: dict[str, Any] = json.loads(summary_path.read_text())
     # What the recording holds: every tick message the bridge published, or the count lost.
@@ -535,10 +608,10 @@ class _RecorderSession:
     def start_service_ready(self) -> bool:
         return bool(self._start_client.service_is_ready())
 
-    def start(self) -> None:
-        """Call /sim/start and wait for the answer."""
+    def start(self, stop: threading.Event | None = None) -> None:
+        """Call /sim/start and wait for the answer (RunInterruptedError once ``stop`` is set)."""
         future = self._start_client.call_async(self._trigger.Request())
-        if not _wait_until(future.done, STARTUP_TIMEOUT):
+        if not _wait_until(future.done, STARTUP_TIMEOUT, (), stop):
             raise ReactiveSteppingError("/sim/start did not answer")
         result = future.result()
         if result is None or not result.success:
