@@ -3,9 +3,12 @@
     reactive-stepping run --scenario NAME|FILE [--transport ros|inproc]
                           [--controller posture|full|...] [--reactive on|off]
                           [--out DIR] [--video] [--duration S]
-                          [--impact-time S] [--set KEY=VALUE ...]
+                          [--impact-time S] [--azimuth DEG] [--push-mass KG]
+                          [--push-speed M/S] [--set KEY=VALUE ...]
 
-``--impact-time`` moves the pendulum's strike (``push.impact_time``); ``--set``
+``--impact-time`` moves the pendulum's strike (``push.impact_time``),
+``--azimuth`` the side it comes from (``push.azimuth_deg``: 0 front, 90 left),
+``--push-mass`` / ``--push-speed`` its bob (``push.mass``, ``push.speed``); ``--set``
 changes one planner (StepperConfig) parameter of the scenario, e.g.
 ``--set stepping.recovery_double_support=0.05`` (repeatable; the value is YAML;
 refused with the key named if unknown or out of range). Both apply to both
@@ -95,6 +98,17 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
         help="move the pendulum's strike to this simulated time [s] (push.impact_time)",
     )
     parser.add_argument(
+        "--azimuth", type=float, default=None, metavar="DEG",
+        help="side the bob comes from [deg], 0 front, 90 left (push.azimuth_deg)",
+    )
+    parser.add_argument(
+        "--push-mass", type=float, default=None, metavar="KG", help="bob mass [kg] (push.mass)"
+    )
+    parser.add_argument(
+        "--push-speed", type=float, default=None, metavar="M/S",
+        help="bob speed at impact [m/s] (push.speed)",
+    )
+    parser.add_argument(
         "--set", dest="stepper_set", type=_key_value, action="append", default=[],
         metavar="KEY=VALUE",
         help="planner parameter of the scenario, e.g. stepping.recovery_double_support=0.05 "
@@ -106,8 +120,18 @@ def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
     """The scenario with ``--impact-time`` / ``--set`` applied (ConfigError names a bad key)."""
     from sim_bridge.full_controller import with_stepper_overrides
 
-    if args.impact_time is not None:
-        scenario = scenario.with_push(impact_time=args.impact_time)
+    changes = {
+        key: value
+        for key, value in (
+            ("impact_time", args.impact_time),
+            ("azimuth_deg", getattr(args, "azimuth", None)),
+            ("mass", getattr(args, "push_mass", None)),
+            ("speed", getattr(args, "push_speed", None)),
+        )
+        if value is not None
+    }
+    if changes:
+        scenario = scenario.with_push(**changes)
     return with_stepper_overrides(
         scenario, {key: yaml.safe_load(value) for key, value in args.stepper_set}
     )
@@ -116,6 +140,11 @@ def apply_scenario_arguments(scenario: Any, args: argparse.Namespace) -> Any:
 def scenario_flags(args: argparse.Namespace) -> str:
     """The ``--impact-time`` / ``--set`` flags of ``args`` as a command-line suffix."""
     flags = f" --impact-time {args.impact_time:g}" if args.impact_time is not None else ""
+    for flag, attr in (("--azimuth", "azimuth"), ("--push-mass", "push_mass"),
+                       ("--push-speed", "push_speed")):
+        value = getattr(args, attr, None)
+        if value is not None:
+            flags += f" {flag} {value:g}"
     for key, value in args.stepper_set:
         flags += " --set " + shlex.quote(f"{key}={value}")
     return flags
