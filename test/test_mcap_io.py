@@ -30,11 +30,13 @@ from reactive_stepping.recording.mcap_io import (
     DEFINITION_DELIMITER,
     QosProfile,
     Ros2McapWriter,
+    is_cut,
     iter_messages,
     message_definition,
     parse_qos_profiles,
     qos_profiles_to_yaml,
     read_channels,
+    recover,
 )
 
 DISCOVERY_TIMEOUT = 15.0  # [s]
@@ -271,3 +273,53 @@ def test_recorder_killed_with_sigkill_leaves_readable_complete_chunks(
     # Our reader stops cleanly at the truncation with the same messages.
     ours = [m.decoded.position[0] for m in iter_messages(out, topics=["/joint_states"])]
     assert ours == positions
+
+
+def test_recover_rewrites_a_cut_file_that_rosbags_and_mcap_open(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Reader as RosbagsReader
+
+    full = tmp_path / "full.mcap"
+    qos = QosProfile(depth=7, reliability="reliable", durability="transient_local")
+    n = 400
+    with Ros2McapWriter(full, chunk_size=2048) as writer:
+        writer.add_topic("/joint_states", "sensor_msgs/msg/JointState", [qos], type_hash="RIHS01_x")
+        writer.add_topic("/never", "std_msgs/msg/String", [QosProfile()])  # no message
+        for i in range(n):
+            msg = JointState(name=["a"], position=[float(i)])
+            writer.write("/joint_states", serialize_message(msg), 5_000_000 * i, sequence=i)
+    raw = full.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(raw[: len(raw) // 2 + 123])  # a crash in the middle of a chunk
+    assert is_cut(cut) and not is_cut(full)
+    with pytest.raises(Exception, match="magic"), RosbagsReader(cut):  # a standard reader
+        pass
+    kept = [m.decoded.position[0] for m in iter_messages(cut)]
+    assert 0 < len(kept) < n
+
+    report = recover(cut)
+    assert report.output == tmp_path / "cut.recovered.mcap" and not report.was_complete
+    assert report.messages == len(kept) and report.dropped_bytes > 0
+    assert report.duration == pytest.approx(0.005 * (len(kept) - 1))
+    assert "kept" in report.describe() and str(report.messages) in report.describe()
+    assert not is_cut(report.output)
+    with RosbagsReader(report.output) as bag:  # the reader we did not write
+        assert bag.message_count == len(kept)
+        topics = {c.topic: c for c in bag.connections}
+        assert set(topics) == {"/joint_states", "/never"}
+        assert topics["/joint_states"].msgtype == "sensor_msgs/msg/JointState"
+        assert sum(1 for _ in bag.messages()) == len(kept)
+    with report.output.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == len(kept)
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert parse_qos_profiles(channels["/joint_states"].metadata["offered_qos_profiles"]) == [
+            qos
+        ]
+        assert channels["/joint_states"].metadata["topic_type_hash"] == "RIHS01_x"
+        got = [m.position[0] for _, _, _, m in reader.iter_decoded_messages()]
+    assert got == kept == [float(i) for i in range(len(kept))]
+    assert [m.sequence for m in iter_messages(report.output)] == list(range(len(kept)))
+    with pytest.raises(Exception, match="differ"):
+        recover(cut, cut)

@@ -27,6 +27,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "reactive_stepping.cli.replay", "republish an MCAP recording, like ros2 bag play"
     ),
     "report": ("reactive_stepping.cli.report", "plots and a summary from an MCAP recording"),
+    "recover": (
+        "reactive_stepping.cli.recover", "rewrite a recording cut by a crash as a complete MCAP"
+    ),
     "demo": ("reactive_stepping.cli.demo", "the paper's push, reactive off then on"),
     "sweep": ("reactive_stepping.cli.sweep", "A/B over every push direction"),
     "robustness": (

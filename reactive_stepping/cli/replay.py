@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import sys
 import threading
 from pathlib import Path
 from types import FrameType
@@ -83,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInputError("--wait-for-subscribers", args.wait_for_subscribers, "must be >= 0")
     if not args.mcap.is_file():
         raise FileNotFoundError(f"no such recording: {args.mcap}")
+    from reactive_stepping.recording.mcap_io import cut_notice, is_cut
+
+    if is_cut(args.mcap):
+        print(f"reactive-stepping replay: {cut_notice(args.mcap)}", file=sys.stderr, flush=True)
 
     import rclpy
     from rclpy.context import Context

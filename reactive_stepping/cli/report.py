@@ -18,8 +18,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the figures and summary; print their paths."""
+    import sys
+
+    from reactive_stepping.recording.mcap_io import cut_notice, is_cut
     from reactive_stepping.recording.report import write_report
 
+    for path in (args.mcap, args.compare):
+        if path is not None and Path(path).is_file() and is_cut(path):
+            print(f"reactive-stepping report: {cut_notice(path)}", file=sys.stderr)
     out = args.out if args.out is not None else args.mcap.parent / "report"
     written = write_report(args.mcap, out, compare=args.compare)
     for f in written["figures"]:

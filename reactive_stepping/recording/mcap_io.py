@@ -19,6 +19,12 @@ Writing (:class:`Ros2McapWriter`) follows ``rosbag2_storage_mcap`` (ROS 2 Jazzy)
 
 Reading: :func:`iter_messages` (decoded with ``mcap_ros2``), :func:`read_channels`
 (topic, type, QoS, message count), :func:`parse_qos_profiles`.
+
+Recovery: :func:`recover` rewrites a file cut by a crash (no summary, no footer,
+a partial last chunk; ``rosbags`` refuses it: "File end magic is invalid") as a
+complete one: schemas, channels with their QoS metadata, every complete message,
+the ``rosbag2`` record, summary and footer (``reactive-stepping recover``).
+:func:`is_cut` tells such a file.
 """
 
 from __future__ import annotations
@@ -456,6 +462,10 @@ class Ros2McapWriter:
             "ros_distro": ROS_DISTRO,
         }
 
+    def set_custom_data(self, custom_data: dict[str, str]) -> None:
+        """Replace the ``custom_data`` of the ``rosbag2`` record written at close."""
+        self._custom_data = dict(custom_data)
+
     def close(self) -> None:
         """Write the last chunk, the ``rosbag2`` metadata record and the summary. Idempotent."""
         if self._closed:
@@ -642,6 +652,153 @@ def iter_messages(
 def bag_metadata(path: str | Path) -> dict[str, Any] | None:
     """The parsed ``serialized_metadata`` of the ``rosbag2`` record, or None if absent."""
     record = read_contents(path).metadata.get(ROSBAG2_METADATA_NAME)
+    if record is None or "serialized_metadata" not in record:
+        return None
+    doc = yaml.safe_load(record["serialized_metadata"])
+    return doc if isinstance(doc, dict) else None
+
+
+# --------------------------------------------------------------------------- recovery
+
+
+@dataclass(frozen=True)
+class RecoveryReport:
+    """What :func:`recover` kept of a recording (times from the messages' log times)."""
+
+    source: Path
+    output: Path
+    was_complete: bool  # the source already had its summary and footer
+    messages: int  # complete messages kept
+    topics: int  # channels kept
+    start_ns: int  # first log time [ns] (0 when no message)
+    end_ns: int  # last log time [ns]
+    dropped_bytes: int  # bytes after the last complete record (the cut chunk)
+
+    @property
+    def duration(self) -> float:
+        """Time span of the kept messages [s]."""
+        return (self.end_ns - self.start_ns) * 1e-9
+
+    def describe(self) -> str:
+        """One line for people."""
+        state = "was already complete" if self.was_complete else "was cut"
+        return (
+            f"{self.source} {state}: kept {self.messages} messages on {self.topics} topics, "
+            f"{self.duration:.3f} s (log time {self.start_ns * 1e-9:.3f} .. "
+            f"{self.end_ns * 1e-9:.3f} s), dropped {self.dropped_bytes} bytes of an "
+            f"incomplete tail -> {self.output}"
+        )
+
+
+def recovered_path(path: str | Path) -> Path:
+    """Default output of :func:`recover`: ``CUT.mcap`` -> ``CUT.recovered.mcap``."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.recovered{p.suffix or '.mcap'}")
+
+
+def is_cut(path: str | Path) -> bool:
+    """True when an MCAP file lacks its summary and footer (its writer was killed)."""
+    raw = Path(path).read_bytes()
+    if len(raw) < _MAGIC_SIZE:
+        return True
+    return not _complete_prefix(raw)[1]
+
+
+def cut_notice(path: str | Path) -> str:
+    """The line ``replay`` and ``report`` print for a cut file."""
+    return (
+        f"{path} is cut (no summary or footer: its recorder was killed); reading its complete "
+        f"messages. `reactive-stepping recover {path}` rewrites it as a complete MCAP that "
+        "any reader opens"
+    )
+
+
+def recover(
+    path: str | Path, out: str | Path | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE
+) -> RecoveryReport:
+    """Rewrite a recording cut by a crash as a complete rosbag2-profile MCAP.
+
+    Every schema and channel (with its ``offered_qos_profiles`` and type hash) and
+    every complete message of the source are written, in order, with their log and
+    publish times and sequence numbers, then the ``rosbag2`` metadata record, the
+    summary and the footer. A chunk cut in the middle is dropped (its bytes are
+    reported); nothing else is.
+
+    Args:
+        path: The cut (or complete) ``.mcap`` file.
+        out: Output file (default :func:`recovered_path`); never the source itself.
+
+    Raises:
+        InvalidInputError: not an MCAP file, or ``out`` is the source.
+    """
+    src = Path(path)
+    dst = recovered_path(src) if out is None else Path(out)
+    if dst.resolve() == src.resolve():
+        raise InvalidInputError("out", str(dst), "must differ from the recording to recover")
+    contents = McapContents()
+    written: dict[int, str] = {}  # channel id -> topic registered in the output
+    start_ns: int | None = None
+    end_ns = 0
+    messages = 0
+    tmp = dst.with_name(dst.name + ".part")
+    try:
+        with Ros2McapWriter(tmp, chunk_size=chunk_size) as writer:
+            for msg in _records(src, contents):
+                topic = written.get(msg.channel_id)
+                if topic is None:
+                    channel = contents.channels.get(msg.channel_id)
+                    if channel is None:
+                        continue  # its channel record was in the cut tail
+                    schema = contents.schemas.get(channel.schema_id)
+                    if schema is None:
+                        continue
+                    writer.add_topic(
+                        channel.topic,
+                        schema.name,
+                        parse_qos_profiles(channel.metadata.get("offered_qos_profiles", "")),
+                        type_hash=channel.metadata.get("topic_type_hash", ""),
+                        definition=schema.data.decode(),
+                    )
+                    topic = written[msg.channel_id] = channel.topic
+                writer.write(topic, msg.data, msg.log_time, msg.publish_time, msg.sequence)
+                messages += 1
+                start_ns = msg.log_time if start_ns is None else min(start_ns, msg.log_time)
+                end_ns = max(end_ns, msg.log_time)
+            # Channels without a complete message stay listed (a rosbag2 topic with 0 messages).
+            for cid, channel in sorted(contents.channels.items()):
+                schema = contents.schemas.get(channel.schema_id)
+                if cid not in written and schema is not None:
+                    writer.add_topic(
+                        channel.topic,
+                        schema.name,
+                        parse_qos_profiles(channel.metadata.get("offered_qos_profiles", "")),
+                        type_hash=channel.metadata.get("topic_type_hash", ""),
+                        definition=schema.data.decode(),
+                    )
+                    written[cid] = channel.topic
+            old = bag_metadata_of(contents)
+            custom = dict(old.get("custom_data") or {}) if old else {}
+            custom["recovered_from"] = src.name
+            writer.set_custom_data({str(k): str(v) for k, v in custom.items()})
+        os.replace(tmp, dst)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return RecoveryReport(
+        source=src,
+        output=dst,
+        was_complete=contents.complete,
+        messages=messages,
+        topics=len(written),
+        start_ns=start_ns or 0,
+        end_ns=end_ns,
+        dropped_bytes=contents.truncated_bytes,
+    )
+
+
+def bag_metadata_of(contents: McapContents) -> dict[str, Any] | None:
+    """The parsed ``rosbag2`` metadata record of read contents, or None if absent."""
+    record = contents.metadata.get(ROSBAG2_METADATA_NAME)
     if record is None or "serialized_metadata" not in record:
         return None
     doc = yaml.safe_load(record["serialized_metadata"])
