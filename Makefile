@@ -11,7 +11,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 
-.PHONY: demo test venv sysdeps lint bench sweep clean
+.PHONY: demo test test-fast venv sysdeps lint bench sweep clean
 
 venv: $(STAMP)
 
@@ -39,6 +39,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q test
+
+# The inner loop: everything but the tests marked slow (math, QP, stepper, messages, a ROS
+# smoke test), in about a minute or two.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow" test
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check reactive_stepping sim_bridge test

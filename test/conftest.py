@@ -31,6 +31,16 @@ if str(VENV_PREFIX) not in _ament.split(":"):
 
 _domain_counter = itertools.count()
 
+# Fixtures that start or join ROS processes: a test using one is marked ``ros``.
+ROS_FIXTURES = frozenset({"ros_env", "ros_module_env", "start_node"})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark ``ros`` every test that uses a ROS fixture (explicit marks add ``sim``, ``slow``)."""
+    for item in items:
+        if ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.ros)
+
 
 def _next_domain_id() -> int:
     # 1..99, spread by pid so two pytest runs on the machine rarely collide.

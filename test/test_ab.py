@@ -34,6 +34,8 @@ from sim_bridge.full_controller import with_reactive
 from sim_bridge.robot.config import load_scenario
 from sim_bridge.robot.sim import TalosSim
 
+pytestmark = [pytest.mark.sim, pytest.mark.slow]
+
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 SCENARIO = "paper_push_front"
 SCENARIO_BACK = "paper_push_back"  # reactive on recovers with margin (steady in 0.35 s)

@@ -34,6 +34,8 @@ from sim_bridge.evaluation import (
 from sim_bridge.robot.config import Scenario, scenario_from_mapping
 from sim_bridge.runner import simulate
 
+pytestmark = [pytest.mark.sim, pytest.mark.slow]
+
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 COM_RMS_LIMIT = 0.02  # [m] COG tracking bound
 WALK_TARGET_TOLERANCE = 0.10  # [m] walk end point tolerance

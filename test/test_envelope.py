@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from reactive_stepping.cli.envelope import (
     Scenario,
@@ -70,6 +71,7 @@ def test_support_region_checks() -> None:
     assert not _inside_hull(np.array([1.5, 0.5]), square, 0.0)
 
 
+@pytest.mark.slow
 def test_envelope_command_reduced(tmp_path: Path) -> None:
     """A reduced run of the real command: JSON contract, plot, reactive above fixed."""
     plot = tmp_path / "envelope.png"

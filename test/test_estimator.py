@@ -23,6 +23,8 @@ from reactive_stepping.wholebody.robot_model import RobotModel, load_talos
 from reactive_stepping.wholebody.stabilizer import Stabilizer
 from sim_bridge.robot.sim import TalosSim
 
+pytestmark = [pytest.mark.sim]
+
 GRAVITY = 9.81  # [m/s^2]
 
 

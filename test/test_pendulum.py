@@ -17,6 +17,8 @@ from sim_bridge.robot.pendulum import pivot_inertia, quarter_swing_time, release
 from sim_bridge.robot.sim import TalosSim
 from sim_bridge.runner import simulate
 
+pytestmark = [pytest.mark.sim]
+
 G = 9.81  # [m/s^2]
 
 

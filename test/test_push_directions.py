@@ -19,6 +19,8 @@ from sim_bridge.full_controller import with_reactive
 from sim_bridge.robot.config import load_scenario
 from sim_bridge.runner import simulate
 
+pytestmark = [pytest.mark.sim, pytest.mark.slow]
+
 DIRECTIONS = (
     "front", "back", "left", "right", "front_left", "front_right", "back_left", "back_right"
 )

@@ -388,6 +388,7 @@ def test_replay_republishes_in_order_at_the_rate_with_clock_and_qos(
     # load catches up in a burst, as ros2 bag play does; the overall rate is checked above.)
 
 
+@pytest.mark.slow
 def test_replay_loops_until_sigint_and_exits_cleanly(
     synthetic_mcap: Path, start_node: Callable[..., Any], listener: Listener
 ) -> None:
@@ -446,6 +447,7 @@ def recorded_run(
     return out / "run.mcap"
 
 
+@pytest.mark.slow
 def test_replay_of_a_recorded_run(
     recorded_run: Path, start_node: Callable[..., Any], listener: Listener
 ) -> None:

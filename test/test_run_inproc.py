@@ -18,6 +18,8 @@ from sim_bridge.robot.observation import Observation, SimInfo
 from sim_bridge.runner import simulate
 from sim_bridge.summary import SUMMARY_KEYS, build_summary
 
+pytestmark = [pytest.mark.sim]
+
 VENV_BIN = Path(sys.prefix) / "bin"
 PUSH_KEYS = {"mass", "speed", "azimuth_deg", "height", "impulse"}
 

@@ -15,6 +15,8 @@ from sim_bridge.robot.config import SimConfig, load_scenario, load_sim_config, s
 from sim_bridge.robot.observation import Observation, tilt_from_quat
 from sim_bridge.robot.sim import TalosSim
 
+pytestmark = [pytest.mark.sim]
+
 TALOS_MASS = 90.3  # [kg] example-robot-data Talos
 STAND_TIME = 5.0  # [s]
 G = 9.81  # [m/s^2]

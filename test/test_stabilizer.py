@@ -31,6 +31,8 @@ from sim_bridge.robot.config import Scenario
 from sim_bridge.robot.sim import TalosSim
 from sim_bridge.runner import simulate
 
+pytestmark = [pytest.mark.sim]
+
 COM_RMS_LIMIT = 0.02  # [m] COG tracking bound
 
 
@@ -53,6 +55,7 @@ def assert_commands_valid(robot: RobotModel, q_des: list[np.ndarray]) -> None:
     assert np.all(q >= robot.joint_lower - 1e-12) and np.all(q <= robot.joint_upper + 1e-12)
 
 
+@pytest.mark.slow
 def test_full_controller_stands_10_s(robot: RobotModel) -> None:
     result = simulate(Scenario(name="stand", duration=10.0, controller="full"), "full")
     summary, sim = result.summary, result.sim
@@ -179,6 +182,7 @@ def test_command_zmp_is_clamped_to_the_support_polygon() -> None:
     np.testing.assert_allclose(clamp_to_polygon(np.array([-1.0, -2.0]), square), [0.0, 0.0])
 
 
+@pytest.mark.slow
 def test_full_controller_steps_in_place_with_the_reactive_stepper(robot: RobotModel) -> None:
     """The product path: ReactiveStepper (trunk-error feedback on) -> Stabilizer -> MuJoCo."""
     scenario = Scenario(
