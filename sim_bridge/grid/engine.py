@@ -34,11 +34,26 @@ from typing import Any, Protocol
 
 from sim_bridge.grid.cases import Case
 from sim_bridge.grid.store import CaseStatus, ResultStore
+from sim_bridge.grid.worker import ERROR_KEY
 
 LOG = logging.getLogger(__name__)
 
 MAX_ATTEMPTS = 2  # [-] a failed case is retried once
-ENV_VARS = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "PYTHONPATH")  # passed to every Ray worker
+ENV_VARS = ("MUJOCO_GL", "PYOPENGL_PLATFORM")  # passed to every Ray worker
+# not shipped to the workers with the source tree
+SHIP_EXCLUDES = (
+    ".git",
+    ".venv",
+    "out",
+    "build",
+    "install",
+    "log",
+    "*.egg-info",
+    "__pycache__",
+    "*.mcap",
+    "*.mp4",
+    "docs",
+)
 
 
 class Progress(Protocol):
@@ -155,10 +170,9 @@ def _serial(
     for case in todo:
         error = ""
         for attempt in range(1, MAX_ATTEMPTS + 1):
-            try:
-                row = runner.run(case.to_dict())
-            except Exception as exc:  # reported in the row, never dropped
-                error = f"{type(exc).__name__}: {exc}"
+            row = runner.run_safe(case.to_dict())
+            if ERROR_KEY in row:
+                error = str(row[ERROR_KEY])
                 LOG.warning("case failed (attempt %d): %s: %s", attempt, case.key, error)
                 runner = factory()  # a clean runner for the retry, as a new actor would be
                 continue
@@ -169,12 +183,34 @@ def _serial(
     return t1 - t0, time.perf_counter() - t1
 
 
+def ray_runtime_env() -> dict[str, Any]:
+    """What every Ray worker gets: the rendering variables and this source tree.
+
+    The source tree (the folder holding ``reactive_stepping``, ``sim_bridge`` and
+    ``config``) is shipped as the job's ``working_dir``, so workers on other
+    machines run the driver's code and scenarios (their Python environment still
+    needs ``requirements.txt``), and local workers never mix two trees.
+    """
+    from reactive_stepping.resources import share_dir
+
+    env: dict[str, Any] = {
+        "env_vars": {k: os.environ[k] for k in ENV_VARS if k in os.environ},
+    }
+    try:
+        root = share_dir()
+    except FileNotFoundError:
+        return env
+    if (root / "sim_bridge").is_dir() and (root / "reactive_stepping").is_dir():
+        env["working_dir"] = str(root)
+        env["excludes"] = list(SHIP_EXCLUDES)
+    return env
+
+
 def _ray_init(workers: int | None, address: str | None) -> bool:
     """Start or join Ray; True if this call started a local instance."""
     import ray
 
-    env = {k: os.environ[k] for k in ENV_VARS if k in os.environ}
-    runtime_env = {"env_vars": env} if env else None
+    runtime_env = ray_runtime_env()
     if ray.is_initialized():
         return False
     if address:
@@ -197,7 +233,7 @@ def _on_ray(
     factory: Callable[[], Any],
 ) -> tuple[float, float, int]:
     import ray
-    from ray.exceptions import RayActorError, RayTaskError
+    from ray.exceptions import RayActorError, RayError, RayTaskError
 
     t0 = time.perf_counter()
     started = _ray_init(workers, address)
@@ -212,7 +248,7 @@ def _on_ray(
 
         def submit(slot: int) -> None:
             case, attempt = queue.popleft()
-            inflight[actors[slot].run.remote(case.to_dict())] = (case, attempt, slot)
+            inflight[actors[slot].run_safe.remote(case.to_dict())] = (case, attempt, slot)
 
         for slot in range(n):
             if queue:
@@ -226,9 +262,11 @@ def _on_ray(
             except RayActorError as exc:  # the worker (or its node) is gone: a new actor
                 error = f"worker lost: {exc}"
                 actors[slot] = actor_cls.remote()
-            except RayTaskError as exc:
-                cause = exc.cause if exc.cause is not None else exc
-                error = f"{type(cause).__name__}: {cause}"
+            except (RayTaskError, RayError) as exc:  # e.g. an unpicklable result
+                error = f"{type(exc).__name__}: {exc}"
+            else:
+                if ERROR_KEY in row:
+                    error = str(row[ERROR_KEY])
             if error:
                 LOG.warning("case failed (attempt %d): %s: %s", attempt, case.key, error)
                 if attempt < MAX_ATTEMPTS:

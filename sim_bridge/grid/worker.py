@@ -21,6 +21,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 from sim_bridge.grid.cases import CONTROLLER, STOP_AFTER_FALL, Case
 
+ERROR_KEY = "__error__"  # run_safe: the case raised (the text of the exception)
 # Keys of a result row that depend on the machine, not on the case.
 TIMING_KEYS = ("wall_time", "real_time_factor", "worker", "sim_reused", "attempts")
 
@@ -89,6 +90,16 @@ class CaseRunner:
             sim_reused=reused,
         )
         return row
+
+    def run_safe(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
+        """:meth:`run`, an exception returned as ``{ERROR_KEY: "Type: message"}``.
+
+        (Exceptions cross Ray as text: a project exception need not be picklable.)
+        """
+        try:
+            return self.run(case_doc)
+        except Exception as exc:  # reported by the engine, never dropped
+            return {ERROR_KEY: f"{type(exc).__name__}: {exc}"}
 
     def ping(self) -> str:
         """The worker's identity (the engine waits for every actor before timing)."""

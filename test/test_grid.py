@@ -1,0 +1,135 @@
+"""The grid engine on a real local Ray instance: Ray = serial, retry then report, resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sim_bridge.grid.cases import Case, Gait, moments, robustness_cases
+from sim_bridge.grid.engine import MAX_ATTEMPTS, run_cases
+from sim_bridge.grid.store import CaseStatus, ResultStore
+from sim_bridge.robot.config import load_scenario
+
+# equal case for case; floats to 1e-6 (1e-12 rounding differences of numpy's SIMD sums,
+# which depend on memory alignment, can reach 1e-10 after the contact dynamics)
+OUTCOME_KEYS = ("fell", "fall_time", "contact_time", "separation_time")
+FLOAT_KEYS = ("impulse", "max_tilt_deg", "sim_time")
+SHORT = 1.6  # [s] simulated per case
+IMPACT = 1.0  # [s] (the swing from release takes 0.76 s)
+
+
+def _cases() -> list[Case]:
+    cases = [
+        Case("robustness_stand", reactive, impact_time=IMPACT, azimuth_deg=az, duration=SHORT)
+        for az in (0.0, 90.0)
+        for reactive in (False, True)
+    ][:3]
+    # raises in every attempt: the impact is earlier than the bob's swing from release
+    cases.append(Case("robustness_stand", True, impact_time=0.1, azimuth_deg=0.0, duration=SHORT))
+    return cases
+
+
+def _same(a: dict, b: dict) -> None:
+    assert a["status"] == b["status"]
+    if a["status"] == CaseStatus.ERROR.value:
+        assert a["error"] == b["error"]
+        return
+    for key in OUTCOME_KEYS:
+        assert a.get(key) == b.get(key), key
+    for key in FLOAT_KEYS:
+        assert a.get(key) == pytest.approx(b.get(key), rel=1e-6), key
+    fa, fb = a["footsteps_modified"], b["footsteps_modified"]
+    assert fa["count"] == fb["count"]
+    assert fa["largest_change"] == pytest.approx(fb["largest_change"], rel=1e-6, abs=1e-9)
+
+
+def test_moments_cover_one_step_cycle() -> None:
+    scenario = load_scenario("paper_push_front")
+    m = moments(scenario, 4)
+    # single support of the 2nd step: 1.5-2.2 s; double support 2.2-2.3 s
+    assert [x.impact_time for x in m] == pytest.approx([1.617, 1.85, 2.083, 2.25])
+    assert [x.support.value for x in m] == ["single"] * 3 + ["double"]
+    cases = robustness_cases(4, 2, [Gait.IN_PLACE])
+    assert len(cases) == 4 * 2 * 2
+    assert "--azimuth 90 " in cases[2].command() and "--reactive off" in cases[0].command()
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_ray_equals_serial_and_a_failing_case_is_retried_then_reported(tmp_path: Path) -> None:
+    cases = _cases()
+    serial = run_cases(cases, ResultStore(tmp_path / "serial.jsonl"), workers=0)
+    on_ray = run_cases(cases, ResultStore(tmp_path / "ray.jsonl"), workers=2)
+    assert (serial.run, serial.errors, on_ray.run, on_ray.errors) == (4, 1, 4, 1)
+    a = ResultStore(tmp_path / "serial.jsonl").read()
+    b = ResultStore(tmp_path / "ray.jsonl").read()
+    assert set(a) == set(b) == {c.key for c in cases}
+    for case in cases:
+        _same(a[case.key], b[case.key])
+    bad = b[cases[-1].key]
+    assert bad["status"] == CaseStatus.ERROR.value and bad["attempts"] == MAX_ATTEMPTS
+    assert "impact_time" in bad["error"]
+    workers = {b[c.key]["worker"] for c in cases[:3]}
+    assert len(workers) == 2  # both actors ran cases
+    # the strike of a real case is there
+    assert b[cases[0].key]["com_velocity_change"]["norm"] > 0.1  # [m/s]
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_interrupted_sweep_resumes_without_running_a_case_twice(tmp_path: Path) -> None:
+    out = tmp_path / "grid"
+    cmd = [
+        sys.executable,
+        "-m",
+        "reactive_stepping.cli.main",
+        "robustness",
+        "--directions",
+        "2",
+        "--moments",
+        "1",
+        "--gaits",
+        "standing",
+        "--after",
+        "1.0",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    jsonl = out / "results.jsonl"
+    deadline = time.monotonic() + 300.0  # [s]
+    while time.monotonic() < deadline and proc.poll() is None:
+        if jsonl.exists() and jsonl.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    before = [json.loads(line) for line in jsonl.read_text().splitlines() if line.strip()]
+    assert 1 <= len(before) < 4, "the sweep must be interrupted mid-way"
+    done = subprocess.run([*cmd, "--resume"], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = [json.loads(line) for line in jsonl.read_text().splitlines() if line.strip()]
+    keys = [r["key"] for r in lines]
+    assert len(keys) == len(set(keys)) == 4  # every case once
+    assert lines[: len(before)] == before  # what finished before was kept, not re-run
+    final = json.loads((out / "robustness.json").read_text())
+    assert len(final) == 4 and all(r["status"] == CaseStatus.OK.value for r in final)
+    # the same JSON as one uninterrupted (serial) run of the same cases
+    cases = robustness_cases(2, 1, [Gait.STANDING], post_impact=1.0)
+    run_cases(cases, ResultStore(tmp_path / "ref.jsonl"), workers=0)
+    ref = ResultStore(tmp_path / "ref.jsonl").read()
+    for row, case in zip(final, cases, strict=True):
+        assert row["command"] == case.command()
+        _same(row, ref[case.key])
+    for name in ("robustness.md", "robustness.png"):
+        assert (out / name).stat().st_size > 0
