@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from reactive_stepping.errors import ReactiveSteppingError
@@ -57,6 +59,10 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``reactive-stepping`` (a Ctrl-C: one line, exit status 130)."""
+    # A SIGINT inherited as ignored (a background job of a non-interactive shell) would be
+    # lost until a subcommand installs its own handler: take it back at once.
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return _main(argv)
     except KeyboardInterrupt:
