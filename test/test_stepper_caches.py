@@ -9,9 +9,11 @@ references, footsteps and solver decisions along a pushed walk.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import reactive_stepping.footstep.feasibility as feasibility_module
 import reactive_stepping.footstep.hulls as hulls_module
+import reactive_stepping.footstep.rows as rows_module
 import reactive_stepping.planning.planner as planner_module
 from reactive_stepping.bench import footstep as footstep_bench
 from reactive_stepping.reference import Reference, TrunkError
@@ -29,6 +31,7 @@ def _clear_caches() -> None:
     feasibility_module._FEASIBILITY_TAILS.clear()
     hulls_module._support_hull_cached.cache_clear()
     hulls_module._support_hull_edges_cached.cache_clear()
+    rows_module._SECTION_ROWS.clear()
 
 
 def _flat(ref: Reference) -> list[float]:
@@ -72,6 +75,7 @@ def _run(clear_every_tick: bool) -> tuple[list[list[float]], list[str], Reactive
     return rows, status, stepper
 
 
+@pytest.mark.slow
 def test_cached_update_equals_uncached_update() -> None:
     cached_rows, cached_status, cached = _run(clear_every_tick=False)
     assert feasibility_module._FEASIBILITY_TAILS and planner_module._SKELETONS, "caches in use"

@@ -167,9 +167,26 @@ class FootstepQPConfig:
         unit="1/m^2",
         low=0.0,
         high=1e9,
-        description="when the QP is infeasible, it is solved again with the ZMP bounds "
+        description="analysis solver (`solve_footstep_qp`; the planner's per-tick QP is "
+        "elastic, `footstep.slack_weight`): when the QP is infeasible, it is solved again "
+        "with the ZMP bounds "
         "(fluctuation amplitudes, sole and support-hull rows) soft: this weight on the "
         "squared violation (reach and swing-speed bounds stay hard; 0: no soft retry)",
+    )
+    slack_weight: float = param(
+        1.0e3,
+        unit="1/m",
+        low=0.0,
+        high=1e9,
+        description="linear weight on the slack that widens a section's ZMP bounds in the "
+        "elastic QP (above the bounds' multipliers the solution is the hard QP's whenever "
+        "that one is feasible)",
+    )
+    elastic_eps_abs: float = param(
+        1e-7,
+        low=1e-14,
+        high=1e-3,
+        description="proxsuite absolute tolerance of the per-tick elastic footstep QP",
     )
     q3: float = param(
         20.0,
@@ -789,7 +806,9 @@ def _equality_ls(M: np.ndarray, Qinv: np.ndarray, s_ref: np.ndarray, N: np.ndarr
     return s_ref - MQ.T @ lam
 
 
-def _solution(qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0) -> FootstepSolution:
+def solution_of(
+    qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0
+) -> FootstepSolution:
     k = qp.k
     fluct = qp.fluctuation_of(s)
     res = max(
@@ -827,7 +846,7 @@ def solve_closed_form(qp: FootstepQP) -> FootstepSolution:
         raise SolverError(f"eq. (32): M Q^-1 M^T is singular: {exc}") from exc
     if not np.all(np.isfinite(s)):
         raise SolverError("eq. (32) produced a non-finite solution")
-    return _solution(qp, s, "closed_form")
+    return solution_of(qp, s, "closed_form")
 
 
 def clamp_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> np.ndarray:
@@ -874,7 +893,7 @@ def solve_fixed_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> FootstepSolu
         s[plane * k + qp.n_u : plane * k + qp.n_u + qp.m] = f
     if not np.all(np.isfinite(s)):
         raise SolverError("fixed-footstep fluctuation is not finite")
-    return _solution(qp, s, "fallback")
+    return solution_of(qp, s, "fallback")
 
 
 def solve_footstep_qp(
@@ -910,7 +929,7 @@ def solve_footstep_qp(
     solver_state.qp_solves += 1
     if x is not None:
         solver_state.last_status = "qp"
-        return _solution(qp, x, "qp", iters)
+        return solution_of(qp, x, "qp", iters)
     weight = solver_state.config.soft_bound_weight
     if weight > 0.0:
         # Infeasible as posed: the least violation of the ZMP bounds, reach kept.
@@ -919,7 +938,7 @@ def solve_footstep_qp(
         if x is not None:
             solver_state.soft_solves += 1
             solver_state.last_status = "soft"
-            return _solution(qp, x, "soft", iters)
+            return solution_of(qp, x, "soft", iters)
     solver_state.fallbacks += 1
     solver_state.last_status = f"fallback ({status})"
     now = time.monotonic()
@@ -935,4 +954,4 @@ def solve_footstep_qp(
         return solve_fixed_footsteps(qp, clamp_footsteps(qp, base))
     except SolverError:
         # Last resort: the reference itself (zero fluctuation); finite by construction.
-        return _solution(qp, qp.s_ref.copy(), "fallback")
+        return solution_of(qp, qp.s_ref.copy(), "fallback")

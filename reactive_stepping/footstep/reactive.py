@@ -14,15 +14,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from reactive_stepping.footstep.elastic import FootstepSolver, FootstepStatus
 from reactive_stepping.footstep.feasibility import analytic_plan_feasible
 from reactive_stepping.footstep.qp import (
     DecisionFootstep,
     FootstepQP,
     FootstepQPConfig,
     FootstepSolution,
-    FootstepSolverState,
     build_footstep_qp,
-    solve_footstep_qp,
 )
 from reactive_stepping.footstep.rows import double_support_rows, single_sections, sole_rows
 from reactive_stepping.planning.gait import PhaseKind, Walk
@@ -41,7 +40,7 @@ def reactive_plan(
     zmp_y: Float2,
     planner_cfg: PlannerConfig,
     qp_cfg: FootstepQPConfig,
-    solver: FootstepSolverState,
+    solver: FootstepSolver,
     *,
     swing_box: tuple[np.ndarray, np.ndarray]
     | Callable[[], tuple[np.ndarray, np.ndarray]]
@@ -49,6 +48,7 @@ def reactive_plan(
     sole_half_extents: tuple[float, float] | None = None,
     current_p4: Float2 | None = None,
     previous_qp_plan: HorizonPlan | None = None,
+    previous_slack: float = 0.0,
 ) -> tuple[HorizonPlan, tuple[Footstep, ...], FootstepSolution | None]:
     """One reactive re-plan: eq. (24) plan for the structure, then the footstep QP.
 
@@ -67,6 +67,8 @@ def reactive_plan(
             since: if the horizon has the same sections, its continuation is the same
             trajectory (same P4 and pass points from the current ZMP on); while it still
             respects every bound it is kept and the QP is not solved again.
+        previous_slack: The ZMP-bound slack [m] that plan was solved with (its bounds
+            are checked widened by it: the QP accepted that violation).
 
     Returns:
         (plan, footsteps with the QP's placements, solution or None when no
@@ -92,14 +94,14 @@ def reactive_plan(
         # s_ref = (u_ref, eq. 24 fluctuation) satisfies (30) by construction; inside every
         # bound it is the optimum of (31) (eq. 32's correction term vanishes): no QP.
         solver.closed_form_solves += 1
-        solver.last_status = "closed_form"
+        solver.last_status = FootstepStatus.CLOSED_FORM
         return base, tuple(footsteps), None
     held = _continue_plan(previous_qp_plan, base)
     if held is not None and analytic_plan_feasible(
-        held, walk, footsteps, t, qp_cfg, sole_half_extents
+        held, walk, footsteps, t, qp_cfg, sole_half_extents, previous_slack
     ):
         solver.held_solutions += 1
-        solver.last_status = "held"
+        solver.last_status = FootstepStatus.HELD
         return held, tuple(footsteps), None
     if callable(swing_box):
         swing_box = swing_box()
@@ -118,17 +120,16 @@ def reactive_plan(
     term_off = pp.offset[-1] + np.array([ox, oy])
     durations = np.asarray(base.durations)
 
-    def build(sections_filter: bool) -> tuple[FootstepQP, tuple[int, ...]]:
+    def build() -> tuple[FootstepQP, tuple[int, ...], np.ndarray]:
         shifts: tuple[int, ...] = ()
         extra = None
+        row_sections = np.zeros(0, dtype=int)  # section bounded by each sole / hull row
         ss_sections: list[int] = []
         ds_rows = None
         if sole_half_extents is not None:
             ss_sections = single_sections(base, walk)
-            if sections_filter:  # relaxed retry: only the section being executed
-                ss_sections = [j for j in ss_sections if j == 0]
             if ss_sections:
-                shifts, extra = sole_rows(
+                shifts, extra, row_sections = sole_rows(
                     base,
                     walk,
                     footsteps,
@@ -140,6 +141,9 @@ def reactive_plan(
                 )
             ds_rows = double_support_rows(base, walk, footsteps, free, t, sole_half_extents, shifts)
             if ds_rows is not None:
+                row_sections = np.concatenate(
+                    [row_sections, np.zeros(ds_rows[0].shape[0], dtype=int)]
+                )
                 if extra is None:
                     extra = ds_rows
                 else:
@@ -156,8 +160,6 @@ def reactive_plan(
                 if single
                 else (qp_cfg.max_fluctuation_double_x, qp_cfg.max_fluctuation_double_y)
             )
-            if sections_filter and j > 0:
-                limits[j] = math.inf
         for j in ss_sections:
             limits[j] = math.inf  # the sole rows bound the whole ZMP, not only the fluctuation
         if ds_rows is not None:
@@ -187,22 +189,13 @@ def reactive_plan(
             shifts=shifts,
             extra_rows=extra,
         )
-        return qp, shifts
+        return qp, shifts, row_sections
 
     ends_walk = base.end_phases[-1] < 0 or walk.phases[base.end_phases[-1]].kind is PhaseKind.SETTLE
     capture_omega = None if (qp_cfg.terminal == "rest" or ends_walk) else base.omega
     f_ref = np.column_stack([base.p4_x, base.p4_y]) * (durations**4 / 16.0)[:, None]
-    qp, shifts = build(False)
-    sol = solve_footstep_qp(qp, solver)
-    if sol.status == "fallback":
-        # Later sections are re-planned before they run: drop their bounds and keep the
-        # current section, reach and swing speed hard.
-        solver.fallbacks -= 1  # one tick counts at most one fallback (the retry's)
-        qp, shifts = build(True)
-        sol = solve_footstep_qp(qp, solver)
-        if sol.status != "fallback":
-            solver.relaxed_solves += 1
-            solver.last_status = "relaxed"
+    qp, shifts, row_sections = build()
+    sol = solver.solve(qp, row_sections, base.end_phases)  # one elastic solve, no retry
     new_steps = list(footsteps)
     for kk in free:
         c = col[kk]

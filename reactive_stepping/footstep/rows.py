@@ -140,7 +140,7 @@ def sole_rows(
     half: tuple[float, float],
     *,
     shift: bool,
-) -> tuple[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+) -> tuple[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """ZMP of every single-support section inside its sole, with shiftable pass points.
 
     Section j runs from pass point j to j+1 (rows of K). Its ZMP is the Hermite
@@ -148,8 +148,8 @@ def sole_rows(
     ``f b(tau)``; pass points on a sole may shift by o inside it (the ZMP offsets
     v_i, v_f of eqs. 25–26 become decisions within the sole). Relative to the sole
     the footstep itself cancels (both ends move with it), so the rows act on f and o.
-    Returns (shifted pass-point rows, (G, lo, hi)) in the layout of
-    :func:`build_footstep_qp`.
+    Returns (shifted pass-point rows, (G, lo, hi), section of each row) in the layout
+    of :func:`build_footstep_qp`.
     """
     pp = base.pass_points
     K = pp.K
@@ -168,61 +168,130 @@ def sole_rows(
     n_o = len(shifted)
     k = n_u + m + n_o
     o_col = {r: n_u + m + q for q, r in enumerate(shifted)}
-    blocks: list[np.ndarray] = []
-    lo_parts: list[np.ndarray] = []
-    hi_parts: list[np.ndarray] = []
+    parts = []
     half_arr = np.array(half)
     for j in sections:
         phase = walk.phases[base.end_phases[j]]
         s_k = phase.step - 1  # stance footstep of this single support
         stance = footsteps[s_k]
-        c, sn = math.cos(stance.yaw), math.sin(stance.yaw)
-        axes = np.array([[c, sn], [-sn, c]])  # sole forward, lateral (rows)
-        fixed_center = np.zeros(2) if s_k in col else np.array(stance.position[:2])
-        d = base.durations[j]
-        tau0 = max(phase.t_start - t, 0.0) if j == 0 else 0.0
-        x = np.array(sample_times(d, tau0, j == 0)) / d
-        x2 = x * x
-        h00, h10, h01, h11 = hermite_basis(x, d)  # P4 = 0, eq. (14)
-        b = 16.0 * x2 * (1.0 - x) ** 2  # fluctuation bump, peak 1 at mid-section
-        coef_u = np.outer(h00, K[j]) + np.outer(h01, K[j + 1])  # (n_s, n_u)
-        if s_k in col:
-            coef_u[:, col[s_k]] -= 1.0  # relative to the (moving) sole: cancels
-        fixed = (
-            np.outer(h00, off[j])
-            + np.outer(h01, off[j + 1])
-            + np.outer(h10, vel[j])
-            + np.outer(h11, vel[j + 1])
-            - fixed_center
-        )  # (n_s, 2)
-        n_s = x.size
-        g = np.zeros((n_s, 2, 2 * k))  # sample, sole axis, decision
-        for plane in (0, 1):
-            a_p = axes[:, plane]  # (2,) component of each sole axis on this plane
-            c0 = plane * k
-            g[:, :, c0 : c0 + n_u] += coef_u[:, None, :] * a_p[None, :, None]
-            g[:, :, c0 + n_u + j] = b[:, None] * a_p[None, :]
-            if j in o_col:
-                g[:, :, c0 + o_col[j]] += h00[:, None] * a_p[None, :]
-            if j + 1 in o_col:
-                g[:, :, c0 + o_col[j + 1]] += h01[:, None] * a_p[None, :]
-        val = fixed @ axes.T  # (n_s, 2)
-        blocks.append(g.reshape(2 * n_s, 2 * k))
-        lo_parts.append((-half_arr[None, :] - val).ravel())
-        hi_parts.append((half_arr[None, :] - val).ravel())
-        # the shifted pass points stay inside this sole
-        for r in (j, j + 1):
-            if r not in o_col:
-                continue
-            rel = off[r] - fixed_center  # v_bar of the point
-            gs = np.zeros((2, 2 * k))
-            gs[:, o_col[r]] = axes[:, 0]
-            gs[:, k + o_col[r]] = axes[:, 1]
-            v = axes @ rel
-            blocks.append(gs)
-            lo_parts.append(-half_arr - v)
-            hi_parts.append(half_arr - v)
-    return tuple(shifted), (np.vstack(blocks), np.concatenate(lo_parts), np.concatenate(hi_parts))
+        if j == 0:  # the section being executed: its samples start now
+            tau0 = max(phase.t_start - t, 0.0)
+            parts.append(
+                _section_sole_rows(
+                    j, tau0, base, K, off, vel, stance, col.get(s_k), o_col, k, n_u, half_arr
+                )
+            )
+            continue
+        # later sections depend on the tick only through the phase skeleton: keyed by value
+        key = (
+            j,
+            base.durations[j],
+            K[j].tobytes(),
+            K[j + 1].tobytes(),
+            off[j : j + 2].tobytes(),
+            vel[j : j + 2].tobytes(),
+            stance.position[:2],
+            stance.yaw,
+            col.get(s_k),
+            o_col.get(j),
+            o_col.get(j + 1),
+            k,
+            n_u,
+            half,
+        )
+        block = _SECTION_ROWS.get(key)
+        if block is None:
+            block = _section_sole_rows(
+                j, 0.0, base, K, off, vel, stance, col.get(s_k), o_col, k, n_u, half_arr
+            )
+            if len(_SECTION_ROWS) >= _SECTION_ROWS_SIZE:
+                _SECTION_ROWS.clear()
+            _SECTION_ROWS[key] = block
+        parts.append(block)
+    return (
+        tuple(shifted),
+        (
+            np.vstack([q[0] for q in parts]),
+            np.concatenate([q[1] for q in parts]),
+            np.concatenate([q[2] for q in parts]),
+        ),
+        np.concatenate([q[3] for q in parts]),
+    )
+
+
+_SECTION_ROWS: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+_SECTION_ROWS_SIZE = 256  # [-] cached section blocks (a few per phase)
+
+
+def _section_sole_rows(
+    j: int,
+    tau0: float,
+    base: HorizonPlan,
+    K: np.ndarray,
+    off: np.ndarray,
+    vel: np.ndarray,
+    stance: Footstep,
+    stance_col: int | None,
+    o_col: dict[int, int],
+    k: int,
+    n_u: int,
+    half_arr: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(G, lo, hi, section) of single-support section j (see :func:`sole_rows`); its samples
+    start at ``tau0`` [s] into the section. The arrays are shared by the cache: not written."""
+    c, sn = math.cos(stance.yaw), math.sin(stance.yaw)
+    axes = np.array([[c, sn], [-sn, c]])  # sole forward, lateral (rows)
+    fixed_center = np.zeros(2) if stance_col is not None else np.array(stance.position[:2])
+    d = base.durations[j]
+    x = np.array(sample_times(d, tau0, j == 0)) / d
+    x2 = x * x
+    h00, h10, h01, h11 = hermite_basis(x, d)  # P4 = 0, eq. (14)
+    b = 16.0 * x2 * (1.0 - x) ** 2  # fluctuation bump, peak 1 at mid-section
+    coef_u = np.outer(h00, K[j]) + np.outer(h01, K[j + 1])  # (n_s, n_u)
+    if stance_col is not None:
+        coef_u[:, stance_col] -= 1.0  # relative to the (moving) sole: cancels
+    fixed = (
+        np.outer(h00, off[j])
+        + np.outer(h01, off[j + 1])
+        + np.outer(h10, vel[j])
+        + np.outer(h11, vel[j + 1])
+        - fixed_center
+    )  # (n_s, 2)
+    n_s = x.size
+    g = np.zeros((n_s, 2, 2 * k))  # sample, sole axis, decision
+    for plane in (0, 1):
+        a_p = axes[:, plane]  # (2,) component of each sole axis on this plane
+        c0 = plane * k
+        g[:, :, c0 : c0 + n_u] += coef_u[:, None, :] * a_p[None, :, None]
+        g[:, :, c0 + n_u + j] = b[:, None] * a_p[None, :]
+        if j in o_col:
+            g[:, :, c0 + o_col[j]] += h00[:, None] * a_p[None, :]
+        if j + 1 in o_col:
+            g[:, :, c0 + o_col[j + 1]] += h01[:, None] * a_p[None, :]
+    val = fixed @ axes.T  # (n_s, 2)
+    blocks = [g.reshape(2 * n_s, 2 * k)]
+    lo_parts = [(-half_arr[None, :] - val).ravel()]
+    hi_parts = [(half_arr[None, :] - val).ravel()]
+    sec_parts = [np.full(2 * n_s, j)]
+    # the shifted pass points stay inside this sole
+    for r in (j, j + 1):
+        if r not in o_col:
+            continue
+        rel = off[r] - fixed_center  # v_bar of the point
+        gs = np.zeros((2, 2 * k))
+        gs[:, o_col[r]] = axes[:, 0]
+        gs[:, k + o_col[r]] = axes[:, 1]
+        v = axes @ rel
+        blocks.append(gs)
+        lo_parts.append(-half_arr - v)
+        hi_parts.append(half_arr - v)
+        sec_parts.append(np.full(2, j))
+    return (
+        np.vstack(blocks),
+        np.concatenate(lo_parts),
+        np.concatenate(hi_parts),
+        np.concatenate(sec_parts),
+    )
 
 
 def stance_zmp_rows(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from reactive_stepping.footstep.qp import FootstepSolverState
+from reactive_stepping.footstep.elastic import FootstepSolver
 from reactive_stepping.footstep.reactive import reactive_plan
 from reactive_stepping.planning.lipm import Float2
 from reactive_stepping.planning.planner import HorizonPlan, ReplanFn, SequentialPlanner
@@ -18,7 +18,7 @@ def make_reactive_replan(config: StepperConfig | None = None) -> ReplanFn:
     model; the ZMP of the current single support is kept inside the stance sole.
     """
     cfg = config if config is not None else StepperConfig()
-    solver = FootstepSolverState(cfg.footstep)
+    solver = FootstepSolver(cfg.footstep, cfg.gait.n_steps_ahead)
 
     def replan(
         planner: SequentialPlanner, t: float, com_offset: tuple[Float2, Float2] | None

@@ -66,8 +66,8 @@ import time
 import numpy as np
 
 from reactive_stepping.errors import InvalidInputError, ReactiveSteppingError
+from reactive_stepping.footstep.elastic import FootstepSolver, FootstepStatus
 from reactive_stepping.footstep.feasibility import analytic_plan_feasible
-from reactive_stepping.footstep.qp import FootstepSolverState
 from reactive_stepping.footstep.reactive import reactive_plan
 from reactive_stepping.params import validate_config
 from reactive_stepping.planning.compensation import (
@@ -125,7 +125,7 @@ class ReactiveStepper(WalkBookkeeping):
         validate_config(cfg)
         self._cfg = cfg
         self._planner_cfg = cfg.planner_config()
-        self._solver = FootstepSolverState(cfg.footstep)
+        self._solver = FootstepSolver(cfg.footstep, cfg.gait.n_steps_ahead)
         self._stats = StepperStats()
         self._executed = []
         self._walk = None
@@ -143,6 +143,7 @@ class ReactiveStepper(WalkBookkeeping):
         self._retiming = None  # phase durations changed after a push
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
+        self._plan_slack = 0.0  # [m] ZMP-bound slack of the QP plan being held
         self._stand_point = np.zeros(2)
         self._com_z = 0.0
         self._ground_z = 0.0
@@ -169,8 +170,7 @@ class ReactiveStepper(WalkBookkeeping):
             self._planner_cfg, min_section_duration=config.stepping.min_section_duration
         )
         if config.footstep != self._solver.config:
-            self._solver.config = config.footstep
-            self._solver.reset()
+            self._solver.set_config(config.footstep)
 
     @property
     def stats(self) -> StepperStats:
@@ -178,11 +178,14 @@ class ReactiveStepper(WalkBookkeeping):
         s = self._stats
         s.qp_solves = self._solver.qp_solves
         s.closed_form_solves = self._solver.closed_form_solves
-        s.qp_fallbacks = self._solver.fallbacks
-        s.relaxed_solves = self._solver.relaxed_solves
-        s.soft_solves = self._solver.soft_solves
+        s.qp_fallbacks = self._solver.failures
+        s.soft_solves = self._solver.slack_solves
         s.held_solutions = self._solver.held_solutions
         s.last_qp_status = self._solver.last_status
+        s.last_qp_slack = self._solver.last_slack
+        s.last_qp_iterations = self._solver.last_iterations
+        s.qp_iterations_max = self._solver.max_iterations
+        s.qp_structures = self._solver.structures
         return s
 
     @property
@@ -418,12 +421,17 @@ class ReactiveStepper(WalkBookkeeping):
             sole_half_extents=self._sole_half_extents(),
             current_p4=self._current_p4(t),
             previous_qp_plan=self._plan if (self._plan_from_qp and not disturbed) else None,
+            previous_slack=self._plan_slack,
         )
-        self._plan_from_qp = (_sol is not None and _sol.status != "fallback") or (
-            _sol is None and self._solver.last_status == "held"
+        status = self._solver.last_status
+        self._plan_from_qp = status is FootstepStatus.HELD or (
+            _sol is not None and status is not FootstepStatus.FAILED
         )
+        if _sol is not None:  # a held plan keeps the slack it was solved with
+            slack = status is FootstepStatus.SOLVED_WITH_SLACK
+            self._plan_slack = self._solver.last_slack if slack else 0.0
         self._apply_footsteps(t, plan, new_steps)
-        if _sol is None and self._solver.last_status == "closed_form":
+        if _sol is None and status is FootstepStatus.CLOSED_FORM:
             self._prepare_next_phase(t, i)
         return plan
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.footstep.elastic import FootstepStatus
 from reactive_stepping.planning.compensation import Compensation
 from reactive_stepping.planning.gait import GaitConfig, Phase, PhaseKind, Retiming, Walk, schedule
 from reactive_stepping.planning.swing import SwingTrajectory
@@ -35,10 +36,13 @@ class StepperStats:
     qp_solves: int = 0
     closed_form_solves: int = 0
     qp_fallbacks: int = 0
-    relaxed_solves: int = 0
     soft_solves: int = 0  # infeasible QPs solved with soft ZMP bounds
     held_solutions: int = 0
-    last_qp_status: str = "none"
+    last_qp_status: FootstepStatus = FootstepStatus.NONE
+    last_qp_slack: float = 0.0  # [m] largest ZMP-bound slack of the last QP solve
+    last_qp_iterations: int = 0  # proxsuite iterations of the last QP solve
+    qp_iterations_max: int = 0  # most proxsuite iterations of any QP solve
+    qp_structures: int = 0  # proxsuite problems created (fixed structure: 1 per config)
     footsteps_modified: int = 0
     largest_footstep_change: float = 0.0  # [m]
     on_demand_starts: int = 0
