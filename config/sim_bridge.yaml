@@ -15,6 +15,8 @@ sim_bridge_node:
     warn_throttle: 1.0             # [s] wall, per kind of warning
     executor: events               # events (C++ events executor) | single_threaded
     qos_depth: 1000                # history of the sensor publishers
+    joint_speed_limit: 25.0        # [rad/s] driver limit: a command moves a joint at most this fast
+    joint_limit_tolerance: 0.05    # [rad] driver limit: a command beyond a joint limit by more is refused
     lockstep_reference_topic: ""   # lockstep: between /clock and the sensors, wait for a PointStamped stamped t_k here (e.g. /reference/com; empty: no)
     lockstep_feedback_topic: ""    # lockstep: with the command of t_k, also wait for an Odometry stamped t_k here (e.g. /trunk_error; empty: no)
     controller: posture            # controller name written to the summary

@@ -22,6 +22,8 @@ from std_srvs.srv import Trigger
 from reactive_stepping.ros.node_main import EXIT_CONFIG_ERROR
 from sim_bridge.ros.bridge_node import COUNTERS_STATUS_NAME, check_command
 
+pytestmark = [pytest.mark.sim]
+
 DISCOVERY_TIMEOUT = 20.0  # [s]
 CONTROL_PERIOD = 5e-3  # [s] config/sim_bridge.yaml
 NS = 1_000_000_000
@@ -130,6 +132,12 @@ def test_check_command_refuses_and_clamps() -> None:
     ok = check_command(["b", "a"], [3.0, 0.5], index, lower, upper)
     assert ok.reason == "" and ok.n_clamped == 1
     assert list(ok.indices) == [1, 0] and list(ok.positions) == [2.0, 0.5]
+    # Beyond a limit by more than the tolerance: refused; by less: clamped.
+    tolerance = 0.05  # [rad]
+    assert check_command(["a"], [1.06], index, lower, upper, tolerance).reason == "beyond_limit"
+    assert check_command(["a"], [-1e6], index, lower, upper, tolerance).reason == "beyond_limit"
+    near = check_command(["a"], [1.04], index, lower, upper, tolerance)
+    assert near.reason == "" and list(near.positions) == [1.0] and near.n_clamped == 1
 
 
 def test_lockstep_rates_follow_the_configured_control_period(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
@@ -208,6 +216,46 @@ def test_nan_and_unknown_joint_are_refused_and_counted_posture_held(
     assert probe.joint_states[-1].name == names
 
 
+KNEE_JOINT = "leg_left_4_joint"
+SPEED_LIMIT = 25.0  # [rad/s] joint_speed_limit, config/sim_bridge.yaml
+
+
+def test_driver_refuses_an_absurd_knee_command_and_limits_a_step(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
+    pub = probe.command_publisher()
+    bridge = _bridge(start_node, "command_timeout:=0.02", "diagnostics_period:=0.05")
+    _connected(probe, bridge)
+    assert probe.wait_for(lambda: len(probe.joint_states) > 5, 10.0), bridge.log()
+    names = list(probe.joint_states[0].name)
+    q0 = np.array(probe.joint_states[-1].position)
+    knee, elbow = names.index(KNEE_JOINT), names.index(ARM_JOINT)
+    # A finite but absurd knee command: refused whole, not clamped to the limit and applied.
+    pub.publish(JointState(name=[KNEE_JOINT, ARM_JOINT], position=[1e6, float(q0[elbow])]))
+    assert probe.wait_for(
+        lambda: bool(probe.diagnostics) and int(probe.diagnostics[-1]["refused_beyond_limit"]) == 1,
+        15.0,
+    ), (probe.diagnostics[-1:], bridge.log())
+    assert "refused (beyond_limit)" in bridge.log() and KNEE_JOINT in bridge.log()
+    # A step of 0.45 rad on the elbow: 0.125 rad per 5 ms tick at most, so 3 ticks held back.
+    step = 0.45  # [rad]
+    pub.publish(JointState(name=[ARM_JOINT], position=[float(q0[elbow]) - step]))
+    assert probe.wait_for(
+        lambda: int(probe.diagnostics[-1]["applied"]) == 1
+        and int(probe.diagnostics[-1]["speed_limited"]) >= 3,
+        15.0,
+    ), (probe.diagnostics[-1:], bridge.log())
+    n = len(probe.joint_states)
+    assert probe.wait_for(lambda: len(probe.joint_states) >= n + 200, 60.0)  # 1 s simulated
+    d = probe.diagnostics[-1]
+    per_tick = SPEED_LIMIT * CONTROL_PERIOD  # [rad]
+    assert int(d["speed_limited"]) == int(d["speed_limited_values"]) == int(step // per_tick)
+    assert int(d["clamped"]) == 0 and int(d["refused"]) == 1
+    # The robot keeps standing: no fall, the knee where it was, the elbow at its target.
+    q = np.array(probe.joint_states[-1].position)
+    assert not any(kind == "fall" for kind, _ in probe.events)
+    assert abs(q[knee] - q0[knee]) < 0.02  # [rad] servo tracking only
+    assert q[elbow] == pytest.approx(q0[elbow] - step, abs=0.03)
+
+
 def test_silence_holds_the_last_valid_command(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
     pub = probe.command_publisher()
     bridge = _bridge(start_node, "command_timeout:=0.01", "diagnostics_period:=0.05")
@@ -276,6 +324,7 @@ def _bits(msg: JointState) -> tuple:
     )
 
 
+@pytest.mark.slow
 def test_lockstep_runs_are_deterministic(ros_env: dict[str, str], start_node) -> None:  # type: ignore[no-untyped-def]
     runs = []
     for _ in range(2):

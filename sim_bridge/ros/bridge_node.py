@@ -32,8 +32,12 @@ Subscribed: ``/joint_commands`` (sensor_msgs/JointState): desired positions
 [rad] by joint name; a subset of the joints is allowed, the others keep their
 last command. A message is **refused** (nothing of it applied) when it has no
 names, ``len(position) != len(name)``, repeated names, an unknown joint name,
-or a non-finite position; values outside the joint limits are **clamped**.
-Every case is counted (``/diagnostics``) and warned about, rate-limited.
+a non-finite position, or a position beyond a joint limit by more than
+``joint_limit_tolerance``; values beyond a limit by less are **clamped**. Like a
+robot driver, the bridge also limits how far the applied command moves a joint
+in one tick (``joint_speed_limit``: a command step beyond it is approached at
+that speed, counted in ``speed_limited``). Every case is counted
+(``/diagnostics``) and warned about, rate-limited.
 
 Lockstep protocol (``mode: lockstep``, the default):
 
@@ -80,11 +84,13 @@ Parameters: :class:`BridgeConfig` (and ``sim.*`` of
 from __future__ import annotations
 
 import json
+import math
 import signal
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -240,6 +246,24 @@ class BridgeConfig:
         high=100000,
         dynamic=False,
     )
+    joint_speed_limit: float = param(
+        25.0,
+        unit="rad/s",
+        description="driver limit: a command moves a joint at most this fast, i.e. by "
+        "joint_speed_limit * sim.control_period per tick (counted in speed_limited; above "
+        "the stabilizer's own bound, ik.joint_step_max per tick = 20 rad/s, and 3.5x Talos' "
+        "fastest URDF velocity limit, 7 rad/s)",
+        low=0.01,
+        high=1e4,
+    )
+    joint_limit_tolerance: float = param(
+        0.05,
+        unit="rad",
+        description="driver limit: a command beyond a joint limit by more than this is refused "
+        "whole (refused_beyond_limit); within it, clamped to the limit",
+        low=0.0,
+        high=10.0,
+    )
     sim: SimConfig = field(default_factory=SimConfig)
 
 
@@ -257,9 +281,12 @@ class CommandCounters:
     refused_unknown_joint: int = 0
     refused_non_finite: int = 0
     refused_stale: int = 0
+    refused_beyond_limit: int = 0  # a position beyond a joint limit by more than the tolerance
     clamped: int = 0  # messages with at least one value clamped to the joint limits
     clamped_values: int = 0
     timeouts: int = 0
+    speed_limited: int = 0  # ticks at which joint_speed_limit held back at least one joint
+    speed_limited_values: int = 0
 
     @property
     def refused(self) -> int:
@@ -270,6 +297,7 @@ class CommandCounters:
             + self.refused_unknown_joint
             + self.refused_non_finite
             + self.refused_stale
+            + self.refused_beyond_limit
         )
 
     def as_dict(self) -> dict[str, int]:
@@ -279,13 +307,22 @@ class CommandCounters:
         return out
 
 
+class Refusal(str, Enum):
+    """Why a /joint_commands message was refused (the suffix of its ``refused_*`` counter)."""
+
+    NONE = ""  # accepted
+    EMPTY = "empty"
+    SIZE = "size"
+    UNKNOWN_JOINT = "unknown_joint"
+    NON_FINITE = "non_finite"
+    BEYOND_LIMIT = "beyond_limit"
+
+
 @dataclass(frozen=True)
 class CheckedCommand:
     """Result of :func:`check_command`: indices and values to apply, or a refusal reason."""
 
-    reason: (
-        str  # "" when accepted; else the counter suffix (empty, size, unknown_joint, non_finite)
-    )
+    reason: Refusal  # Refusal.NONE (== "") when accepted
     detail: str = ""
     indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     positions: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [rad], clamped
@@ -298,26 +335,43 @@ def check_command(
     joint_index: dict[str, int],
     lower: np.ndarray,
     upper: np.ndarray,
+    tolerance: float = math.inf,
 ) -> CheckedCommand:
-    """Validate one position command by joint name; clamp to the joint limits [rad]."""
+    """Validate one position command by joint name [rad].
+
+    Refused whole: no names, sizes that differ, repeated or unknown names, a
+    non-finite value, or a value beyond a joint limit by more than ``tolerance``
+    [rad]; values beyond a limit by less are clamped to it.
+    """
     if len(names) == 0:
-        return CheckedCommand("empty", "no joint names")
+        return CheckedCommand(Refusal.EMPTY, "no joint names")
     if len(positions) != len(names):
-        return CheckedCommand("size", f"{len(names)} names but {len(positions)} positions")
+        return CheckedCommand(
+            Refusal.SIZE, f"{len(names)} names but {len(positions)} positions"
+        )
     if len(set(names)) != len(names):
-        return CheckedCommand("size", "repeated joint names")
+        return CheckedCommand(Refusal.SIZE, "repeated joint names")
     unknown = [n for n in names if n not in joint_index]
     if unknown:
-        return CheckedCommand("unknown_joint", f"unknown joints {unknown[:3]}")
+        return CheckedCommand(Refusal.UNKNOWN_JOINT, f"unknown joints {unknown[:3]}")
     values = np.asarray(positions, dtype=float)
     bad = ~np.isfinite(values)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
-        return CheckedCommand("non_finite", f"{names[first]} = {values[first]}")
+        return CheckedCommand(Refusal.NON_FINITE, f"{names[first]} = {values[first]}")
     idx = np.array([joint_index[n] for n in names], dtype=int)
+    beyond = np.maximum(lower[idx] - values, values - upper[idx])  # [rad], > 0 outside
+    if beyond.max(initial=0.0) > tolerance:
+        i = int(np.argmax(beyond))
+        return CheckedCommand(
+            Refusal.BEYOND_LIMIT,
+            f"{names[i]} = {values[i]:.6g} rad is {beyond[i]:.3g} rad beyond its limits "
+            f"[{lower[idx[i]]:.3f}, {upper[idx[i]]:.3f}] rad "
+            f"(joint_limit_tolerance = {tolerance:g} rad)",
+        )
     clamped = np.clip(values, lower[idx], upper[idx])
     n_clamped = int(np.count_nonzero(clamped != values))
-    return CheckedCommand("", "", idx, clamped, n_clamped)
+    return CheckedCommand(Refusal.NONE, "", idx, clamped, n_clamped)
 
 
 # --------------------------------------------------------------------------- messages
@@ -414,6 +468,7 @@ class SimBridgeNode(Node):
 
         self.counters = CommandCounters()
         self._q_cmd = self._q_nominal.copy()
+        self._q_applied = self._q_nominal.copy()  # [rad] command of the previous tick
         self._tick = 0
         self._answered = -1  # last tick whose command arrived
         self._reference_ns = -1  # [ns] latest stamp on lockstep_reference_topic
@@ -516,16 +571,19 @@ class SimBridgeNode(Node):
             )
             return
         checked = check_command(
-            list(msg.name), list(msg.position), self._joint_index, self._lower, self._upper
+            list(msg.name),
+            list(msg.position),
+            self._joint_index,
+            self._lower,
+            self._upper,
+            self.cfg.joint_limit_tolerance,
         )
-        if checked.reason:
-            setattr(
-                self.counters,
-                f"refused_{checked.reason}",
-                getattr(self.counters, f"refused_{checked.reason}") + 1,
-            )
+        if checked.reason is not Refusal.NONE:
+            counter = f"refused_{checked.reason.value}"
+            setattr(self.counters, counter, getattr(self.counters, counter) + 1)
             self._warn(
-                checked.reason, f"/joint_commands refused ({checked.reason}): {checked.detail}"
+                checked.reason.value,
+                f"/joint_commands refused ({checked.reason.value}): {checked.detail}",
             )
             return
         if checked.n_clamped:
@@ -540,6 +598,24 @@ class SimBridgeNode(Node):
         self._last_cmd_wall = time.monotonic()
         if stamp == self._tick_ns():  # t_0 = 0 too: a zero stamp answers tick 0 only
             self._answered = self._tick
+
+    def _speed_limited(self, target: np.ndarray) -> np.ndarray:
+        """The command of this tick: ``target`` [rad], each joint moved at most
+        ``joint_speed_limit * control_period`` from the previous tick's (a driver's guard
+        against a jump); counted in ``speed_limited``."""
+        step = self.cfg.joint_speed_limit * self.control_period  # [rad]
+        applied = np.clip(target, self._q_applied - step, self._q_applied + step)
+        n_limited = int(np.count_nonzero(applied != target))
+        if n_limited:
+            self.counters.speed_limited += 1
+            self.counters.speed_limited_values += n_limited
+            self._warn(
+                "speed_limited",
+                f"/joint_commands: {n_limited} joints held to joint_speed_limit = "
+                f"{self.cfg.joint_speed_limit:g} rad/s ({step:.4g} rad per tick)",
+            )
+        self._q_applied = applied
+        return applied.copy()
 
     def _on_reference(self, msg: PointStamped) -> None:
         self._reference_ns = max(self._reference_ns, ns_of(msg.header.stamp))
@@ -772,9 +848,10 @@ class SimBridgeNode(Node):
             if self._pending_reset:
                 self._pending_reset = False
                 self._q_cmd = self._q_nominal.copy()
+                self._q_applied = self._q_nominal.copy()
                 obs = self.sim.reset()  # obs.events holds the reset event, published next tick
             else:
-                obs = self.sim.step(self._q_cmd.copy())
+                obs = self.sim.step(self._speed_limited(self._q_cmd))
             self._tick += 1
             self._wall_elapsed = time.monotonic() - wall_start
         self.obs = obs
@@ -900,6 +977,7 @@ __all__ = [
     "BridgeConfig",
     "CheckedCommand",
     "CommandCounters",
+    "Refusal",
     "SimBridgeNode",
     "check_command",
     "event_status",
