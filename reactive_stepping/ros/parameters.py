@@ -6,6 +6,11 @@ flag), and validates run-time changes through
 :func:`reactive_stepping.params.replace_config`: a refused change returns
 ``SetParametersResult(successful=False, reason=...)`` naming the key and the
 bound, and the node keeps its previous config.
+
+:class:`NamedParametersNode` (the base of the package's nodes) makes rclpy's own
+refusals name the parameter too: a value of the wrong type ("footstep.q1:
+expected a double, got a string 'abc'") and an undeclared name
+("undeclared parameter(s): footstep.q9"; rclpy's own message lists none).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -127,3 +133,73 @@ class ConfigParameters(Generic[C]):
         if self._on_change is not None:
             self._on_change(new)
         return SetParametersResult(successful=True)
+
+
+_TYPE_NAMES = {
+    ParameterType.PARAMETER_NOT_SET: "no value",
+    ParameterType.PARAMETER_BOOL: "a bool",
+    ParameterType.PARAMETER_INTEGER: "an integer",
+    ParameterType.PARAMETER_DOUBLE: "a double",
+    ParameterType.PARAMETER_STRING: "a string",
+    ParameterType.PARAMETER_BYTE_ARRAY: "a byte array",
+    ParameterType.PARAMETER_BOOL_ARRAY: "a bool array",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "an integer array",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "a double array",
+    ParameterType.PARAMETER_STRING_ARRAY: "a string array",
+}
+
+
+class UndeclaredParametersError(ParameterNotDeclaredException):
+    """rclpy's ParameterNotDeclaredException, with the names in its message."""
+
+    def __init__(self, names: list[str]) -> None:
+        super().__init__(names)
+        self.names = names
+
+    def __str__(self) -> str:
+        return f"undeclared parameter(s): {', '.join(self.names)}"
+
+
+class NamedParametersNode(Node):
+    """A Node whose parameter refusals always name the parameter (see the module docstring).
+
+    ``set_parameters`` / ``set_parameters_atomically`` (what the ``~/set_parameters*``
+    services call) check the names and types first; everything else is rclpy's.
+    """
+
+    def _refusal(self, parameters: list[Parameter]) -> SetParametersResult | None:
+        undeclared = [p.name for p in parameters if not self.has_parameter(p.name)]
+        if undeclared and not self._allow_undeclared_parameters:
+            raise UndeclaredParametersError(undeclared)
+        for p in parameters:
+            if not self.has_parameter(p.name) or p.type_ == Parameter.Type.NOT_SET:
+                continue
+            descriptor = self.describe_parameter(p.name)
+            if not descriptor.dynamic_typing and p.type_.value != descriptor.type:
+                expected = _TYPE_NAMES.get(descriptor.type, str(descriptor.type))
+                got = _TYPE_NAMES.get(p.type_.value, str(p.type_))
+                return SetParametersResult(
+                    successful=False, reason=f"{p.name}: expected {expected}, got {got} "
+                    f"{p.value!r}",
+                )
+        return None
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """rclpy's, one result per parameter, each refusal naming its parameter."""
+        undeclared = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if undeclared and not self._allow_undeclared_parameters:
+            raise UndeclaredParametersError(undeclared)  # before any is set, as rclpy does
+        results = []
+        for p in parameter_list:
+            refusal = self._refusal([p])
+            results.append(
+                refusal if refusal is not None else super().set_parameters([p])[0]
+            )
+        return results
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """rclpy's, all or nothing, a refusal naming the parameter."""
+        refusal = self._refusal(list(parameter_list))
+        return refusal if refusal is not None else super().set_parameters_atomically(
+            parameter_list
+        )

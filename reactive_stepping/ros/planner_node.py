@@ -100,7 +100,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -128,7 +127,7 @@ from reactive_stepping.ros.node_main import (
     parameter_overrides,
     run_node,
 )
-from reactive_stepping.ros.parameters import ConfigParameters
+from reactive_stepping.ros.parameters import ConfigParameters, NamedParametersNode
 from reactive_stepping.stepping.stepper import ReactiveStepper, StepperConfig, WalkCommand
 from reactive_stepping.timing import NS_PER_S, STAMP_SLACK_NS, CycleStats, seconds_from_ns
 from reactive_stepping.types import Side
@@ -364,7 +363,7 @@ class InputCounters:
         )
 
 
-class PlannerNode(Node):
+class PlannerNode(NamedParametersNode):
     """The planner node (see the module docstring).
 
     Args:

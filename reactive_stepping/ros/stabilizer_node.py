@@ -65,7 +65,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -85,7 +84,7 @@ from reactive_stepping.ros.node_main import (
     parameter_overrides,
     run_node,
 )
-from reactive_stepping.ros.parameters import ConfigParameters
+from reactive_stepping.ros.parameters import ConfigParameters, NamedParametersNode
 from reactive_stepping.timing import NS_PER_S, STAMP_SLACK_NS, CycleStats, seconds_from_ns
 from reactive_stepping.types import Side
 from reactive_stepping.wholebody.estimator import ImuSample, WrenchSample
@@ -204,7 +203,7 @@ def wrench_from_msg(msg: WrenchStamped) -> WrenchSample:
     return WrenchSample(np.array([f.x, f.y, f.z]), np.array([t.x, t.y, t.z]))
 
 
-class StabilizerNode(Node):
+class StabilizerNode(NamedParametersNode):
     """The stabilizer node (see the module docstring)."""
 
     def __init__(

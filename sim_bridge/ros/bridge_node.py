@@ -104,7 +104,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -122,7 +121,7 @@ from reactive_stepping.ros.node_main import (
     make_executor,
     stop_on_signals,
 )
-from reactive_stepping.ros.parameters import ConfigParameters
+from reactive_stepping.ros.parameters import ConfigParameters, NamedParametersNode
 from reactive_stepping.timing import NS_PER_S
 from sim_bridge.robot.config import BRIDGE_NODE_NAME, Scenario, SimConfig, load_scenario
 from sim_bridge.robot.observation import Observation, SimEvent
@@ -431,7 +430,7 @@ def _format_value(value: Any) -> str:
 # --------------------------------------------------------------------------- node
 
 
-class SimBridgeNode(Node):
+class SimBridgeNode(NamedParametersNode):
     """Wraps :class:`sim_bridge.robot.sim.TalosSim`; see the module docstring for the protocol."""
 
     def __init__(self, config: BridgeConfig | None = None) -> None:
