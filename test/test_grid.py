@@ -133,3 +133,37 @@ def test_interrupted_sweep_resumes_without_running_a_case_twice(tmp_path: Path) 
         _same(row, ref[case.key])
     for name in ("robustness.md", "robustness.png"):
         assert (out / name).stat().st_size > 0
+
+
+def test_envelope_bisection_brackets_the_threshold(tmp_path: Path) -> None:
+    """The bisection of envelope --model mujoco on a known threshold (no simulation)."""
+    from sim_bridge.grid.envelope import SPEED_STEP, bisect, envelope_cells
+
+    threshold = {False: 2.345, True: 5.1}  # [m/s] survived below, per arm
+    store = ResultStore(tmp_path / "results.jsonl")
+    cells = envelope_cells(1, 1, [Gait.IN_PLACE], mass=None, speed_max=8.0)
+    tried: list[str] = []
+
+    def run_round(cases: list[Case], resume: bool) -> None:
+        store.start(fresh=not resume)
+        for case in cases:
+            tried.append(case.key)
+            fell = float(case.speed or 0.0) >= threshold[case.reactive]
+            store.append(
+                {
+                    "key": case.key,
+                    "status": CaseStatus.OK.value,
+                    "fell": fell,
+                    "command": case.command(),
+                    "com_velocity_change": None,
+                }
+            )
+        store.close()
+
+    iterations = 6
+    bisect(cells, store, iterations, run_round, resume=False)
+    assert len(tried) == len(set(tried)) == 2 * (1 + iterations)
+    for cell in cells:
+        t = threshold[cell.base.reactive]
+        assert cell.lo < t <= cell.hi
+        assert cell.hi - cell.lo <= (8.0 - 0.5) / 2**iterations + SPEED_STEP

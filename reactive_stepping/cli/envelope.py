@@ -37,6 +37,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,7 +75,13 @@ class Scenario:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``envelope``."""
-    parser.add_argument("--model", choices=("lipm",), default="lipm", help="plant model")
+    parser.add_argument(
+        "--model",
+        choices=("lipm", "mujoco"),
+        default="lipm",
+        help="lipm: the ideal LIPM (planner only); mujoco: the simulated Talos, bisection "
+        "on the bob speed (reactive_stepping.cli.envelope_mujoco)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", type=Path, default=Path("envelope.png"), help="polar plot PNG")
     parser.add_argument(
@@ -86,11 +93,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--directions", type=int, default=N_DIRECTIONS, help="push directions")
     parser.add_argument(
-        "--iterations", type=int, default=DEFAULT_ITERATIONS, help="bisection steps per value"
+        "--iterations",
+        type=int,
+        default=None,
+        help=f"bisection steps per value (lipm {DEFAULT_ITERATIONS}, mujoco 4)",
     )
     parser.add_argument(
         "--dv-max", type=float, default=DV_MAX, help="upper end of the bisection bracket [m/s]"
     )
+    parser.add_argument(
+        "--moments",
+        type=int,
+        default=2,
+        help="mujoco: moments of the step cycle (robustness --moments), 2",
+    )
+    parser.add_argument(
+        "--gaits",
+        default="in_place",
+        help="mujoco: comma-separated gaits (standing,in_place,walking)",
+    )
+    parser.add_argument(
+        "--mass",
+        type=float,
+        default=None,
+        help="mujoco: bob mass [kg] (default the scenarios', 7.5)",
+    )
+    parser.add_argument(
+        "--speed-max",
+        type=float,
+        default=None,
+        help="mujoco: top of the bob-speed bracket [m/s] (8)",
+    )
+    parser.add_argument(
+        "--after", type=float, default=None, help="mujoco: simulated time after the impact [s] (4)"
+    )
+    parser.add_argument(
+        "--lipm-iterations",
+        type=int,
+        default=DEFAULT_ITERATIONS,
+        help="mujoco: bisection steps of the LIPM figures beside it (0: none)",
+    )
+    from reactive_stepping.cli.robustness import add_engine_arguments
+
+    add_engine_arguments(parser, "out/envelope")
 
 
 def lipm_config(base: StepperConfig | None = None, *, fixed: bool = False) -> StepperConfig:
@@ -104,7 +149,7 @@ def lipm_config(base: StepperConfig | None = None, *, fixed: bool = False) -> St
     )
 
 
-def _start(cfg: StepperConfig) -> ReactiveStepper:
+def _start(cfg: StepperConfig, step_length: float = 0.0) -> ReactiveStepper:
     half = 0.5 * cfg.gait.step_width
     stepper = ReactiveStepper(cfg)
     stepper.reset(
@@ -112,19 +157,19 @@ def _start(cfg: StepperConfig) -> ReactiveStepper:
         np.array([0.0, 0.0, cfg.gait.com_height]),
         left_foot=(np.array([0.0, half, 0.0]), 0.0),
         right_foot=(np.array([0.0, -half, 0.0]), 0.0),
-        walk=WalkCommand(WALK_STEPS, step_length=0.0),
+        walk=WalkCommand(WALK_STEPS, step_length=step_length),
     )
     return stepper
 
 
-def scenario(cfg: StepperConfig, phase: float) -> Scenario:
-    """Run the nominal in-place walk up to the push tick of ``phase``."""
+def scenario(cfg: StepperConfig, phase: float, step_length: float = 0.0) -> Scenario:
+    """Run the nominal walk (in place, or ``step_length`` [m] steps) up to the push tick."""
     gait = cfg.gait
     t_ss0 = gait.initial_double_support_duration + (PUSHED_STEP - 1) * (
         gait.single_support_duration + gait.double_support_duration
     )
     t_push = round((t_ss0 + phase * gait.single_support_duration) / DT) * DT
-    stepper = _start(cfg)
+    stepper = _start(cfg, step_length)
     k = 0
     while k * DT < t_push - 1e-9:
         stepper.update(k * DT, None)
@@ -136,7 +181,7 @@ def scenario(cfg: StepperConfig, phase: float) -> Scenario:
     omega = cfg.gait.omega
     xi = ref.com_position[:2] + ref.com_velocity[:2] / omega - foot.position[:2]
     remaining = ref.phase_duration - ref.phase_elapsed
-    stepper2 = _start(cfg)  # a clean copy advanced to just before the push tick
+    stepper2 = _start(cfg, step_length)  # a clean copy advanced to just before the push tick
     for j in range(k):
         stepper2.update(j * DT, None)
     return Scenario(stepper2, t_push, stance, xi, remaining)
@@ -277,6 +322,9 @@ def capture_bound(sc: Scenario, direction: np.ndarray, cfg: StepperConfig) -> fl
 
 def run(args: argparse.Namespace) -> int:
     """Measure the envelope and print it (table or JSON)."""
+    if args.model == "mujoco":
+        return run_mujoco(args)
+    iterations = DEFAULT_ITERATIONS if args.iterations is None else int(args.iterations)
     base = StepperConfig()
     cfgs = {"reactive": lipm_config(base), "fixed": lipm_config(base, fixed=True)}
     n_dir = int(args.directions)
@@ -289,9 +337,7 @@ def run(args: argparse.Namespace) -> int:
         for a in angles:
             e = np.array([math.cos(a), math.sin(a)])
             for name, cfg in cfgs.items():
-                rows[name].append(
-                    largest_push(scs[name], e, cfg, int(args.iterations), float(args.dv_max))
-                )
+                rows[name].append(largest_push(scs[name], e, cfg, iterations, float(args.dv_max)))
             rows["bound"].append(capture_bound(scs["reactive"], e, cfgs["reactive"]))
         for key in table:
             table[key].append(rows[key])
@@ -314,6 +360,85 @@ def run(args: argparse.Namespace) -> int:
     print(f"polar plot: {args.plot}")
     sys.stdout.flush()
     return 0
+
+
+def run_mujoco(args: argparse.Namespace) -> int:
+    """``--model mujoco``: bisection on the bob speed per cell (sim_bridge.grid.envelope).
+
+    Writes DIR/envelope.json (``cells``: one object per gait, moment, direction and
+    arm), DIR/envelope.png (polar, per gait: a curve per arm and moment, LIPM dashed)
+    and DIR/results.jsonl (every try, the resume checkpoint).
+    """
+    from reactive_stepping.cli.robustness import _gaits
+    from sim_bridge.grid import envelope as mj
+    from sim_bridge.grid.cases import POST_IMPACT, Gait
+    from sim_bridge.grid.engine import ProgressBar, run_cases
+    from sim_bridge.grid.plots import envelope_polar
+    from sim_bridge.grid.store import ResultStore
+
+    gait_names = _gaits(args.gaits)
+    gaits = [Gait(g) for g in gait_names]
+    iterations = mj.DEFAULT_ITERATIONS if args.iterations is None else int(args.iterations)
+    speed_max = mj.SPEED_MAX if args.speed_max is None else float(args.speed_max)
+    cells = mj.envelope_cells(
+        int(args.directions),
+        int(args.moments),
+        gaits,
+        mass=args.mass,
+        speed_max=speed_max,
+        post_impact=POST_IMPACT if args.after is None else float(args.after),
+    )
+    out: Path = args.out
+    store = ResultStore(out / "results.jsonl")
+    reports = []
+
+    def run_round(cases: list[mj.Case], resume: bool) -> None:
+        print(f"envelope round: {len(cases)} tries", flush=True)
+        reports.append(
+            run_cases(
+                cases,
+                store,
+                workers=args.workers,
+                address=args.address,
+                resume=resume,
+                progress=ProgressBar(enabled=not args.json),
+            )
+        )
+
+    mj.bisect(cells, store, iterations, run_round, bool(args.resume))
+    cell_rows = [mj.cell_result(c, int(args.lipm_iterations)) for c in cells]
+    result: dict[str, Any] = {
+        "model": "mujoco",
+        "mass": args.mass if args.mass is not None else 7.5,
+        "speed_bracket": [mj.SPEED_MIN, speed_max],
+        "iterations": iterations,
+        "cells": cell_rows,
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "envelope.json").write_text(json.dumps(result, indent=1) + "\n")
+    envelope_polar(cell_rows, gait_names, out / "envelope.png")
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    for report in reports:
+        print(report.line())
+    print(
+        f"{'gait':>9} {'moment':>8} {'az [deg]':>8} {'arm':>4} {'v [m/s]':>8} "
+        f"{'dv [m/s]':>8} {'LIPM dv':>8}"
+    )
+    for c in cell_rows:
+        lipm = c["lipm"]["reactive" if c["reactive"] else "fixed"] if c["lipm"] else None
+        print(
+            f"{c['gait']:>9} {c['phase']:>8} {c['azimuth_deg']:8.1f} "
+            f"{'on' if c['reactive'] else 'off':>4} {_num(c['speed'])} {_num(c['dv'])} "
+            f"{_num(lipm)}"
+        )
+    print(f"wrote {out / 'envelope.json'}, {out / 'envelope.png'}, {out / 'results.jsonl'}")
+    return 0
+
+
+def _num(value: float | None) -> str:
+    return f"{'-':>8}" if value is None else f"{value:8.3f}"
 
 
 def summarize(

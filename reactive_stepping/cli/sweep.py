@@ -9,7 +9,11 @@ Runs ``paper_push_<dir>`` (7.5 kg at 4.3 m/s) for every direction and, unless
 each with the full controller and ``--reactive off`` then ``on`` (nothing else
 differs), and prints a markdown table (the README's results table) with the
 command that reproduces each row; ``--json`` prints the rows as JSON instead.
-Each run writes ``DIR/<scenario>/<off|on>/`` (summary.json, run.mcap with ros).
+With ``--transport ros`` each run writes ``DIR/<scenario>/<off|on>/`` (summary.json,
+run.mcap), one after the other. With ``--transport inproc`` the runs are cases of
+the grid engine (:mod:`sim_bridge.grid.engine`): Ray actors (``--workers N``,
+default every CPU; ``--address`` joins a cluster; ``--workers 0`` serial), one line
+per run in ``DIR/results.jsonl`` as it finishes, ``--resume`` to continue.
 """
 
 from __future__ import annotations
@@ -31,14 +35,30 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports MuJoCo
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 DIRECTIONS = (
-    "front", "back", "left", "right", "front_left", "front_right", "back_left", "back_right"
+    "front",
+    "back",
+    "left",
+    "right",
+    "front_left",
+    "front_right",
+    "back_left",
+    "back_right",
 )
 SCALED_DIRECTIONS = ("front", "back", "left", "right")
 TRANSPORTS = ("ros", "inproc")
 ARMS = (("off", False), ("on", True))
 COLUMNS = (
-    "scenario", "reactive", "fell", "fall_time", "max_tilt_deg", "footsteps_modified",
-    "largest_change", "time_to_recover", "com_tracking_rms", "real_time_factor", "command",
+    "scenario",
+    "reactive",
+    "fell",
+    "fall_time",
+    "max_tilt_deg",
+    "footsteps_modified",
+    "largest_change",
+    "time_to_recover",
+    "com_tracking_rms",
+    "real_time_factor",
+    "command",
 )
 
 
@@ -52,16 +72,42 @@ def _directions(text: str) -> list[str]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``sweep``."""
-    parser.add_argument("--transport", choices=TRANSPORTS, default="ros",
-                        help="ros: three processes, recorded (default); inproc: one process")
-    parser.add_argument("--directions", type=_directions, default=list(DIRECTIONS),
-                        help="comma-separated subset of " + ",".join(DIRECTIONS))
-    parser.add_argument("--no-scaled", action="store_true",
-                        help="leave out the mass-scaled pushes (x 90.3/58, four sides)")
-    parser.add_argument("--duration", type=float, default=None,
-                        help="override the scenario duration [s]")
+    parser.add_argument(
+        "--transport",
+        choices=TRANSPORTS,
+        default="ros",
+        help="ros: three processes, recorded (default); inproc: one process",
+    )
+    parser.add_argument(
+        "--directions",
+        type=_directions,
+        default=list(DIRECTIONS),
+        help="comma-separated subset of " + ",".join(DIRECTIONS),
+    )
+    parser.add_argument(
+        "--no-scaled",
+        action="store_true",
+        help="leave out the mass-scaled pushes (x 90.3/58, four sides)",
+    )
+    parser.add_argument(
+        "--duration", type=float, default=None, help="override the scenario duration [s]"
+    )
     parser.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="inproc: Ray actors (default: every CPU); 0: serial in this process",
+    )
+    parser.add_argument(
+        "--address", default=None, help="inproc: join a running Ray cluster (HEAD_IP:6379)"
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="inproc: skip the runs already finished in DIR/results.jsonl",
+    )
     add_scenario_arguments(parser)
 
 
@@ -137,19 +183,94 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def engine_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """``--transport inproc``: every run is one case of the grid engine (Ray or serial).
+
+    Each run writes its line to ``DIR/results.jsonl`` (``--resume`` skips those
+    already there); the table rows are built from them, in table order.
+    """
+    from sim_bridge.grid.cases import Case
+    from sim_bridge.grid.engine import ProgressBar, run_cases
+    from sim_bridge.grid.store import CaseStatus, ResultStore
+
+    cases = [
+        Case(
+            scenario=scenario,
+            reactive=reactive,
+            impact_time=args.impact_time,
+            azimuth_deg=args.azimuth,
+            mass=args.push_mass,
+            speed=args.push_speed,
+            duration=args.duration,
+            stepper_set=tuple(args.stepper_set),
+            full_duration=True,
+            labels={"arm": arm},
+        )
+        for scenario in scenarios(args.directions, not args.no_scaled)
+        for arm, reactive in ARMS
+    ]
+    store = ResultStore(args.out / "results.jsonl")
+    report = run_cases(
+        cases,
+        store,
+        workers=args.workers,
+        address=args.address,
+        resume=args.resume,
+        progress=ProgressBar(enabled=not args.json),
+    )
+    if not args.json:
+        print(report.line(), flush=True)
+    results = store.read()
+    rows: list[dict[str, Any]] = []
+    for case in cases:
+        r = results.get(case.key)
+        if r is None or r.get("status") != CaseStatus.OK.value:
+            error = "not run" if r is None else r.get("error")
+            raise RuntimeError(f"{case.command()}: {error}")
+        rows.append(
+            {
+                "scenario": case.scenario,
+                "reactive": case.labels["arm"],
+                "fell": bool(r["fell"]),
+                "fall_time": r["fall_time"],
+                "max_tilt_deg": float(r["max_tilt_deg"]),
+                "footsteps_modified": int(r["footsteps_modified"]["count"]),
+                "largest_change": float(r["footsteps_modified"]["largest_change"]),
+                "time_to_recover": r["time_to_recover"],
+                "com_tracking_rms": r["com_tracking_rms"],
+                "real_time_factor": float(r["real_time_factor"]),
+                "command": case.command(),
+            }
+        )
+    return rows
+
+
 def run(args: argparse.Namespace) -> int:
     """Run every scenario both ways and print the table."""
     from reactive_stepping.cli.demo import run_arm
 
     flags = scenario_flags(args)
     rows: list[dict[str, Any]] = []
+    if args.transport == "inproc":
+        rows = engine_rows(args)
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        else:
+            print()
+            print(markdown_table(rows))
+        return 0
     for scenario in scenarios(args.directions, not args.no_scaled):
         for arm, reactive in ARMS:
             if not args.json:
                 print(f"running {scenario} reactive {arm} ({args.transport}) ...", flush=True)
             summary = run_arm(
-                scenario, reactive, args.transport, args.out / scenario / arm, False,
-                args.duration, lambda sc: apply_scenario_arguments(sc, args),
+                scenario,
+                reactive,
+                args.transport,
+                args.out / scenario / arm,
+                False,
+                args.duration,
+                lambda sc: apply_scenario_arguments(sc, args),
             )
             rows.append(row_of(scenario, arm, args.transport, args.duration, summary, flags))
     if args.json:

@@ -85,6 +85,9 @@ class Case:
     speed: float | None = None  # [m/s]
     duration: float | None = None  # [s]
     stepper_set: tuple[tuple[str, str], ...] = ()
+    # run the whole duration after a fall (as ``run`` does; else stop STOP_AFTER_FALL after it:
+    # the outcome, fall time and counters are the same, only max_tilt_deg grows on the floor)
+    full_duration: bool = False
     # descriptive fields copied into the result row (gait, phase, ...); not part of the key
     labels: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
 
@@ -150,6 +153,7 @@ class Case:
             "speed": self.speed,
             "duration": self.duration,
             "stepper_set": [list(kv) for kv in self.stepper_set],
+            "full_duration": self.full_duration,
             "labels": dict(self.labels),
         }
 
@@ -165,6 +169,7 @@ class Case:
             speed=doc.get("speed"),
             duration=doc.get("duration"),
             stepper_set=tuple((str(k), str(v)) for k, v in doc.get("stepper_set", ())),
+            full_duration=bool(doc.get("full_duration", False)),
             labels=dict(doc.get("labels", {})),
         )
 

@@ -53,6 +53,7 @@ def row_of(case: Case, summary: Mapping[str, Any]) -> dict[str, Any]:
             "largest_change": float(modified.get("largest_change", 0.0)),
         },
         "max_tilt_deg": float(summary["max_tilt_deg"]),
+        "com_tracking_rms": summary.get("com_tracking_rms"),
         "sim_time": float(summary["duration"]),
         "command": case.command(),
     }
@@ -77,7 +78,8 @@ class CaseRunner:
         scenario = case.build()
         reused = self._sim is not None and reusable(self._sim, scenario)
         wall0 = time.perf_counter()
-        result = simulate(scenario, CONTROLLER, stop_after_fall=STOP_AFTER_FALL, sim=self._sim)
+        stop = None if case.full_duration else STOP_AFTER_FALL
+        result = simulate(scenario, CONTROLLER, stop_after_fall=stop, sim=self._sim)
         wall = time.perf_counter() - wall0
         self._sim = result.sim
         self._sim.log.frames.clear()
