@@ -55,5 +55,9 @@ bench: $(STAMP)
 sweep: $(STAMP)
 	$(VENV)/bin/reactive-stepping sweep
 
+# The push-survival map on Ray (local instance, every core); ARGS=... e.g. "--directions 8 --moments 4 --resume"
+robustness: $(STAMP)
+	$(VENV)/bin/reactive-stepping robustness $(ARGS)
+
 clean:
 	rm -rf $(VENV) build install log out *.egg-info
