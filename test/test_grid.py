@@ -167,3 +167,22 @@ def test_envelope_bisection_brackets_the_threshold(tmp_path: Path) -> None:
         t = threshold[cell.base.reactive]
         assert cell.lo < t <= cell.hi
         assert cell.hi - cell.lo <= (8.0 - 0.5) / 2**iterations + SPEED_STEP
+
+
+@pytest.mark.sim
+def test_the_command_of_a_case_reproduces_it(tmp_path: Path) -> None:
+    import shlex
+
+    from reactive_stepping.cli.main import main
+    from sim_bridge.grid.worker import CaseRunner
+
+    case = Case("robustness_walk", True, impact_time=IMPACT, azimuth_deg=-90.0, duration=SHORT)
+    row = CaseRunner().run(case.to_dict())
+    argv = [*shlex.split(case.command())[1:], "--out", str(tmp_path)]
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    push = summary["push"]
+    assert summary["fell"] == row["fell"] and push["contact_time"] == row["contact_time"]
+    assert push["azimuth_deg"] == -90.0 and push["separation_time"] == row["separation_time"]
+    assert push["impulse"] == pytest.approx(row["impulse"], rel=1e-6)
+    assert push["com_velocity_change"]["y"] > 0.1  # [m/s] from the right: pushed to +y
