@@ -4,14 +4,6 @@
 # The in-process `full` controller reads the same section.
 stabilizer_node:
   ros__parameters:
-    # Plausibility limits of the node's inputs (beyond them a message is dropped, the tick held)
-    joint_position_margin: 0.2  # [rad] beyond the model's joint limits
-    joint_max_velocity: 50.0  # [rad/s]
-    imu_max_angular_velocity: 30.0  # [rad/s]
-    imu_max_acceleration: 300.0  # [m/s^2]
-    imu_quaternion_tolerance: 0.1  # | |q| - 1 |
-    wrench_max_force: 10000.0  # [N] (Talos weighs 886 N)
-    wrench_max_torque: 2000.0  # [N*m]
     control_period: 0.005  # period of update() calls [s]
     reference_timeout: 0.1  # reference older than this is stale: hold the last command [s]
     dcm_gain: 3.0  # k_xi of the DCM feedback p_d = p_ref + (1 + k_xi/omega) dxi [1/s] (2.0: the lateral sway lagged 4-5 cm after a push)
