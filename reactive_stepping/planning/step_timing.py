@@ -88,8 +88,8 @@ class StepTimingConfig:
         unit="s",
         low=0.05,
         high=5.0,
-        description="longest single support the timing decision may choose (T6; the stepper "
-        "only lands earlier than planned)",
+        description="longest single support the timing decision may choose, at least the "
+        "nominal (T6; the stepper only lands earlier than planned)",
     )
     swing_acc_max: float = param(
         100.0,
@@ -395,12 +395,12 @@ def decide_step_timing(
         raise InvalidInputError("step_timing", (xi, p, u_nom, b_nom, elapsed), "must be finite")
     t_el = max(float(elapsed), 0.0)
     dt = config.time_resolution
-    t_hi = config.max_single_support
+    t_nom = float(nominal_single_support)
+    t_hi = max(config.max_single_support, t_nom)  # the nominal timing is always admissible
     if latest_single_support is not None:
         t_hi = min(t_hi, float(latest_single_support))
     # The planned landing (t_hi) stays admissible when retiming can no longer shorten it.
     t_lo = min(max(config.min_single_support, t_el + max(earliest_remaining, 0.0)), t_hi)
-    t_nom = float(nominal_single_support)
     # Candidate landing times (T6, T7): ticks from lift-off, plus the nominal one.
     k_lo = math.ceil((t_lo - TIME_EPS) / dt)
     k_hi = math.floor((t_hi + TIME_EPS) / dt)

@@ -12,6 +12,7 @@ from reactive_stepping.params import config_from_mapping, load_node_params, para
 from reactive_stepping.planning.compensation import CompensationConfig
 from reactive_stepping.planning.gait import GaitConfig
 from reactive_stepping.planning.planner import PlannerConfig
+from reactive_stepping.planning.step_timing import StepTimingConfig
 from reactive_stepping.planning.swing import SwingConfig
 from reactive_stepping.types import Side
 
@@ -104,6 +105,7 @@ class StepperConfig:
     footstep: FootstepQPConfig = field(default_factory=FootstepQPConfig)
     compensation: CompensationConfig = field(default_factory=CompensationConfig)
     stepping: SteppingConfig = field(default_factory=SteppingConfig)
+    timing: StepTimingConfig = field(default_factory=StepTimingConfig)  # issue 13
 
     def planner_config(self) -> PlannerConfig:
         """The analytic planner's configuration."""
@@ -137,7 +139,7 @@ class WalkCommand:
         return cls(n, math.copysign(step_length, distance), first_side)
 
 
-STEPPER_SECTIONS = ("gait", "swing", "footstep", "compensation", "stepping")
+STEPPER_SECTIONS = ("gait", "swing", "footstep", "compensation", "stepping", "timing")
 
 
 def load_stepper_config(

@@ -18,11 +18,13 @@ import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.footstep.elastic import FootstepStatus
-from reactive_stepping.planning.compensation import Compensation
+from reactive_stepping.planning.compensation import Compensation, initial_com_state
 from reactive_stepping.planning.gait import GaitConfig, Phase, PhaseKind, Retiming, Walk, schedule
+from reactive_stepping.planning.planner import HorizonPlan
 from reactive_stepping.planning.swing import SwingTrajectory
 from reactive_stepping.reference import Footstep
 from reactive_stepping.stepping.config import StepperConfig
+from reactive_stepping.stepping.online_timing import landing_time
 from reactive_stepping.types import Side
 
 MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its first plan "moved"
@@ -49,6 +51,7 @@ class StepperStats:
     planner_failures: int = 0
     nonfinite_trunk_errors: int = 0
     compensated_ticks: int = 0
+    timing_retimes: int = 0  # landings moved earlier by the online timing decision
 
 
 @dataclass
@@ -105,6 +108,7 @@ class WalkBookkeeping:
     _quiet: int
     _disturbed: bool
     _retiming: Retiming | None
+    _plan: HorizonPlan | None
     _plan_from_qp: bool
     _stand_point: np.ndarray
     _t_phase0: float
@@ -197,6 +201,62 @@ class WalkBookkeeping:
         return self._fs[self._landed + 1 : self._landed + 1 + count]
 
     def _adapt_timing_to_push(self, t: float, comp: Compensation) -> None:
+        """Step timing after a push: the fixed recovery durations, then the online decision."""
+        self._apply_recovery_durations(t, comp)
+        if self._cfg.timing.enabled and not self._cfg.stepping.fixed_footsteps:
+            self._adapt_landing_time(t, comp)
+
+    def _adapt_landing_time(self, t: float, comp: Compensation) -> None:
+        """Online landing time of the current swing (issue 13, planning/step_timing.py).
+
+        From the compensated COG state of eqs. (37)-(38); lands earlier than planned
+        (:meth:`SwingTrajectory.retime`, continuous) when the decision says so.
+        """
+        walk = self._walk
+        swing = self._swing
+        plan = self._plan
+        if walk is None or swing is None or plan is None:
+            return
+        phase = walk.phases[walk.phase_index_at(t)]
+        stance = phase.support.stance
+        if phase.kind is not PhaseKind.SINGLE or stance is None or self._swing_step != phase.step:
+            return
+        cx, cy, _, _ = plan.com_zmp_xy(t)
+        x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
+        k = phase.step
+        gait = self._cfg.gait
+        st = self._cfg.stepping
+        stance_pos, stance_yaw = self._feet[stance]
+        out = landing_time(
+            t=t,
+            com_x=(float(x1[0, 0]), float(x1[1, 0])),
+            com_y=(float(x1[0, 1]), float(x1[1, 1])),
+            swing=swing,
+            lateral_sign=stance.other.lateral_sign,
+            stance_in_world=stance_pos,
+            stance_yaw=stance_yaw,
+            nominal_step_in_stance=self._steps[k].relative,
+            nominal_single_support=gait.single_support_duration,
+            step_width=gait.step_width,
+            omega=self.omega,
+            qp=self._cfg.footstep,
+            config=self._cfg.timing,
+            sole_half_extents=(
+                0.5 * st.foot_length - st.zmp_margin,
+                0.5 * st.foot_width - st.zmp_margin,
+            ),
+        )
+        if out is None:
+            return
+        self._swing = out[0]
+        old = self._retiming if self._retiming is not None else Retiming()
+        singles = dict(old.singles)
+        singles[k] = out[0].t_end - phase.t_start
+        self._retiming = dataclasses.replace(old, singles=singles)
+        self._stats.timing_retimes += 1
+        self._rebuild_walk()
+
+    def _apply_recovery_durations(self, t: float, comp: Compensation) -> None:
         """Step timing after the first push detected in a single support of this walk.
 
         * ``recovery_single_support`` / ``recovery_double_support``: the single supports

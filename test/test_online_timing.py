@@ -1,0 +1,109 @@
+"""The stepper with the online step timing (issue 13) on the ideal LIPM harness.
+
+A push in the middle of a single support that the footstep QP alone cannot absorb at
+the nominal landing: with ``timing.enabled`` the swing lands earlier, the swing-foot
+reference stays continuous through the retiming (position, velocity) and the COG /
+ZMP references stay continuous; with ``fixed_footsteps`` nothing changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_stepper import DT, push_error, run, start
+
+from reactive_stepping.cli.envelope import lipm_config, zmp_supported
+from reactive_stepping.reference import Reference
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
+
+PUSH_ELAPSED = 0.35  # [s] into the second single support (left stance, right foot swings)
+HALF_SOLE = (0.105, 0.065)  # [m]
+
+
+def _on(cfg: StepperConfig) -> StepperConfig:
+    return dataclasses.replace(cfg, timing=dataclasses.replace(cfg.timing, enabled=True))
+
+
+def _pushed_run(
+    cfg: StepperConfig, dv: tuple[float, float]
+) -> tuple[ReactiveStepper, list[Reference], int]:
+    g = cfg.gait
+    t_ss2 = (
+        g.initial_double_support_duration + g.single_support_duration + g.double_support_duration
+    )
+    k = round((t_ss2 + PUSH_ELAPSED) / DT)
+    stepper = start(cfg, WalkCommand(6, 0.0))
+    refs = run(stepper, 0.0, 4.0, {k: push_error(dv, k * DT)})
+    return stepper, refs, k
+
+
+def _landing(stepper: ReactiveStepper, index: int) -> float:
+    return next(f.t_land for f in stepper.executed_footsteps if f.index == index)
+
+
+@pytest.mark.parametrize("dv", [(0.5, 0.0), (-0.5, 0.0), (0.0, -0.3)])
+def test_a_push_mid_swing_lands_earlier_and_the_references_stay_continuous(
+    dv: tuple[float, float],
+) -> None:
+    base = lipm_config()
+    off, refs_off, k = _pushed_run(base, dv)
+    on, refs_on, _ = _pushed_run(_on(base), dv)
+    nominal = _landing(off, 2)
+    assert on.stats.timing_retimes >= 1
+    assert _landing(on, 2) < nominal - 0.03
+    # The same state up to the push tick; at the push tick the retimed swing starts
+    # from the old swing's position and velocity (continuity of SwingTrajectory.retime).
+    for r_on, r_off in zip(refs_on[: k + 1], refs_off[: k + 1], strict=True):
+        np.testing.assert_allclose(r_on.com_position, r_off.com_position, atol=1e-12)
+    np.testing.assert_allclose(
+        refs_on[k].right_foot.position, refs_off[k].right_foot.position, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        refs_on[k].right_foot.velocity, refs_off[k].right_foot.velocity, atol=1e-9
+    )
+    # Continuity tick to tick through the retimed swing and the rebuilt schedule.
+    k_land = round(_landing(on, 2) / DT)
+    foot = np.array([r.right_foot.position for r in refs_on[k - 1 : k_land + 2]])
+    vel = np.array([r.right_foot.velocity for r in refs_on[k - 1 : k_land + 2]])
+    assert np.max(np.linalg.norm(np.diff(foot, axis=0), axis=1)) < 2.5 * DT  # [m] < 2.5 m/s
+    assert np.max(np.linalg.norm(np.diff(vel, axis=0), axis=1)) < 150.0 * DT  # < 150 m/s^2
+    com = np.array([r.com_position[:2] for r in refs_on])
+    com_vel = np.array([r.com_velocity[:2] for r in refs_on])
+    steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
+    assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
+    zmp = np.array([r.zmp[:2] for r in refs_on])
+    zmp_off = np.array([r.zmp[:2] for r in refs_off])
+    jump_on = np.max(np.linalg.norm(np.diff(zmp, axis=0), axis=1))
+    jump_off = np.max(np.linalg.norm(np.diff(zmp_off, axis=0), axis=1))
+    assert jump_on <= max(jump_off, 0.03)  # [m/tick] no larger than the paper's own re-plan
+    assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs_on)
+    assert all(r.is_finite() for r in refs_on)
+
+
+def test_no_push_keeps_the_nominal_timing() -> None:
+    cfg = _on(lipm_config())
+    stepper = start(cfg, WalkCommand(4, 0.0))
+    run(stepper, 0.0, 4.0)
+    assert stepper.stats.timing_retimes == 0
+    g = cfg.gait
+    lands = [f.t_land for f in stepper.executed_footsteps if f.index > 0]
+    period = g.single_support_duration + g.double_support_duration
+    expected = [
+        g.initial_double_support_duration + g.single_support_duration + i * period
+        for i in range(len(lands))
+    ]
+    assert lands == pytest.approx(expected, abs=1e-9)
+
+
+def test_fixed_footsteps_ignore_the_timing_decision() -> None:
+    base = lipm_config(fixed=True)
+    off, refs_off, _ = _pushed_run(base, (0.5, 0.0))
+    on, refs_on, _ = _pushed_run(_on(base), (0.5, 0.0))
+    assert on.stats.timing_retimes == 0
+    assert _landing(on, 2) == _landing(off, 2)
+    for r_on, r_off in zip(refs_on, refs_off, strict=True):
+        np.testing.assert_array_equal(r_on.com_position, r_off.com_position)
+        np.testing.assert_array_equal(r_on.right_foot.position, r_off.right_foot.position)
