@@ -190,10 +190,10 @@ class ReachBox:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Axis-aligned world box [m] (exact for yaw a multiple of pi/2, else its hull)."""
         c, s = math.cos(stance_yaw), math.sin(stance_yaw)
-        corners = np.array(
-            [(c * fx - s * ly, s * fx + c * ly) for fx in self.forward for ly in self.lateral]
-        )
-        return stance_in_world[:2] + corners.min(axis=0), stance_in_world[:2] + corners.max(axis=0)
+        xs = [c * fx - s * ly for fx in self.forward for ly in self.lateral]
+        ys = [s * fx + c * ly for fx in self.forward for ly in self.lateral]
+        x0, y0 = float(stance_in_world[0]), float(stance_in_world[1])
+        return np.array([x0 + min(xs), y0 + min(ys)]), np.array([x0 + max(xs), y0 + max(ys)])
 
 
 @dataclass(frozen=True)
@@ -326,9 +326,9 @@ def _box_qp_2(
     uu[0] = (a22 * r1 - a12 * r2) / det
     pp[0] = ((ws + wd) * r2 - a12 * r1) / det
     uu[1], uu[2] = u_lo, u_hi
-    pp[1:3] = np.clip((a12 * (c - uu[1:3]) + wp * p_nom) / a22, p_lo, p_hi)
+    pp[1:3] = np.minimum(np.maximum((a12 * (c - uu[1:3]) + wp * p_nom) / a22, p_lo), p_hi)
     pp[3], pp[4] = p_lo, p_hi
-    uu[3:5] = np.clip((ws * u_nom + wd * (c - kk * pp[3:5])) / (ws + wd), u_lo, u_hi)
+    uu[3:5] = np.minimum(np.maximum((ws * u_nom + wd * (c - kk * pp[3:5])) / (ws + wd), u_lo), u_hi)
     cost = ws * (uu - u_nom) ** 2 + wd * (c - uu - kk * pp) ** 2 + wp * (pp - p_nom) ** 2
     outside = (uu[0] < u_lo) | (uu[0] > u_hi) | (pp[0] < p_lo) | (pp[0] > p_hi)
     cost[0][outside] = np.inf
