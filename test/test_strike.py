@@ -76,3 +76,20 @@ def test_reused_simulation_repeats_the_strike() -> None:
         results.append(sim.log.pushes[0].impulse.copy())
     np.testing.assert_array_equal(results[0], results[1])
     assert abs(results[0][1]) > abs(results[0][0])  # from the left: pushed along -y
+
+
+def test_a_graze_on_the_way_to_the_chest_is_not_the_end_of_the_strike() -> None:
+    """Walking, bob from the right at mid single support: it touches the swinging arm
+    for a few ms before the chest; the strike goes on to the chest blow."""
+    from sim_bridge.grid.cases import Case
+    from sim_bridge.grid.worker import CaseRunner
+
+    impact = 1.85  # [s] half-way through the single support of the 2nd step
+    case = Case(
+        "robustness_walk", True, impact_time=impact, azimuth_deg=-90.0, duration=impact + 0.4
+    )
+    row = CaseRunner().run(case.to_dict())
+    momentum = 7.5 * 4.3  # [kg*m/s] the bob's before the strike
+    assert row["impulse"] > 0.8 * momentum  # [N*s] (the graze alone gave 4.5 N*s)
+    assert row["separation_time"] - row["contact_time"] > 0.03  # [s]
+    assert row["com_velocity_change"]["y"] > 0.3  # [m/s] pushed to the left

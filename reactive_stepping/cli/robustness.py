@@ -135,14 +135,17 @@ def public_row(row: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def write_outputs(
-    out: Path, keys: Sequence[str], gaits: Sequence[str], title: str
+    out: Path, cases: Sequence[Any], gaits: Sequence[str], title: str
 ) -> list[dict[str, Any]]:
-    """robustness.json, .md and .png from DIR/results.jsonl (the cases of ``keys``)."""
-    from sim_bridge.grid.plots import heat_map, survival_table
-    from sim_bridge.grid.store import ResultStore, rows_in_order
+    """robustness.json, .md and .png from DIR/results.jsonl (the rows of ``cases``).
 
-    rows = rows_in_order(keys, ResultStore(out / "results.jsonl").read())
-    public = [public_row(r) for r in rows]
+    The descriptive labels (gait, phase, ...) are the cases' own, not the stored ones.
+    """
+    from sim_bridge.grid.plots import heat_map, survival_table
+    from sim_bridge.grid.store import ResultStore
+
+    stored = ResultStore(out / "results.jsonl").read()
+    public = [{**public_row(stored[c.key]), **dict(c.labels)} for c in cases if c.key in stored]
     (out / "robustness.json").write_text(json.dumps(public, indent=1, sort_keys=True) + "\n")
     table = survival_table(public, gaits)
     (out / "robustness.md").write_text(f"# {title}\n\n{table}\n")
@@ -179,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
     title = (
         f"Push survival, {push} at the chest: {args.directions} directions x {args.moments} moments"
     )
-    public = write_outputs(out, [c.key for c in cases], args.gaits, title)
+    public = write_outputs(out, cases, args.gaits, title)
     from sim_bridge.grid.plots import survival_table
 
     print(report.line())

@@ -68,8 +68,10 @@ class Moment:
 
     @property
     def label(self) -> str:
-        """e.g. ``SS 0.50`` (half-way through the single support), ``DS 0.50``."""
-        prefix = {Support.SINGLE: "SS", Support.DOUBLE: "DS", Support.STANDING: "stand"}
+        """``SS 0.50`` (half-way through the single support), ``DS 0.50``; ``t 1.85 s``."""
+        if self.support is Support.STANDING:  # no step cycle: the impact time
+            return f"t {self.impact_time:.2f} s"
+        prefix = {Support.SINGLE: "SS", Support.DOUBLE: "DS"}
         return f"{prefix[self.support]} {self.fraction:.2f}"
 
 

@@ -33,8 +33,11 @@ API (stable; used unchanged by ``sim_bridge.ros.bridge_node`` and the in-process
   coming from ``azimuth_deg`` (base frame), touching the robot's collision
   surface at ``height`` when the rod is vertical. Its speed at contact and the
   integrated contact force on the robot (impulse) are in ``sim.log.pushes``.
-* One swing is one strike: from the first bob/robot contact to the first
-  physics step without one (separation) the contact force on the robot, the
+* One swing is one strike: from the first bob/robot contact to separation
+  (the first physics step without a bob contact at which the bob no longer
+  approaches the robot's COM along its incoming direction, or has passed it: a
+  graze of an arm on the way to the chest is not a separation) the contact
+  force on the robot, the
   floor's force on the robot and the ground-truth COM and bob velocities at
   both ends are recorded (:class:`PushRecord`); at separation the bob leaves
   the scene (its collisions are switched off, the rig is held and parked
@@ -444,6 +447,27 @@ class TalosSim:
         self.model.geom_contype[bob] = contype
         self.model.geom_conaffinity[bob] = conaffinity
 
+    def _separating(self) -> bool:
+        """No bob contact at the start of this step: is the bob leaving (not just a gap)?
+
+        It is when, along the bob's incoming horizontal direction, it no longer
+        approaches the robot's COM (relative velocity <= 0) or has passed it; a bob
+        that grazed an arm and still flies at the chest is not separated yet.
+        """
+        rec = self._active_push
+        assert rec is not None
+        if rec.bob_velocity_before is None:  # contact before the strike window: not sampled
+            return True
+        incoming = rec.bob_velocity_before[:2]
+        norm = float(np.hypot(incoming[0], incoming[1]))
+        if norm <= 0.0:
+            return True
+        u = incoming / norm
+        d, tm = self.data, self.talos
+        approach = float((self._pre_bob_vel[:2] - self._pre_com_vel[:2]) @ u)  # [m/s]
+        ahead = float((d.geom_xpos[tm.bob_geom][:2] - d.subtree_com[tm.base_body][:2]) @ u)  # [m]
+        return approach <= 0.0 or ahead > 0.0
+
     def _end_strike(self, t: float) -> None:
         """Separation at ``t`` [s]: record the state, the bob leaves the scene."""
         rec = self._active_push
@@ -490,9 +514,13 @@ class TalosSim:
                 with_bob = np.flatnonzero((geom[:, 0] == tm.bob_geom) | (geom[:, 1] == tm.bob_geom))
                 if with_bob.size:
                     self._accumulate_push(with_bob, t_before, bob_speed)
-                elif self._active_push.contact_time is not None:
+                elif self._active_push.contact_time is not None and self._separating():
                     self._end_strike(t_before)
-        elif self._active_push is not None and self._active_push.contact_time is not None:
+        elif (
+            self._active_push is not None
+            and self._active_push.contact_time is not None
+            and self._separating()
+        ):
             self._end_strike(t_before)
         if reason is not None:
             self._fallen = True
