@@ -184,7 +184,7 @@ def test_closed_loop_walk_keeps_zmp_in_the_feet_and_tracks_velocity() -> None:
 def test_bench_run_reports_percentiles() -> None:
     out = mpc_baseline.run(40)
     stats = out["mpc_baseline_us"]
-    assert set(out) == {"mpc_baseline_us"}
+    assert set(out) == {"mpc_baseline_us", "mpc_baseline_cpu_us"}
     assert stats["n"] == 40 and 0.0 < stats["p50"] <= stats["p99"] <= stats["max"]
 
 

@@ -8,6 +8,8 @@ references, footsteps and solver decisions along a pushed walk.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -23,6 +25,7 @@ from reactive_stepping.stepping.stepper import ReactiveStepper
 DT = 5e-3  # [s] control tick
 N_TICKS = 1400  # [-] 7 s: several steps, pushes in x and y
 PUSHES = {200: (0.35, 0.0), 520: (0.0, 0.3), 840: (-0.3, 0.0), 1160: (0.0, -0.3)}  # [m/s]
+ELASTIC_EPS = 1e-11  # [-] proxsuite tolerance of the per-tick footstep QP in this test
 TOL = 1e-10  # [m, m/s, m/s^2] (seen 7.5e-12: rounding through the soft QP, weight 1e5)
 
 
@@ -47,7 +50,12 @@ def _flat(ref: Reference) -> list[float]:
 
 
 def _run(clear_every_tick: bool) -> tuple[list[list[float]], list[str], ReactiveStepper]:
+    # The per-tick QP stops at its tolerance: rounding-level input differences can move its
+    # result by up to that tolerance, so it is solved tightly here (TOL is the caches' claim).
     cfg = StepperConfig()
+    cfg = dataclasses.replace(
+        cfg, footstep=dataclasses.replace(cfg.footstep, elastic_eps_abs=ELASTIC_EPS)
+    )
     half = 0.5 * cfg.gait.step_width
     stepper = ReactiveStepper(cfg)
     stepper.reset(

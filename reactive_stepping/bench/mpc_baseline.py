@@ -393,7 +393,8 @@ def velocity_reference(t: float) -> np.ndarray:
 
 
 def run(n: int) -> dict[str, dict[str, float]]:
-    """Time ``n`` MPC updates along a closed-loop walk; ``{"mpc_baseline_us": percentiles}``.
+    """Time ``n`` MPC updates along a closed-loop walk: ``mpc_baseline_us`` (wall) and
+    ``mpc_baseline_cpu_us`` (thread CPU time) percentiles.
 
     The walk follows :func:`velocity_reference` (speed changes every 5 s keep the
     active sets moving). Herdt's MPC has no capturability constraint, so it is
@@ -405,16 +406,20 @@ def run(n: int) -> dict[str, dict[str, float]]:
     T = mpc.cfg.sample_period
     warmup = 2 * 2 * mpc.cfg.samples_per_step  # every (side, phase) QP solved twice
     samples = np.empty(n)
+    cpu_samples = np.empty(n)
     for k in range(n + warmup):
         vref = velocity_reference(k * T)
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         try:
             sol: np.ndarray | None = walk.solve(vref)
         except SolverError:
             sol = None  # a failed update is timed too
         dt = time.perf_counter() - t0
+        cpu = time.thread_time() - c0
         if k >= warmup:
             samples[k - warmup] = dt
+            cpu_samples[k - warmup] = cpu
         if sol is None:
             LOG.warning("MPC baseline: QP failed at sample %d; restarting the walk", k)
             walk = Walk(mpc)
@@ -423,4 +428,7 @@ def run(n: int) -> dict[str, dict[str, float]]:
         if np.max(np.abs(walk.state.com[0] - walk.state.support_foot)) > FALLEN_DISTANCE:
             LOG.warning("MPC baseline: the walk fell at sample %d; restarting", k)
             walk = Walk(mpc)
-    return {"mpc_baseline_us": percentiles_us(samples)}
+    return {
+        "mpc_baseline_us": percentiles_us(samples),
+        "mpc_baseline_cpu_us": percentiles_us(cpu_samples),  # thread CPU time
+    }

@@ -159,11 +159,9 @@ def analytic_plan_feasible(
     t: float,
     qp_cfg: FootstepQPConfig,
     sole_half_extents: tuple[float, float] | None,
-    zmp_slack: float = 0.0,
 ) -> bool:
     """Whether the analytic plan (eq. 24 with the current footsteps) respects the QP's
-    fluctuation, stance-ZMP and reach bounds (the same bounds as :func:`reactive_plan`),
-    the ZMP bounds widened by ``zmp_slack`` [m] (the slack a held QP plan was made with).
+    fluctuation, stance-ZMP and reach bounds (the same bounds as :func:`reactive_plan`).
 
     What does not change within a phase is prepared once (:class:`FeasibilityTail`);
     per tick only the P4 terms and the current section are evaluated.
@@ -171,7 +169,7 @@ def analytic_plan_feasible(
     tail = _feasibility_tail(base, walk, footsteps, qp_cfg, sole_half_extents)
     if not tail.reach_ok:
         return False
-    tol = FEASIBILITY_TOL + zmp_slack  # ZMP bounds only: reach is checked in the tail
+    tol = FEASIBILITY_TOL
     phases = walk.phases
     p4x, p4y = base.p4_x, base.p4_y
     for j, scale, lx, ly in tail.fluctuation:

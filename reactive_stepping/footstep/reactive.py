@@ -48,7 +48,6 @@ def reactive_plan(
     sole_half_extents: tuple[float, float] | None = None,
     current_p4: Float2 | None = None,
     previous_qp_plan: HorizonPlan | None = None,
-    previous_slack: float = 0.0,
 ) -> tuple[HorizonPlan, tuple[Footstep, ...], FootstepSolution | None]:
     """One reactive re-plan: eq. (24) plan for the structure, then the footstep QP.
 
@@ -66,9 +65,9 @@ def reactive_plan(
         previous_qp_plan: The previous tick's QP plan, when nothing disturbed the plan
             since: if the horizon has the same sections, its continuation is the same
             trajectory (same P4 and pass points from the current ZMP on); while it still
-            respects every bound it is kept and the QP is not solved again.
-        previous_slack: The ZMP-bound slack [m] that plan was solved with (its bounds
-            are checked widened by it: the QP accepted that violation).
+            respects every bound it is kept and the QP is not solved again (a plan
+            solved with slack is not held: re-solving it from the next state measured
+            better in the paper's left push, which fell when it was held).
 
     Returns:
         (plan, footsteps with the QP's placements, solution or None when no
@@ -98,7 +97,7 @@ def reactive_plan(
         return base, tuple(footsteps), None
     held = _continue_plan(previous_qp_plan, base)
     if held is not None and analytic_plan_feasible(
-        held, walk, footsteps, t, qp_cfg, sole_half_extents, previous_slack
+        held, walk, footsteps, t, qp_cfg, sole_half_extents
     ):
         solver.held_solutions += 1
         solver.last_status = FootstepStatus.HELD

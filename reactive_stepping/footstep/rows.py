@@ -35,13 +35,19 @@ ZMP_SAMPLES = (
     0.75,
 )  # fractions of a single-support section where the ZMP is kept in the sole
 EARLY_SAMPLES = (0.005, 0.015, 0.04, 0.1)  # [s] extra samples at the start of the current section
+HULL_EDGES_MAX = 8  # [-] edges of the convex hull of two rectangles, at most
 
 
 def sample_times(d: float, tau0: float, first: bool) -> list[float]:
-    """Local times [s] of the ZMP-in-sole rows of a single-support section."""
+    """Local times [s] of the ZMP-in-sole rows of a single-support section.
+
+    Always ``len(ZMP_SAMPLES)`` (+ ``len(EARLY_SAMPLES)`` when ``first``) times, so that
+    the footstep QP keeps its row count over a phase: an early sample that would fall
+    after the first regular one is placed on it (a duplicate row, the same bound).
+    """
     taus = [tau0 + a * (d - tau0) for a in ZMP_SAMPLES]
     if first:
-        taus += [tau0 + e for e in EARLY_SAMPLES if tau0 + e < taus[0]]
+        taus += [min(tau0 + e, taus[0]) for e in EARLY_SAMPLES]
     return taus
 
 
@@ -87,6 +93,10 @@ def double_support_rows(
     if feet is None:
         return None
     normals, offsets = support_hull(feet, half)
+    if normals.shape[0] < HULL_EDGES_MAX:  # constant row count: repeat an edge (same bound)
+        extra = HULL_EDGES_MAX - normals.shape[0]
+        normals = np.vstack([normals, np.repeat(normals[:1], extra, axis=0)])
+        offsets = np.concatenate([offsets, np.repeat(offsets[:1], extra)])
     pp = base.pass_points
     K, off, vel = pp.K, pp.offset, pp.velocity
     n_u, m = len(free), base.m

@@ -18,7 +18,7 @@ def make_reactive_replan(config: StepperConfig | None = None) -> ReplanFn:
     model; the ZMP of the current single support is kept inside the stance sole.
     """
     cfg = config if config is not None else StepperConfig()
-    solver = FootstepSolver(cfg.footstep, cfg.gait.n_steps_ahead)
+    solver = FootstepSolver(cfg.footstep)
 
     def replan(
         planner: SequentialPlanner, t: float, com_offset: tuple[Float2, Float2] | None

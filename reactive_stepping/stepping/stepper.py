@@ -125,7 +125,7 @@ class ReactiveStepper(WalkBookkeeping):
         validate_config(cfg)
         self._cfg = cfg
         self._planner_cfg = cfg.planner_config()
-        self._solver = FootstepSolver(cfg.footstep, cfg.gait.n_steps_ahead)
+        self._solver = FootstepSolver(cfg.footstep)
         self._stats = StepperStats()
         self._executed = []
         self._walk = None
@@ -143,7 +143,6 @@ class ReactiveStepper(WalkBookkeeping):
         self._retiming = None  # phase durations changed after a push
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
-        self._plan_slack = 0.0  # [m] ZMP-bound slack of the QP plan being held
         self._stand_point = np.zeros(2)
         self._com_z = 0.0
         self._ground_z = 0.0
@@ -421,15 +420,12 @@ class ReactiveStepper(WalkBookkeeping):
             sole_half_extents=self._sole_half_extents(),
             current_p4=self._current_p4(t),
             previous_qp_plan=self._plan if (self._plan_from_qp and not disturbed) else None,
-            previous_slack=self._plan_slack,
         )
         status = self._solver.last_status
         self._plan_from_qp = status is FootstepStatus.HELD or (
             _sol is not None and status is not FootstepStatus.FAILED
         )
-        if _sol is not None:  # a held plan keeps the slack it was solved with
-            slack = status is FootstepStatus.SOLVED_WITH_SLACK
-            self._plan_slack = self._solver.last_slack if slack else 0.0
+
         self._apply_footsteps(t, plan, new_steps)
         if _sol is None and status is FootstepStatus.CLOSED_FORM:
             self._prepare_next_phase(t, i)

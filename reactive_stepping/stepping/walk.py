@@ -44,7 +44,7 @@ class StepperStats:
     last_qp_slack: float = 0.0  # [m] largest ZMP-bound slack of the last QP solve
     last_qp_iterations: int = 0  # proxsuite iterations of the last QP solve
     qp_iterations_max: int = 0  # most proxsuite iterations of any QP solve
-    qp_structures: int = 0  # proxsuite problems created (fixed structure: 1 per config)
+    qp_structures: int = 0  # proxsuite objects created (one per problem structure)
     footsteps_modified: int = 0
     largest_footstep_change: float = 0.0  # [m]
     on_demand_starts: int = 0

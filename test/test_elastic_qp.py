@@ -1,0 +1,206 @@
+"""The per-tick footstep QP (footstep/elastic.py): fixed structure, one solve, slack, KKT.
+
+Every problem here is the production one: the stepper runs a pushed walk and the
+tests read the problem its solver built and solved (``FootstepSolver.last_problem``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+import pytest
+
+from reactive_stepping.footstep.elastic import (
+    FootstepSolver,
+    FootstepStatus,
+    build_elastic,
+    fluctuation_mask,
+)
+from reactive_stepping.footstep.qp import FootstepSolverState, solve_footstep_qp
+from reactive_stepping.reference import TrunkError
+from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.stepper import ReactiveStepper
+
+DT = 5e-3  # [s] control tick
+N_TICKS = 1300  # [-] 6.5 s
+# (tick, position error [m], velocity error [m/s]) beyond the dead zone, several directions
+ERRORS = {
+    200: ((0.0, 0.0), (-0.45, 0.0)),
+    420: ((0.0, 0.0), (0.0, 0.35)),
+    650: ((0.0, 0.0), (0.3, -0.2)),
+    900: ((0.3, 0.0), (0.0, 0.0)),  # the large trunk error of issue 14
+}
+TIGHT = 1e-11  # proxsuite tolerance of these tests
+
+
+def _config() -> StepperConfig:
+    cfg = StepperConfig()
+    return dataclasses.replace(
+        cfg,
+        footstep=dataclasses.replace(cfg.footstep, elastic_eps_abs=TIGHT, eps_abs=TIGHT),
+    )
+
+
+def _walk(cfg: StepperConfig, on_qp_tick) -> ReactiveStepper:  # type: ignore[no-untyped-def]
+    stepper = ReactiveStepper(cfg)
+    half = 0.5 * cfg.gait.step_width
+    stepper.reset(
+        0.0,
+        np.array([0.0, 0.0, cfg.gait.com_height]),
+        left_foot=(np.array([0.0, half, 0.0]), 0.0),
+        right_foot=(np.array([0.0, -half, 0.0]), 0.0),
+        walk=WalkCommand(30),
+    )
+    for i in range(N_TICKS):
+        error = None
+        if i in ERRORS:
+            p, v = ERRORS[i]
+            error = TrunkError(np.array([*p, 0.0]), np.array([*v, 0.0]), i * DT)
+        before = stepper.stats.qp_solves
+        stepper.update(i * DT, error)
+        if stepper.stats.qp_solves != before:
+            on_qp_tick(i, stepper)
+    return stepper
+
+
+@pytest.fixture(scope="module")
+def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
+    """(tick, status, slack, problem, solver state copy) of every tick that solved the QP."""
+    out: list[tuple[int, FootstepStatus, float, object, object]] = []
+
+    def record(i: int, stepper: ReactiveStepper) -> None:
+        solver = stepper._solver
+        out.append(
+            (i, solver.last_status, solver.last_slack, solver.last_problem, solver.kkt_residual())
+        )
+
+    stepper = _walk(_config(), record)
+    _STRUCTURES.append(stepper.stats.qp_structures)
+    return out
+
+
+_STRUCTURES: list[int] = []
+
+
+def structures_created(_: object) -> int:
+    """proxsuite objects the fixture's stepper created."""
+    return _STRUCTURES[-1]
+
+
+def test_structure_is_constant_over_phases_and_pushes(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """Within a phase (same skeleton: the horizon's sections) every tick's problem has the
+    same dimensions, whatever the push; across phases and pushes the number of
+    structures stays the number of phase kinds met, each created once."""
+    ticks = [i for i, *_ in qp_ticks]
+    assert len(qp_ticks) >= 8 and any(i >= 900 for i in ticks) and any(i < 420 for i in ticks)
+    by_skeleton: dict[tuple[int, ...], set[tuple[int, int, int]]] = {}
+    for _, _, _, pb, _ in qp_ticks:
+        key = tuple(pb.skeleton)  # type: ignore[attr-defined]
+        dims = (pb.layout.n, pb.layout.n_eq, pb.layout.n_in)  # type: ignore[attr-defined]
+        by_skeleton.setdefault(key, set()).add(dims)
+    assert any(len(v) == 1 for v in by_skeleton.values())
+    assert all(len(v) == 1 for v in by_skeleton.values()), by_skeleton
+    layouts = {pb.layout for _, _, _, pb, _ in qp_ticks}  # type: ignore[attr-defined]
+    assert len(layouts) <= 4  # single / double support, rest / capture-point terminal
+    assert structures_created(qp_ticks) == len(layouts)
+
+
+def test_kkt_residuals_on_the_production_layout(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    for i, status, _, pb, kkt in qp_ticks:
+        if status is FootstepStatus.FAILED:
+            continue
+        stationarity, eq, ineq = kkt  # type: ignore[misc]
+        scale = 1.0 + float(np.max(np.abs(pb.g)))  # type: ignore[attr-defined]
+        assert stationarity <= 1e-6 * scale, (i, stationarity)
+        assert eq <= 1e-8 and ineq <= 1e-8, (i, eq, ineq)
+
+
+def test_warm_fixed_structure_solution_equals_a_fresh_problem(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    cfg = _config().footstep
+    compared = 0
+    for i, status, _, pb, _ in qp_ticks:
+        if status is FootstepStatus.FAILED:
+            continue
+        fresh = FootstepSolver(cfg)
+        rows = pb.row_sections  # type: ignore[attr-defined]
+        sol = fresh.solve(pb.qp, rows)  # type: ignore[attr-defined]
+        assert fresh.last_status is status, (i, fresh.last_status)
+        warm_s = pb.s_of(pb.x)  # type: ignore[attr-defined]
+        np.testing.assert_allclose(sol.s, warm_s, atol=1e-8, err_msg=f"tick {i}")
+        # a freshly built embedding of the same posed problem is the same matrix
+        again = build_elastic(pb.qp, rows, cfg)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(again.C, pb.C)  # type: ignore[attr-defined]
+        compared += 1
+    assert compared >= 8
+
+
+def test_without_slack_the_solution_is_the_hard_qp_optimum(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """Exact penalty: when no slack is used, the hard QP (reference solver) has the same
+    optimum."""
+    cfg = _config().footstep
+    compared = 0
+    for i, status, _, pb, _ in qp_ticks:
+        if status is not FootstepStatus.SOLVED:
+            continue
+        state = FootstepSolverState(dataclasses.replace(cfg, max_iter=10000))
+        ref = solve_footstep_qp(pb.qp, state)  # type: ignore[attr-defined]
+        assert ref.status in ("qp", "closed_form")
+        np.testing.assert_allclose(ref.s, pb.s_of(pb.x), atol=1e-6, err_msg=f"tick {i}")  # type: ignore[attr-defined]
+        compared += 1
+    assert compared >= 3
+
+
+def test_slack_active_case_reports_its_slack(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """After the 0.3 m error the ZMP bounds cannot all hold: the reported slack is the
+    largest violation of the posed problem's ZMP bounds; reach and no crossing hold."""
+    slack_ticks = [t for t in qp_ticks if t[1] is FootstepStatus.SOLVED_WITH_SLACK]
+    assert slack_ticks, "the large error must need slack"
+    for i, _, slack, pb, _ in slack_ticks:
+        qp = pb.qp  # type: ignore[attr-defined]
+        s = pb.s_of(pb.x)  # type: ignore[attr-defined]
+        n_r = 2 * qp.n_u
+        cs = qp.C_in @ s
+        assert np.all(cs[:n_r] >= qp.l_in[:n_r] - 1e-8), i  # reach, no crossing: hard
+        assert np.all(cs[:n_r] <= qp.u_in[:n_r] + 1e-8), i
+        fluct = fluctuation_mask(qp)
+        assert np.all(s >= np.where(fluct, -np.inf, qp.lb) - 1e-8), i  # swing box: hard
+        assert np.all(s <= np.where(fluct, np.inf, qp.ub) + 1e-8), i
+        zmp = np.concatenate(
+            [
+                cs[n_r:] - qp.u_in[n_r:],
+                qp.l_in[n_r:] - cs[n_r:],
+                (s - qp.ub)[fluct],
+                (qp.lb - s)[fluct],
+            ]
+        )
+        assert slack > 1e-6
+        assert float(np.max(zmp)) == pytest.approx(slack, abs=1e-7), i
+
+
+def test_solver_failure_keeps_a_finite_plan_counted_and_warned(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """An iteration cap of 1 cannot converge: the tick reports FAILED, counts it, warns
+    once (rate-limited), and the reference stays finite."""
+    cfg = StepperConfig()
+    cfg = dataclasses.replace(cfg, footstep=dataclasses.replace(cfg.footstep, max_iter=1))
+    statuses: list[FootstepStatus] = []
+    with caplog.at_level(logging.WARNING):
+        stepper = _walk(cfg, lambda i, st: statuses.append(st.stats.last_qp_status))
+    assert FootstepStatus.FAILED in statuses
+    assert stepper.stats.qp_fallbacks == statuses.count(FootstepStatus.FAILED)
+    warnings = [r for r in caplog.records if "footstep QP failed" in r.getMessage()]
+    assert 1 <= len(warnings) < stepper.stats.qp_fallbacks or stepper.stats.qp_fallbacks == 1
+    assert stepper.stats.planner_failures == 0
