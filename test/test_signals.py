@@ -146,6 +146,7 @@ def test_sigkill_of_the_runner_stops_every_child_and_the_cut_recording_is_recove
     while any(_alive(p) for p in children) and time.monotonic() - killed_at < CHILDREN_GONE:
         time.sleep(0.05)
     survivors = [p for p in children if _alive(p)]
+    print(f"{len(children)} children gone {time.monotonic() - killed_at:.2f} s after SIGKILL")
     for p in survivors:  # leave nothing behind for the next test, then fail
         os.kill(p, signal.SIGKILL)
     assert not survivors, f"alive {CHILDREN_GONE} s after SIGKILL of the runner: {survivors}"
@@ -167,6 +168,7 @@ def test_sigkill_of_the_runner_stops_every_child_and_the_cut_recording_is_recove
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count == n_rosbags
     assert str(n_rosbags) in result.stdout
+    print(result.stdout.strip())
     report = subprocess.run(
         [CLI, "report", str(fixed), "--out", str(tmp_path / "report")],
         env=ros_env, capture_output=True, text=True, timeout=EXIT_TIMEOUT,
