@@ -89,7 +89,8 @@ def make_child_preexec(parent_pid: int) -> Callable[[], None]:
     """The ``preexec_fn`` of a child of ``parent_pid`` (see the module docstring)."""
 
     def preexec() -> None:
-        _set_parent_death_signal()
+        if sys.platform.startswith("linux"):  # elsewhere: the runner's finally stops them
+            _set_parent_death_signal()
         if os.getppid() != parent_pid:  # the parent died before prctl: nobody to signal us
             os._exit(127)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
