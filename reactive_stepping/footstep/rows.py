@@ -200,7 +200,7 @@ def sole_rows(
             K[j + 1].tobytes(),
             off[j : j + 2].tobytes(),
             vel[j : j + 2].tobytes(),
-            stance.position[:2],
+            stance.position[:2] if s_k not in col else None,  # a free sole cancels out
             stance.yaw,
             col.get(s_k),
             o_col.get(j),
