@@ -59,8 +59,12 @@ def _finish(proc: subprocess.Popen) -> tuple[int, str]:
 
 
 def _assert_clean_outcome(returncode: int, text: str, out: Path) -> str:
-    """Exit 0 with a finalized MCAP and summary.json (interrupted), or 130 with one line."""
+    """Exit 0 with a finalized MCAP and summary.json (interrupted), or 130 with one line;
+    no child logged a traceback or a FATAL line either."""
     assert returncode in (0, 130), text[-3000:]
+    for log in out.glob("*.log"):
+        child = log.read_text(errors="replace")
+        assert "Traceback" not in child and "FATAL" not in child, (log.name, child[-3000:])
     if returncode == 130:
         lines = [line for line in text.splitlines() if NOTHING_RECORDED in line]
         assert len(lines) == 1, text[-3000:]
@@ -106,7 +110,7 @@ def test_ctrl_c_at_any_moment_of_start_up_exits_cleanly(
     ros_env: dict[str, str], tmp_path: Path, delay: float
 ) -> None:
     out = tmp_path / "run"
-    proc = _start(ros_env, out)
+    proc = _start(ros_env, out, controller="full")  # three children starting up
     time.sleep(delay)  # the fault: a Ctrl-C at this moment after launch
     proc.send_signal(signal.SIGINT)
     returncode, text = _finish(proc)
