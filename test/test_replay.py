@@ -310,6 +310,17 @@ def test_cli_refuses_bad_input_with_a_clear_message(
         )
         assert proc.returncode == 2, (extra, proc.stdout, proc.stderr)
         assert needle in proc.stderr, (extra, proc.stderr)
+    # A cut recording (its recorder killed): said so, with the command that repairs it.
+    cut = synthetic_mcap.with_name("cut.mcap")
+    raw = synthetic_mcap.read_bytes()
+    cut.write_bytes(raw[: len(raw) // 2])
+    proc = subprocess.run(
+        [CLI, "replay", str(cut), "--topics", "/nope"],
+        env=ros_env, capture_output=True, text=True, timeout=60,
+    )
+    assert "is cut" in proc.stderr and f"reactive-stepping recover {cut}" in proc.stderr, (
+        proc.stderr
+    )
 
 
 # --------------------------------------------------------------------------- over DDS
