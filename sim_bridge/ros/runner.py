@@ -317,7 +317,9 @@ def run_ros(
         bridge_params: Extra ``sim_bridge_node`` parameters (e.g. ``mode``).
         env: Base environment (default: this process's).
         signals: SIGINT/SIGTERM handling already installed by the caller (the CLI
-            installs it first thing); None: installed here for the run, then restored.
+            installs it first thing); None: installed here for the run, then restored,
+            and after a signal (once the run is shut down cleanly, summary written)
+            KeyboardInterrupt is raised, so a loop of runs stops as on any Ctrl-C.
 
     Returns:
         The summary dict (also written to ``out_dir/summary.json``), with
@@ -329,13 +331,22 @@ def run_ros(
     own_signals = signals is None
     shutdown = signals if signals is not None else ShutdownSignals(_STOPPING).install()
     try:
-        return _run_ros(
+        summary = _run_ros(
             scenario, controller, out_dir, video, duration, options, bridge_params, env,
             shutdown.requested,
         )
+    except RunInterruptedError:
+        if own_signals:
+            raise KeyboardInterrupt from None  # nothing recorded: as any Ctrl-C for the caller
+        raise
     finally:
         if own_signals:
             shutdown.restore()
+    if own_signals and shutdown.requested.is_set():
+        # The run was shut down cleanly; a caller that did not take the signals over (a
+        # sweep) stops on Ctrl-C as it always did.
+        raise KeyboardInterrupt
+    return summary
 
 
 _STOPPING = "stopping the run: clock, nodes, then the recording (further Ctrl-C are ignored)"
