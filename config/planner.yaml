@@ -90,6 +90,7 @@ planner_node:
       recovery_landing_time: 0.0            # [s] after a push toward the stance foot's outer side: the swing foot lands this long after the detection (0: unchanged)
     timing:                                 # online step timing (issue 13, reactive arm only)
       enabled: false                        # choose the current swing's landing time online after a push (reactive arm only; fixed_footsteps keeps the paper's timing)
+      while_recovering: false               # also decide on the ticks without compensation after a push, until stepping.quiet_steps quiet landings (the re-planned state still carries the push; on-demand first swings)
       min_single_support: 0.25              # [s] shortest single support the timing decision may choose (T6)
       max_single_support: 0.7               # [s] longest single support the timing decision may choose, at least the nominal (T6; the stepper only lands earlier than planned)
       swing_acc_max: 100.0                  # [m/s^2] swing-foot acceleration limit per horizontal axis: the cruise speed of a shorter swing is also bounded by swing_acc_max * (T2 - T1) / 1.5 (T5)

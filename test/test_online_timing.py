@@ -107,3 +107,22 @@ def test_fixed_footsteps_ignore_the_timing_decision() -> None:
     for r_on, r_off in zip(refs_on, refs_off, strict=True):
         np.testing.assert_array_equal(r_on.com_position, r_off.com_position)
         np.testing.assert_array_equal(r_on.right_foot.position, r_off.right_foot.position)
+
+
+def test_while_recovering_decides_for_the_on_demand_first_swing() -> None:
+    """Standing, a push: the trunk error is seen once (ideal LIPM), the on-demand walk
+    starts in double support; only ``while_recovering`` lets the decision act on the
+    first swing (from the re-planned state). The stepping stops afterwards."""
+    base = _on(lipm_config())
+    recovering = dataclasses.replace(
+        base, timing=dataclasses.replace(base.timing, while_recovering=True)
+    )
+    results = {}
+    for name, cfg in (("push tick only", base), ("while recovering", recovering)):
+        stepper = start(cfg, None)
+        refs = run(stepper, 0.0, 8.0, {100: push_error((0.3, 0.0), 100 * DT)})
+        assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+        assert not stepper.walking  # back to standing: no divergent stepping
+        results[name] = stepper.stats.timing_retimes
+    assert results["push tick only"] == 0
+    assert results["while recovering"] >= 1

@@ -76,6 +76,12 @@ class StepTimingConfig:
         description="choose the current swing's landing time online after a push (reactive "
         "arm only; fixed_footsteps keeps the paper's timing)",
     )
+    while_recovering: bool = param(
+        False,
+        description="also decide on the ticks without compensation after a push, until "
+        "stepping.quiet_steps quiet landings (the re-planned state still carries the push; "
+        "on-demand first swings)",
+    )
     min_single_support: float = param(
         0.25,
         unit="s",

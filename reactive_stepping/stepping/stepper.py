@@ -140,6 +140,7 @@ class ReactiveStepper(WalkBookkeeping):
         self._landed = 0
         self._quiet = 0
         self._disturbed = False
+        self._timing_active = False
         self._retiming = None  # phase durations changed after a push
         self._plan: HorizonPlan | None = None
         self._plan_from_qp = False
@@ -247,6 +248,7 @@ class ReactiveStepper(WalkBookkeeping):
         self._landed = 0
         self._quiet = 0
         self._disturbed = False
+        self._timing_active = False
         self._plan = None
         self._solver.reset()
         self._cmd = ((float(com[0]), 0.0), (float(com[1]), 0.0))
@@ -347,6 +349,8 @@ class ReactiveStepper(WalkBookkeeping):
             self._disturbed = True
             self._adapt_timing_to_push(t, comp)
             self._extend_for_disturbance(t)
+        elif self._walk is not None:
+            self._keep_adapting_landing_time(t)
         if self._walk is None:
             plan = self._standing_plan(t, com_x, com_y, zx, zy)
             self._plan_from_qp = False

@@ -18,7 +18,11 @@ import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.footstep.elastic import FootstepStatus
-from reactive_stepping.planning.compensation import Compensation, initial_com_state
+from reactive_stepping.planning.compensation import (
+    ZERO_COMPENSATION,
+    Compensation,
+    initial_com_state,
+)
 from reactive_stepping.planning.gait import GaitConfig, Phase, PhaseKind, Retiming, Walk, schedule
 from reactive_stepping.planning.planner import HorizonPlan
 from reactive_stepping.planning.swing import SwingTrajectory
@@ -109,6 +113,7 @@ class WalkBookkeeping:
     _disturbed: bool
     _retiming: Retiming | None
     _plan: HorizonPlan | None
+    _timing_active: bool  # the online timing decision runs on every single-support tick
     _plan_from_qp: bool
     _stand_point: np.ndarray
     _t_phase0: float
@@ -204,7 +209,19 @@ class WalkBookkeeping:
         """Step timing after a push: the fixed recovery durations, then the online decision."""
         self._apply_recovery_durations(t, comp)
         if self._cfg.timing.enabled and not self._cfg.stepping.fixed_footsteps:
+            self._timing_active = True  # until quiet_steps landings without compensation
             self._adapt_landing_time(t, comp)
+
+    def _keep_adapting_landing_time(self, t: float) -> None:
+        """Ticks without compensation while recovering: the decision on the re-planned state.
+
+        After a push the plan restarts from the compensated state (eqs. 37-38), so the
+        trunk error (and the compensation) vanish while the plan still carries the push;
+        the decision keeps running on the commanded state until the walk is quiet again.
+        """
+        timing = self._cfg.timing
+        if self._timing_active and timing.enabled and timing.while_recovering:
+            self._adapt_landing_time(t, ZERO_COMPENSATION)
 
     def _adapt_landing_time(self, t: float, comp: Compensation) -> None:
         """Online landing time of the current swing (issue 13, planning/step_timing.py).
@@ -397,4 +414,5 @@ class WalkBookkeeping:
         self._quiet = 0 if self._disturbed else self._quiet + 1
         self._disturbed = False
         if self._quiet >= self._cfg.stepping.quiet_steps:
+            self._timing_active = False
             self._truncate_when_quiet()
