@@ -18,7 +18,7 @@ from reactive_stepping.footstep.elastic import (
     build_elastic,
     fluctuation_mask,
 )
-from reactive_stepping.footstep.qp import FootstepSolverState, solve_footstep_qp
+from reactive_stepping.footstep.reference_solver import FootstepSolverState, solve_footstep_qp
 from reactive_stepping.reference import TrunkError
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
 from reactive_stepping.stepping.stepper import ReactiveStepper

@@ -13,11 +13,13 @@ from reactive_stepping.footstep.qp import (
     DecisionFootstep,
     FootstepQP,
     FootstepQPConfig,
-    FootstepSolverState,
     build_footstep_qp,
     clamp_footsteps,
-    soften_footstep_qp,
     solve_closed_form,
+)
+from reactive_stepping.footstep.reference_solver import (
+    FootstepSolverState,
+    soften_footstep_qp,
     solve_footstep_qp,
 )
 from reactive_stepping.planning.gait import GaitConfig, nominal_walk
@@ -289,8 +291,15 @@ def test_warm_start_reuses_the_solver_and_counts() -> None:
 def _solve_daqp(p: object) -> np.ndarray:
     """The same problem by an independent solver (DAQP, active set), through qpsolvers."""
     ref = qpsolvers.solve_qp(
-        p.H, p.g, np.vstack([p.C_in, -p.C_in]), np.concatenate([p.u_in, -p.l_in]),  # type: ignore[attr-defined]
-        p.A_eq, p.b_eq, p.lb, p.ub, solver="daqp",  # type: ignore[attr-defined]
+        p.H,
+        p.g,
+        np.vstack([p.C_in, -p.C_in]),
+        np.concatenate([p.u_in, -p.l_in]),  # type: ignore[attr-defined]
+        p.A_eq,
+        p.b_eq,
+        p.lb,
+        p.ub,
+        solver="daqp",  # type: ignore[attr-defined]
     )
     assert ref is not None
     return np.asarray(ref)
@@ -305,8 +314,10 @@ def test_infeasible_zmp_bounds_are_solved_soft_with_reach_and_terminal_kept() ->
     """
     base, steps = horizon(push=(0.6, 0.6))
     cfg = FootstepQPConfig(
-        max_fluctuation_x=0.0, max_fluctuation_y=0.0,
-        max_fluctuation_double_x=0.0, max_fluctuation_double_y=0.0,
+        max_fluctuation_x=0.0,
+        max_fluctuation_y=0.0,
+        max_fluctuation_double_x=0.0,
+        max_fluctuation_double_y=0.0,
         soft_bound_weight=1e5,
     )
     qp = build(base, steps, cfg)
