@@ -372,7 +372,7 @@ def run_mujoco(args: argparse.Namespace) -> int:
     from reactive_stepping.cli.robustness import _gaits
     from sim_bridge.grid import envelope as mj
     from sim_bridge.grid.cases import POST_IMPACT, Gait
-    from sim_bridge.grid.engine import ProgressBar, run_cases
+    from sim_bridge.grid.engine import ProgressBar, ray_session, run_cases
     from sim_bridge.grid.plots import envelope_polar
     from sim_bridge.grid.store import ResultStore
 
@@ -405,7 +405,8 @@ def run_mujoco(args: argparse.Namespace) -> int:
             )
         )
 
-    mj.bisect(cells, store, iterations, run_round, bool(args.resume))
+    with ray_session(args.workers, args.address):  # one Ray instance for every round
+        mj.bisect(cells, store, iterations, run_round, bool(args.resume))
     cell_rows = [mj.cell_result(c, int(args.lipm_iterations)) for c in cells]
     result: dict[str, Any] = {
         "model": "mujoco",

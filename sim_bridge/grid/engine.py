@@ -23,12 +23,13 @@ empty. Ctrl-C stops the sweep; what finished is in the store.
 from __future__ import annotations
 
 import collections
+import contextlib
 import logging
 import math
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -223,6 +224,24 @@ def _ray_init(workers: int | None, address: str | None) -> bool:
         logging_level=logging.WARNING,
     )
     return True
+
+
+@contextlib.contextmanager
+def ray_session(workers: int | None, address: str | None) -> Iterator[None]:
+    """One Ray instance (or cluster connection) for several :func:`run_cases` calls.
+
+    ``workers == 0`` (serial): nothing is started.
+    """
+    started = False
+    if workers != 0:
+        started = _ray_init(workers, address)
+    try:
+        yield
+    finally:
+        if started:
+            import ray
+
+            ray.shutdown()
 
 
 def _on_ray(
