@@ -186,6 +186,7 @@ def _assert_outputs_finite(rx: Received) -> None:
                 assert kv.value.lower() not in ("nan", "inf", "-inf"), (kv.key, kv.value)
 
 
+@pytest.mark.slow
 def test_planner_node_over_topics(
     start_node: Callable[..., Any], probe: Probe, tmp_path: Path
 ) -> None:
@@ -481,6 +482,7 @@ def test_planner_node_runs_in_lockstep_with_sim_time(
     assert returncode == 0 and "Traceback" not in log and "FATAL" not in log, log
 
 
+@pytest.mark.slow
 def test_trigger_clock_ticks_on_every_clock_and_waits_for_the_previous_trunk_error(
     start_node: Callable[..., Any], probe: Probe
 ) -> None:

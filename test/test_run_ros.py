@@ -25,6 +25,8 @@ from reactive_stepping.recording.mcap_io import (
 )
 from sim_bridge.ros.bridge_node import TICK_TOPICS
 
+pytestmark = [pytest.mark.sim, pytest.mark.slow]
+
 CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 CONTROL_PERIOD = 5e-3  # [s] config/sim_bridge.yaml
 RUN_TIMEOUT = 240.0  # [s] wall

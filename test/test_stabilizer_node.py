@@ -251,6 +251,8 @@ def test_parameters_have_descriptors_and_bad_values_are_refused(
     assert call(put, SetParameters.Request(parameters=[good])).results[0].successful
 
 
+@pytest.mark.sim
+@pytest.mark.slow
 def test_full_controller_over_ros_agrees_with_inproc(
     ros_env: dict[str, str], tmp_path: Any
 ) -> None:
