@@ -77,7 +77,8 @@ WARNING_PERIOD = 1.0  # [s] at most one failure warning per period
 SLACK_TOL = 1e-7  # [m] a slack above this is reported (status SOLVED_WITH_SLACK)
 INFEASIBILITY_EPS = 1e-12  # [-] proxsuite's primal/dual infeasibility thresholds: the elastic
 # problem is feasible by construction, so a verdict is false (default 1e-4 and 1e-6 declared
-# warm-started, feasible ticks infeasible; 1e-9 still one in the pushed walks of the tests)
+# warm-started, feasible ticks infeasible; in the pushed walk of test_elastic_qp, 1e-9: 2 failed
+# ticks, 1e-12: 1)
 MAX_INNER_ITER = 30  # [-] proxsuite inner iterations per outer one (default 1500)
 SLACK_REGULARIZATION = 1.0  # [1/m^2] quadratic weight on each slack (keeps H definite)
 
