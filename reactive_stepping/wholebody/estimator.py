@@ -168,10 +168,6 @@ class EstimatedState:
     foot_wrench_point: np.ndarray
 
 
-_YZX = [1, 2, 0]
-_ZXY = [2, 0, 1]
-
-
 def zmp_from_wrenches(
     points: np.ndarray, forces: np.ndarray, torques: np.ndarray, ground_z: float
 ) -> tuple[np.ndarray, float]:
@@ -181,18 +177,23 @@ def zmp_from_wrenches(
         (zmp (3,) on the plane z = ground_z [m], total vertical force [N]); the
         ZMP is NaN when the vertical force is zero (the caller checks the force).
     """
-    points = np.atleast_2d(points)
-    forces = np.atleast_2d(forces)
-    total_f = forces.sum(axis=0)
-    # Moment about the world origin: sum tau_i + p_i x f_i.
-    cross = points[:, _YZX] * forces[:, _ZXY] - points[:, _ZXY] * forces[:, _YZX]  # p_i x f_i
-    total_m = np.atleast_2d(torques).sum(axis=0) + cross.sum(axis=0)
-    fz = float(total_f[2])
+    # Plain floats: k is 2 (the feet), where numpy's per-call cost dominates.
+    fx = fy = fz = mx = my = 0.0
+    for (px, py, pz), (f0, f1, f2), (t0, t1, _) in zip(
+        np.atleast_2d(points).tolist(),
+        np.atleast_2d(forces).tolist(),
+        np.atleast_2d(torques).tolist(),
+        strict=True,
+    ):
+        fx += f0
+        fy += f1
+        fz += f2
+        # Moment about the world origin: tau_i + p_i x f_i (x and y components).
+        mx += t0 + (py * f2 - pz * f1)
+        my += t1 + (pz * f0 - px * f2)
     if fz == 0.0:
         return np.array([math.nan, math.nan, ground_z]), 0.0
-    px = (ground_z * total_f[0] - total_m[1]) / fz
-    py = (ground_z * total_f[1] + total_m[0]) / fz
-    return np.array([px, py, ground_z]), fz
+    return np.array([(ground_z * fx - my) / fz, (ground_z * fy + mx) / fz, ground_z]), fz
 
 
 class StateEstimator:
@@ -254,7 +255,7 @@ class StateEstimator:
                 "joint_q", joint_q.shape, f"expected {robot.n_joints} finite angles"
             )
         quat = np.asarray(imu.orientation, dtype=float)
-        norm = float(np.linalg.norm(quat)) if np.isfinite(quat).all() else 0.0
+        norm = math.sqrt(float(quat.ravel() @ quat.ravel())) if np.isfinite(quat).all() else 0.0
         if norm < 0.5:
             raise InvalidInputError("imu.orientation", quat, "not a unit quaternion")
         wrenches = (left_wrench, right_wrench)
@@ -266,39 +267,49 @@ class StateEstimator:
         if self._anchor[0] is None and self._anchor[1] is None:
             raise InvalidInputError("estimator", None, "reset() with the initial foot poses first")
 
-        # 1. Kinematics with the base at the origin, identity attitude.
+        # 1. Kinematics with the base at the origin, identity attitude: one forward
+        #    kinematics pass, the placements of the frames used here only.
         q = self._q
         q[:6] = 0.0
         q[6] = 1.0  # identity quaternion (x, y, z, w)
         q[BASE_NQ:] = joint_q
         pin.forwardKinematics(model, data, q)
-        for fid in self._frames:
-            pin.updateFramePlacement(model, data, fid)
+        pose = {fid: pin.updateFramePlacement(model, data, fid) for fid in self._frames}
         com_in_base = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False).copy()
         rot_world_imu = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).normalized().matrix()
-        rot_world_base = rot_world_imu @ data.oMf[self._imu_frame_id].rotation.T
-        torso_rotation = rot_world_base @ data.oMf[robot.torso_frame_id].rotation
-        sole_in_base = np.array([data.oMf[f].translation for f in self._sole_ids])  # (2, 3)
-        sole_rotation = np.array([rot_world_base @ data.oMf[f].rotation for f in self._sole_ids])
+        rot_world_base = rot_world_imu @ pose[self._imu_frame_id].rotation.T
+        torso_rotation = rot_world_base @ pose[robot.torso_frame_id].rotation
+        left, right = pose[self._sole_ids[0]], pose[self._sole_ids[1]]
+        sole_in_base = np.array([left.translation, right.translation])  # (2, 3)
+        sole_rotation = rot_world_base @ np.array([left.rotation, right.rotation])  # (2, 3, 3)
         sole_offset = sole_in_base @ rot_world_base.T  # base-to-sole vectors, world axes
 
-        # Wrenches -> world axes with the estimated sensor attitudes.
-        forces = np.empty((2, 3))
-        torques = np.empty((2, 3))
-        points = np.empty((2, 3))
-        for i, fid in enumerate(self._sensor_ids):
-            pose = data.oMf[fid]
-            rot = rot_world_base @ pose.rotation
-            forces[i] = rot @ wrenches[i].force
-            torques[i] = rot @ wrenches[i].torque
-            points[i] = rot_world_base @ pose.translation  # base-relative for now
+        # Wrenches -> world axes with the estimated sensor attitudes (force and torque
+        # of both feet in one batched product: columns (f, tau) per foot).
+        if self._sensor_ids == self._sole_ids:  # sensor frame = sole frame
+            sensor_rotation, points = sole_rotation, sole_offset.copy()  # base-relative for now
+        else:
+            sl, sr = pose[self._sensor_ids[0]], pose[self._sensor_ids[1]]
+            sensor_rotation = rot_world_base @ np.array([sl.rotation, sr.rotation])
+            points = np.array([sl.translation, sr.translation]) @ rot_world_base.T
+        local = np.array(
+            [
+                [left_wrench.force, left_wrench.torque],
+                [right_wrench.force, right_wrench.torque],
+            ],
+            dtype=float,
+        )  # (2, 2, 3): foot, (force, torque), axis
+        world = local @ sensor_rotation.transpose(0, 2, 1)  # rows R f, R tau
+        forces = world[:, 0]
+        torques = world[:, 1]
         normal = forces[:, 2].copy()
+        fz_feet = normal.tolist()  # [N] as floats for the scalar logic below
 
         # 2. Contacts with hysteresis; base position from the anchored feet (leg odometry).
         for i in range(2):
-            if self._contact[i] and normal[i] < cfg.contact_force_off:
+            if self._contact[i] and fz_feet[i] < cfg.contact_force_off:
                 self._contact[i] = False
-            elif not self._contact[i] and normal[i] > cfg.contact_force_on:
+            elif not self._contact[i] and fz_feet[i] > cfg.contact_force_on:
                 self._contact[i] = True
         stance = [i for i in range(2) if self._contact[i] and self._anchor[i] is not None]
         if not stance:  # flight or unloaded: keep the feet that were anchored last
@@ -308,7 +319,7 @@ class StateEstimator:
         for i in stance:
             anchor = self._anchor[i]
             assert anchor is not None
-            weight = max(float(normal[i]), 1.0)  # [N]
+            weight = max(fz_feet[i], 1.0)  # [N]
             base_position += weight * (anchor - sole_offset[i])
             weight_sum += weight
         base_position /= weight_sum

@@ -154,6 +154,78 @@ class IkProblem:
         row_weights += [(3, cfg.torso_weight), (joints.size, cfg.posture_weight)]
         self.row_weight = np.concatenate([np.full(k, w) for k, w in row_weights])
         self.diag = np.diag_indices(self.n)
+        # Joint slices of q and of joint vectors when the free joints are contiguous (Talos).
+        j0, j1 = int(joints[0]), int(joints[-1]) + 1
+        contiguous_joints = bool(np.array_equal(joints, np.arange(j0, j1)))
+        self.joint_slice: slice | np.ndarray = slice(j0, j1) if contiguous_joints else joints
+        self.q_slice: slice | np.ndarray = (
+            slice(BASE_NQ + j0, BASE_NQ + j1) if contiguous_joints else self.free_q
+        )
+        # Scratch of the in-place build (build_ik_qp_in_place): stacked task rows in the
+        # order of task_terms(), the QP data proxsuite reads. Nothing allocated per tick.
+        self.n_rows = int(self.row_weight.size)
+        self.n_task_rows = self.n_rows - int(joints.size)  # COM, soles, torso (18)
+        self.jac = np.zeros((self.n_rows, self.n))
+        self.jac[self.n_task_rows :] = self.posture_selection
+        self.err = np.zeros(self.n_rows)
+        self.wjac_t = np.zeros((self.n, self.n_task_rows))
+        self.task_row_weight = self.row_weight[: self.n_task_rows].copy()
+        # The posture rows are a constant selection S: their part of the Hessian,
+        # w_p S^T S, and the damping lambda I are constant (added once per build).
+        self.hessian_const = cfg.posture_weight * (
+            self.posture_selection.T @ self.posture_selection
+        )
+        self.hessian_const[self.diag] += cfg.damping
+        self.qp = IkQp(
+            np.zeros((self.n, self.n)), np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
+        )
+        self.qp.lower[:BASE_NV] = -BASE_STEP_MAX
+        self.qp.upper[:BASE_NV] = BASE_STEP_MAX
+        self.lim = np.zeros(int(joints.size))  # scratch of the bounds [rad]
+        self.dv = np.zeros(robot.nv)  # full-size step of one iteration
+
+
+TASK_ROWS = (  # task name, first row, last row + 1 in the stacked problem (posture: the rest)
+    ("com", 0, 3),
+    ("left_foot_position", 3, 6),
+    ("left_foot_orientation", 6, 9),
+    ("right_foot_position", 9, 12),
+    ("right_foot_orientation", 12, 15),
+    ("torso_orientation", 15, 18),
+)
+
+
+def fill_tasks(problem: IkProblem, q: np.ndarray, targets: IkTargets) -> None:
+    """Errors and Jacobians of every task at q, written into ``problem.err`` / ``problem.jac``.
+
+    One kinematics pass: computeJointJacobians (joint placements and Jacobians),
+    the placements of the three task frames only, one jacobianCenterOfMass
+    (which also sets data.com[0]) and the frame Jacobians read from the joint
+    Jacobians (getFrameJacobian, no recomputation). Row layout: :data:`TASK_ROWS`,
+    then the posture rows (whose Jacobian, a constant selection, is set once).
+    """
+    robot, data = problem.robot, problem.data
+    model = robot.model
+    jac, err = problem.jac, problem.err
+    cols = problem.free_columns
+    pin.computeJointJacobians(model, data, q)
+    jac[0:3] = pin.jacobianCenterOfMass(model, data, False)[:, cols]
+    np.subtract(targets.com_in_world, data.com[0], out=err[0:3])
+    row = 3
+    for side in (Side.LEFT, Side.RIGHT):  # the order of TASK_ROWS
+        fid = robot.sole_frame_id[side]
+        pose = pin.updateFramePlacement(model, data, fid)
+        target = targets.foot_to_world[side]
+        jac[row : row + 6] = pin.getFrameJacobian(model, data, fid, LWA)[:, cols]
+        np.subtract(target.translation, pose.translation, out=err[row : row + 3])
+        err[row + 3 : row + 6] = pin.log3(target.rotation @ pose.rotation.T)
+        row += 6
+    fid = robot.torso_frame_id
+    pose = pin.updateFramePlacement(model, data, fid)
+    jac[15:18] = pin.getFrameJacobian(model, data, fid, LWA)[3:, cols]
+    err[15:18] = pin.log3(np.asarray(targets.torso_rotation) @ pose.rotation.T)
+    posture = targets.posture if targets.posture is not None else problem.half_sitting
+    np.subtract(posture[problem.joint_slice], q[problem.q_slice], out=err[problem.n_task_rows :])
 
 
 def task_terms(problem: IkProblem, q: np.ndarray, targets: IkTargets) -> list[TaskTerm]:
@@ -163,85 +235,75 @@ def task_terms(problem: IkProblem, q: np.ndarray, targets: IkTargets) -> list[Ta
     coordinates [m]; orientations as log3(R_target R^T), a world-frame rotation
     vector [rad]; the posture as joint differences [rad]. Each Jacobian maps dv
     to the first-order change of the current value (so e(q (+) dv) ~ e - J dv).
+    The terms hold copies (the problem's scratch is overwritten by the next call).
     """
-    robot, data, cfg = problem.robot, problem.data, problem.config
-    model = robot.model
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    cols = problem.free_columns
-    terms: list[TaskTerm] = []
-
-    com_jac = pin.jacobianCenterOfMass(model, data, False)
-    terms.append(
-        TaskTerm(
-            "com", np.asarray(targets.com_in_world) - data.com[0], com_jac[:, cols], cfg.com_weight
-        )
-    )
-    for side in Side:
-        fid = robot.sole_frame_id[side]
-        pose = data.oMf[fid]
-        target = targets.foot_to_world[side]
-        jac = pin.getFrameJacobian(model, data, fid, LWA)[:, cols]
-        terms.append(
-            TaskTerm(
-                f"{side.value}_foot_position",
-                target.translation - pose.translation,
-                jac[:3],
-                cfg.foot_position_weight,
-            )
-        )
-        terms.append(
-            TaskTerm(
-                f"{side.value}_foot_orientation",
-                pin.log3(target.rotation @ pose.rotation.T),
-                jac[3:],
-                cfg.foot_orientation_weight,
-            )
-        )
-    fid = robot.torso_frame_id
-    jac = pin.getFrameJacobian(model, data, fid, LWA)[3:, cols]
-    terms.append(
-        TaskTerm(
-            "torso_orientation",
-            pin.log3(np.asarray(targets.torso_rotation) @ data.oMf[fid].rotation.T),
-            jac,
-            cfg.torso_weight,
-        )
-    )
-    posture = targets.posture if targets.posture is not None else problem.half_sitting
-    joints = problem.free_joints
-    terms.append(
-        TaskTerm(
-            "posture",
-            posture[joints] - q[problem.free_q],
-            problem.posture_selection,
-            cfg.posture_weight,
-        )
-    )
+    cfg = problem.config
+    fill_tasks(problem, q, targets)
+    jac, err = problem.jac, problem.err
+    weights = {
+        "com": cfg.com_weight,
+        "torso_orientation": cfg.torso_weight,
+    }
+    terms = []
+    for name, a, b in TASK_ROWS:
+        if name.endswith("foot_position"):
+            weight = cfg.foot_position_weight
+        elif name.endswith("foot_orientation"):
+            weight = cfg.foot_orientation_weight
+        else:
+            weight = weights[name]
+        terms.append(TaskTerm(name, err[a:b].copy(), jac[a:b].copy(), weight))
+    rows = problem.n_task_rows
+    terms.append(TaskTerm("posture", err[rows:].copy(), jac[rows:].copy(), cfg.posture_weight))
     return terms
+
+
+def build_ik_qp_in_place(problem: IkProblem, q: np.ndarray, targets: IkTargets) -> IkQp:
+    """The QP of one IK iteration at q, written into ``problem.qp`` (no allocation of matrices).
+
+    H = J^T W J + lambda I and g = -J^T W e over the stacked tasks (the
+    Gauss-Newton normal equations of the weighted least squares, as in pink);
+    the posture rows (a selection S) give the constant w_p S^T S of
+    ``hessian_const`` and -w_p S^T e_p of the gradient.
+    """
+    cfg = problem.config
+    fill_tasks(problem, q, targets)
+    qp = problem.qp
+    rows = problem.n_task_rows
+    jac_task = problem.jac[:rows]
+    wjac_t = problem.wjac_t
+    np.multiply(jac_task.T, problem.task_row_weight, out=wjac_t)  # J^T W (task rows)
+    np.matmul(wjac_t, jac_task, out=qp.hessian)
+    qp.hessian += problem.hessian_const
+    np.matmul(wjac_t, problem.err[:rows], out=qp.gradient)
+    qp.gradient[BASE_NV:] += cfg.posture_weight * problem.err[rows:]  # S^T W_p e_p
+    np.negative(qp.gradient, out=qp.gradient)
+    # Joint limits and step bound; a joint already beyond a limit may only move back.
+    qj = q[problem.q_slice]
+    lim = problem.lim
+    np.subtract(problem.q_lower, qj, out=lim)
+    np.maximum(lim, -cfg.joint_step_max, out=lim)
+    np.minimum(lim, 0.0, out=qp.lower[BASE_NV:])
+    np.subtract(problem.q_upper, qj, out=lim)
+    np.minimum(lim, cfg.joint_step_max, out=lim)
+    np.maximum(lim, 0.0, out=qp.upper[BASE_NV:])
+    return qp
 
 
 def build_ik_qp(
     problem: IkProblem, q: np.ndarray, targets: IkTargets
 ) -> tuple[IkQp, list[TaskTerm]]:
-    """The QP of one IK iteration at configuration q, and the task terms it was built from."""
-    cfg = problem.config
+    """The QP of one IK iteration at configuration q, and the task terms it was built from.
+
+    Returns copies, independent of later builds (the controller's per-tick path
+    is :func:`build_ik_qp_in_place`).
+    """
+    qp = build_ik_qp_in_place(problem, q, targets)
     terms = task_terms(problem, q, targets)
-    jac = np.vstack([t.jacobian for t in terms])
-    err = np.concatenate([t.error for t in terms])
-    wjac_t = jac.T * problem.row_weight  # J^T W
-    hessian = wjac_t @ jac
-    hessian[problem.diag] += cfg.damping
-    gradient = -(wjac_t @ err)
-    qj = q[problem.free_q]
-    lower = np.empty(problem.n)
-    upper = np.empty(problem.n)
-    lower[:BASE_NV] = -BASE_STEP_MAX
-    upper[:BASE_NV] = BASE_STEP_MAX
-    # Joint limits and step bound; a joint already beyond a limit may only move back.
-    lower[BASE_NV:] = np.minimum(np.maximum(problem.q_lower - qj, -cfg.joint_step_max), 0.0)
-    upper[BASE_NV:] = np.maximum(np.minimum(problem.q_upper - qj, cfg.joint_step_max), 0.0)
-    return IkQp(hessian, gradient, lower, upper), terms
+    return (
+        IkQp(qp.hessian.copy(), qp.gradient.copy(), qp.lower.copy(), qp.upper.copy()),
+        terms,
+    )
 
 
 class IkSolver:
@@ -319,12 +381,18 @@ class WholeBodyIk:
 
     def iterate(self, targets: IkTargets) -> tuple[np.ndarray, list[TaskTerm]]:
         """One QP iteration from the current configuration; returns dv (free indices) and terms."""
-        qp, terms = build_ik_qp(self.problem, self.q, targets)
+        terms = task_terms(self.problem, self.q, targets)
+        return self.step(targets), terms
+
+    def step(self, targets: IkTargets) -> np.ndarray:
+        """One QP iteration (the per-tick path: no task terms); returns dv (free indices)."""
+        problem = self.problem
+        qp = build_ik_qp_in_place(problem, self.q, targets)
         dv_free = solve_ik_qp(self.solver, qp)
-        dv = np.zeros(self.robot.nv)
-        dv[self.problem.free_v] = dv_free
+        dv = problem.dv
+        dv[problem.free_columns] = dv_free
         self.q = pin.integrate(self.robot.model, self.q, dv)
-        return dv_free, terms
+        return dv_free
 
     def solve(
         self, targets: IkTargets, iterations: int | None = None, *, report_errors: bool = True
@@ -339,7 +407,7 @@ class WholeBodyIk:
         done = 0
         for _ in range(n_iter):
             try:
-                self.iterate(targets)
+                self.step(targets)
             except SolverError as exc:
                 LOG.warning("IK iteration failed, keeping the last configuration: %s", exc)
                 break

@@ -63,6 +63,7 @@ from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.geometry import convex_hull_2d
 from reactive_stepping.params import param
 from reactive_stepping.reference import Reference, TrunkError
+from reactive_stepping.types import Side
 from reactive_stepping.wholebody.estimator import (
     GRAVITY,
     SIDES,
@@ -204,19 +205,41 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
 def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Nearest point of a convex CCW polygon (k, 2) to a 2D point (itself if inside)."""
-    p = np.asarray(point, dtype=float)[:2]
-    edges = np.roll(polygon, -1, axis=0) - polygon
-    rel = p - polygon
-    if ((edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]) >= 0.0).all():
-        return p.copy()
-    along = np.clip(
-        np.einsum("ij,ij->i", rel, edges) / np.maximum(np.einsum("ij,ij->i", edges, edges), 1e-12),
-        0.0,
-        1.0,
-    )
-    nearest = polygon + along[:, None] * edges
-    dist2 = np.einsum("ij,ij->i", nearest - p, nearest - p)
-    return np.asarray(nearest[int(np.argmin(dist2))])
+    vertices = [(float(x), float(y)) for x, y in np.asarray(polygon, dtype=float).tolist()]
+    return np.array(clamp_xy_to_polygon(float(point[0]), float(point[1]), vertices))
+
+
+def clamp_xy_to_polygon(
+    x: float, y: float, vertices: list[tuple[float, float]]
+) -> tuple[float, float]:
+    """:func:`clamp_to_polygon` on floats: CCW vertices (x_i, y_i), point (x, y) [m].
+
+    Inside when the point is left of (or on) every edge v_i -> v_i+1 (2D cross
+    product >= 0); otherwise the nearest of the edges' closest points (the
+    first one on a tie).
+    """
+    k = len(vertices)
+    edges = []
+    inside = True
+    for i in range(k):
+        vx, vy = vertices[i]
+        wx, wy = vertices[(i + 1) % k]
+        ex, ey = wx - vx, wy - vy
+        rx, ry = x - vx, y - vy
+        edges.append((vx, vy, ex, ey, rx, ry))
+        if ex * ry - ey * rx < 0.0:
+            inside = False
+    if inside:
+        return x, y
+    best = math.inf
+    bx, by = x, y
+    for vx, vy, ex, ey, rx, ry in edges:
+        along = min(max((rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-12), 0.0), 1.0)
+        nx, ny = vx + along * ex, vy + along * ey
+        dist2 = (nx - x) * (nx - x) + (ny - y) * (ny - y)  # [m^2]
+        if dist2 < best:
+            best, bx, by = dist2, nx, ny
+    return bx, by
 
 
 def clamp_to_sole_xy(
@@ -259,6 +282,13 @@ def yaw_rotation(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def sole_target(foot_to_world: pin.SE3, roll: float, pitch: float) -> pin.SE3:
+    """Sole pose target: the reference pose rotated by the damping's roll and pitch [rad]
+    about the world x and y axes (exp3 of the world-frame rotation vector)."""
+    rot = pin.exp3(np.array([roll, pitch, 0.0]))
+    return pin.SE3(rot @ foot_to_world.rotation, foot_to_world.translation)
+
+
 def mean_yaw(a: float, b: float) -> float:
     """Mean of two angles [rad] on the circle."""
     return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
@@ -291,6 +321,7 @@ class Stabilizer:
         self._initialized = False
         self._polygon_key: tuple[float, ...] = ()
         self._polygon = np.zeros((0, 2))
+        self._polygon_vertices: list[tuple[float, float]] = []
         self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
         self._trunk_v: np.ndarray | None = None  # [m/s]
         self._landed: list[np.ndarray | None] = [None, None]  # latched sole xy [m] per foot
@@ -428,58 +459,73 @@ class Stabilizer:
         ref = reference
         dt = cfg.control_period
 
-        # DCM feedback (Englsberger 2015), clamped to the support polygon.
-        height = max(float(ref.com_position[2] - ref.zmp[2]), MIN_PENDULUM_HEIGHT)
-        omega = math.sqrt(GRAVITY / height)
-        xi_ref = ref.com_position[:2] + ref.com_velocity[:2] / omega
-        xi_meas = est.com[:2] + est.com_velocity[:2] / omega
-        dcm_error = xi_meas - xi_ref
+        # DCM feedback (Englsberger 2015), clamped to the support polygon. Horizontal
+        # quantities as plain floats (same IEEE operations as the numpy form, fewer calls).
+        ref_com = ref.com_position
+        ref_zmp = ref.zmp
+        height = max(float(ref_com[2] - ref_zmp[2]), MIN_PENDULUM_HEIGHT)  # [m]
+        omega = math.sqrt(GRAVITY / height)  # [1/s]
+        rcx, rcy, rcz = np.asarray(ref_com, dtype=float).tolist()
+        rvx, rvy = np.asarray(ref.com_velocity, dtype=float)[:2].tolist()
+        ecx, ecy = est.com[:2].tolist()
+        evx, evy = est.com_velocity[:2].tolist()
+        dcm_x = (ecx + evx / omega) - (rcx + rvx / omega)  # xi_meas - xi_ref [m]
+        dcm_y = (ecy + evy / omega) - (rcy + rvy / omega)
         feet_ref = feet_from_reference(ref)
         if cfg.landed_feet == "measured":
             self._use_landed_feet(ref, est, feet_ref)
         contacts = [i for i, f in enumerate((ref.left_foot, ref.right_foot)) if f.in_contact]
         if not contacts:
             contacts = [0, 1]
-        zmp_cmd_raw = ref.zmp[:2] + (1.0 + cfg.dcm_gain / omega) * dcm_error
+        dcm_factor = 1.0 + cfg.dcm_gain / omega
+        raw_x = float(ref_zmp[0]) + dcm_factor * dcm_x  # p_d before the clamp [m]
+        raw_y = float(ref_zmp[1]) + dcm_factor * dcm_y
         if len(contacts) == 1:
-            zmp_cmd = clamp_to_sole(zmp_cmd_raw, feet_ref[contacts[0]], cfg.zmp_margin)
+            zx, zy = clamp_to_sole_xy(raw_x, raw_y, feet_ref[contacts[0]], cfg.zmp_margin)
         else:
-            zmp_cmd = clamp_to_polygon(zmp_cmd_raw, self._support_polygon(feet_ref))
+            zx, zy = clamp_xy_to_polygon(raw_x, raw_y, self._support_vertices(feet_ref))
 
         # COM admittance (Caron 2019), critically damped return to zero.
-        tc = cfg.com_offset_time_constant
-        zmp_error = est.zmp[:2] - zmp_cmd if est.zmp_valid else np.zeros(2)
-        accel = (
-            cfg.com_admittance * zmp_error
-            - 2.0 * self._com_offset_rate / tc
-            - self._com_offset / tc**2
-        )
-        self._com_offset_rate += dt * accel
-        self._com_offset += dt * self._com_offset_rate
-        norm = float(np.linalg.norm(self._com_offset))
+        tc = cfg.com_offset_time_constant  # [s]
+        if est.zmp_valid:
+            mx, my = est.zmp[:2].tolist()
+            ex, ey = mx - zx, my - zy
+        else:
+            ex = ey = 0.0
+        (ox, oy), (vx, vy) = self._com_offset.tolist(), self._com_offset_rate.tolist()
+        adm = cfg.com_admittance
+        vx += dt * (adm * ex - 2.0 * vx / tc - ox / tc**2)
+        vy += dt * (adm * ey - 2.0 * vy / tc - oy / tc**2)
+        ox += dt * vx
+        oy += dt * vy
+        norm = math.sqrt(ox * ox + oy * oy)  # [m]
         if norm > cfg.com_offset_max:
-            self._com_offset *= cfg.com_offset_max / norm
-            self._com_offset_rate[:] = 0.0
+            scale = cfg.com_offset_max / norm
+            ox *= scale
+            oy *= scale
+            vx = vy = 0.0
+        self._com_offset[0], self._com_offset[1] = ox, oy
+        self._com_offset_rate[0], self._com_offset_rate[1] = vx, vy
 
         # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
-        self._foot_damping(est, feet_ref, contacts, zmp_cmd, dt)
+        self._foot_damping(est, feet_ref, contacts, zx, zy, dt)
 
         # Torso attitude: upright at the feet's mean yaw, corrected by the measured tilt.
         torso_ref = yaw_rotation(mean_yaw(ref.left_foot.yaw, ref.right_foot.yaw))
-        tilt = pin.log3(torso_ref @ est.torso_rotation.T)
-        tilt[2] = 0.0
-        correction = np.clip(
-            cfg.torso_gain * tilt, -cfg.torso_correction_max, cfg.torso_correction_max
+        tilt_x, tilt_y, _ = pin.log3(torso_ref @ est.torso_rotation.T).tolist()  # [rad]
+        kt, cmax = cfg.torso_gain, cfg.torso_correction_max
+        correction = np.array(
+            [min(max(kt * tilt_x, -cmax), cmax), min(max(kt * tilt_y, -cmax), cmax), 0.0]
         )
         torso_target = pin.exp3(correction) @ torso_ref
 
         # Whole-body IK on the corrected targets.
-        com_target = np.array(ref.com_position, dtype=float)
-        com_target[:2] += self._com_offset
-        foot_targets = {}
-        for i, side in enumerate(SIDES):
-            rot = pin.exp3(np.array([self._foot_rotation[i, 0], self._foot_rotation[i, 1], 0.0]))
-            foot_targets[side] = pin.SE3(rot @ feet_ref[i].rotation, feet_ref[i].translation)
+        com_target = np.array([rcx + ox, rcy + oy, rcz])
+        (lr, lp), (rr, rp) = self._foot_rotation.tolist()
+        foot_targets = {
+            Side.LEFT: sole_target(feet_ref[0], lr, lp),
+            Side.RIGHT: sole_target(feet_ref[1], rr, rp),
+        }
         targets = IkTargets(com_target, foot_targets, torso_target)
         failures_before = self.ik.solver.failures
         t_ik = time.perf_counter()
@@ -494,19 +540,20 @@ class Stabilizer:
         self._last_q_des = q_des
 
         trunk_error = self._filtered_trunk_error(ref, est, t, dt)
+        (lr, lp), (rr, rp) = self._foot_rotation.tolist()
         diagnostics: dict[str, float | str] = {
             "status": STATUS_OK,
-            "dcm_error_x": float(dcm_error[0]),
-            "dcm_error_y": float(dcm_error[1]),
-            "zmp_cmd_x": float(zmp_cmd[0]),
-            "zmp_cmd_y": float(zmp_cmd[1]),
-            "zmp_cmd_clamped": float(abs(zmp_cmd - zmp_cmd_raw).max() > 1e-9),
-            "com_offset_x": float(self._com_offset[0]),
-            "com_offset_y": float(self._com_offset[1]),
-            "left_foot_roll": float(self._foot_rotation[0, 0]),
-            "left_foot_pitch": float(self._foot_rotation[0, 1]),
-            "right_foot_roll": float(self._foot_rotation[1, 0]),
-            "right_foot_pitch": float(self._foot_rotation[1, 1]),
+            "dcm_error_x": dcm_x,
+            "dcm_error_y": dcm_y,
+            "zmp_cmd_x": zx,
+            "zmp_cmd_y": zy,
+            "zmp_cmd_clamped": float(max(abs(zx - raw_x), abs(zy - raw_y)) > 1e-9),
+            "com_offset_x": ox,
+            "com_offset_y": oy,
+            "left_foot_roll": lr,
+            "left_foot_pitch": lp,
+            "right_foot_roll": rr,
+            "right_foot_pitch": rp,
             "ik_iterations": float(result.iterations),
             "cycle_s": time.perf_counter() - start,
             "estimation_s": t_est,
@@ -554,64 +601,89 @@ class Stabilizer:
 
     def _support_polygon(self, feet: list[pin.SE3]) -> np.ndarray:
         """Convex hull of both shrunk soles, cached while the feet do not move."""
-        key = tuple(float(v) for f in feet for v in (*f.translation[:2], f.rotation[0, 1]))
+        self._support_vertices(feet)
+        return self._polygon
+
+    def _support_vertices(self, feet: list[pin.SE3]) -> list[tuple[float, float]]:
+        """The cached support polygon as (x, y) float pairs (recomputed when a foot moved)."""
+        key: tuple[float, ...] = ()
+        for f in feet:
+            tr, rot = f.translation, f.rotation
+            key += (float(tr[0]), float(tr[1]), float(rot[0, 1]))
         if key != self._polygon_key:
             corners = np.vstack([sole_corners(f, self.config.zmp_margin) for f in feet])
             self._polygon = convex_hull(corners)
+            self._polygon_vertices = [(float(x), float(y)) for x, y in self._polygon.tolist()]
             self._polygon_key = key
-        return self._polygon
+        return self._polygon_vertices
 
     def _foot_damping(
         self,
         est: EstimatedState,
         feet_ref: list[pin.SE3],
         contacts: list[int],
-        zmp_cmd: np.ndarray,
+        zx: float,
+        zy: float,
         dt: float,
     ) -> None:
-        """Sole roll/pitch admittance on the ankle-torque error (Kajita 2010)."""
+        """Sole roll/pitch admittance on the ankle-torque error (Kajita 2010).
+
+        (zx, zy): the commanded ZMP [m]. Scalar float arithmetic (two feet, two axes).
+        """
         cfg = self.config
-        loaded = [i for i in contacts if est.contact[i]]
-        normal = est.normal_force
-        total_fz = sum(max(float(normal[i]), 0.0) for i in loaded)  # [N]
-        rot = self._foot_rotation
+        contact = est.contact.tolist()
+        loaded = [i for i in contacts if contact[i]]
+        normal = est.normal_force.tolist()
+        total_fz = sum(max(normal[i], 0.0) for i in loaded)  # [N]
+        rot = self._foot_rotation.tolist()  # [rad] per foot: roll, pitch
         leak = dt / cfg.foot_damping_time_constant
         if total_fz <= 0.0 or not loaded:
-            rot -= leak * rot
+            for r in rot:
+                r[0] -= leak * r[0]
+                r[1] -= leak * r[1]
+            self._foot_rotation[:] = rot
             return
         # Desired CoP and force share of each loaded sole. Single support: the stance sole's
         # point nearest the commanded ZMP, all the force. Double support: the share from the
         # commanded ZMP's position along the segment between the sole centres (Kajita 2010,
         # sec. III-B), each CoP on its sole's centre line at the ZMP's longitudinal position
         # (no edge loading when the ZMP lies between the feet).
-        zx, zy = float(zmp_cmd[0]), float(zmp_cmd[1])
         share = {i: 1.0 for i in loaded}
         if len(loaded) == 2:
-            cl, cr = feet_ref[0].translation, feet_ref[1].translation
-            ax, ay = float(cl[0] - cr[0]), float(cl[1] - cr[1])
+            clx, cly = feet_ref[0].translation[:2].tolist()
+            crx, cry = feet_ref[1].translation[:2].tolist()
+            ax, ay = clx - crx, cly - cry
             norm2 = ax * ax + ay * ay
-            alpha = ((zx - cr[0]) * ax + (zy - cr[1]) * ay) / norm2 if norm2 > 1e-12 else 0.5
-            alpha = min(max(float(alpha), 0.0), 1.0)
+            alpha = ((zx - crx) * ax + (zy - cry) * ay) / norm2 if norm2 > 1e-12 else 0.5
+            alpha = min(max(alpha, 0.0), 1.0)
             share = {0: alpha, 1: 1.0 - alpha}
             cops = {i: sole_centre_line_point(zx, zy, feet_ref[i]) for i in loaded}
         else:
             cops = {i: clamp_to_sole_xy(zx, zy, feet_ref[i], 0.0) for i in loaded}
         gain = dt * cfg.foot_damping_gain
+        points = est.foot_wrench_point.tolist()
+        forces = est.foot_force.tolist()
+        torques = est.foot_torque.tolist()
+        sole_z = est.sole_position[:, 2].tolist()
+        rmax = cfg.foot_rotation_max
         for i in range(2):
+            r = rot[i]
             if i not in loaded:
-                rot[i] -= leak * rot[i]
-                continue
-            ratio = share[i]
-            px, py, pz = est.foot_wrench_point[i]
-            lx, ly = cops[i][0] - px, cops[i][1] - py
-            lz = float(est.sole_position[i, 2]) - pz
-            fx, fy = float(est.foot_force[i, 0]), float(est.foot_force[i, 1])
-            fz = ratio * total_fz
-            # Desired torque about the sensor point: lever x (f_x, f_y, f_z,des).
-            tau_x, tau_y = ly * fz - lz * fy, lz * fx - lx * fz
-            rot[i, 0] += gain * (float(est.foot_torque[i, 0]) - tau_x) - leak * rot[i, 0]
-            rot[i, 1] += gain * (float(est.foot_torque[i, 1]) - tau_y) - leak * rot[i, 1]
-        np.clip(rot, -cfg.foot_rotation_max, cfg.foot_rotation_max, out=rot)
+                r[0] -= leak * r[0]
+                r[1] -= leak * r[1]
+            else:
+                px, py, pz = points[i]
+                lx, ly = cops[i][0] - px, cops[i][1] - py
+                lz = sole_z[i] - pz
+                fx, fy = forces[i][0], forces[i][1]
+                fz = share[i] * total_fz
+                # Desired torque about the sensor point: lever x (f_x, f_y, f_z,des).
+                tau_x, tau_y = ly * fz - lz * fy, lz * fx - lx * fz
+                r[0] += gain * (torques[i][0] - tau_x) - leak * r[0]
+                r[1] += gain * (torques[i][1] - tau_y) - leak * r[1]
+            r[0] = min(max(r[0], -rmax), rmax)
+            r[1] = min(max(r[1], -rmax), rmax)
+        self._foot_rotation[:] = rot
 
 
 def reference_is_finite(ref: Reference) -> bool:
