@@ -177,14 +177,26 @@ def zmp_from_wrenches(
         (zmp (3,) on the plane z = ground_z [m], total vertical force [N]); the
         ZMP is NaN when the vertical force is zero (the caller checks the force).
     """
-    # Plain floats: k is 2 (the feet), where numpy's per-call cost dominates.
-    fx = fy = fz = mx = my = 0.0
-    for (px, py, pz), (f0, f1, f2), (t0, t1, _) in zip(
+    return zmp_from_wrench_lists(
         np.atleast_2d(points).tolist(),
         np.atleast_2d(forces).tolist(),
         np.atleast_2d(torques).tolist(),
-        strict=True,
-    ):
+        ground_z,
+    )
+
+
+def zmp_from_wrench_lists(
+    points: list[list[float]],
+    forces: list[list[float]],
+    torques: list[list[float]],
+    ground_z: float,
+) -> tuple[np.ndarray, float]:
+    """:func:`zmp_from_wrenches` on nested lists of floats (k rows of 3).
+
+    Plain floats: k is 2 (the feet), where numpy's per-call cost dominates.
+    """
+    fx = fy = fz = mx = my = 0.0
+    for (px, py, pz), (f0, f1, f2), (t0, t1, _) in zip(points, forces, torques, strict=True):
         fx += f0
         fy += f1
         fz += f2
@@ -259,11 +271,15 @@ class StateEstimator:
         if norm < 0.5:
             raise InvalidInputError("imu.orientation", quat, "not a unit quaternion")
         wrenches = (left_wrench, right_wrench)
-        for i, w in enumerate(wrenches):
-            if not w.is_finite():
-                raise InvalidInputError(
-                    f"{SIDES[i].value} wrench", (w.force, w.torque), "not finite"
-                )
+        local = np.array(
+            [[w.force, w.torque] for w in wrenches], dtype=float
+        )  # (2, 2, 3): foot, (force, torque), axis
+        if not np.isfinite(local).all():
+            for i, w in enumerate(wrenches):
+                if not w.is_finite():
+                    raise InvalidInputError(
+                        f"{SIDES[i].value} wrench", (w.force, w.torque), "not finite"
+                    )
         if self._anchor[0] is None and self._anchor[1] is None:
             raise InvalidInputError("estimator", None, "reset() with the initial foot poses first")
 
@@ -292,13 +308,6 @@ class StateEstimator:
             sl, sr = pose[self._sensor_ids[0]], pose[self._sensor_ids[1]]
             sensor_rotation = rot_world_base @ np.array([sl.rotation, sr.rotation])
             points = np.array([sl.translation, sr.translation]) @ rot_world_base.T
-        local = np.array(
-            [
-                [left_wrench.force, left_wrench.torque],
-                [right_wrench.force, right_wrench.torque],
-            ],
-            dtype=float,
-        )  # (2, 2, 3): foot, (force, torque), axis
         world = local @ sensor_rotation.transpose(0, 2, 1)  # rows R f, R tau
         forces = world[:, 0]
         torques = world[:, 1]
@@ -349,7 +358,9 @@ class StateEstimator:
         # 4. ZMP on the ground plane of the stance soles.
         points += base_position
         ground_z = float(sum(soles_world[i, 2] for i in stance)) / len(stance)
-        zmp, fz = zmp_from_wrenches(points, forces, torques, ground_z)
+        zmp, fz = zmp_from_wrench_lists(
+            points.tolist(), forces.tolist(), torques.tolist(), ground_z
+        )
         zmp_valid = fz > cfg.zmp_min_force
         if not zmp_valid:
             zmp = np.array([com[0], com[1], ground_z])

@@ -43,6 +43,7 @@ LOG = logging.getLogger(__name__)
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 BASE_STEP_MAX = 0.2  # [m] and [rad]: bound on one iteration's base displacement
+QP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 @dataclass(frozen=True)
@@ -341,7 +342,7 @@ def solve_ik_qp(solver: IkSolver, qp: IkQp) -> np.ndarray:
     solver.solves += 1
     status = p.results.info.status
     x = np.array(p.results.x)
-    if status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.isfinite(x).all():
+    if status != QP_SOLVED or not np.isfinite(x).all():
         solver.failures += 1
         solver.reset()
         raise SolverError(f"IK QP not solved: {status}", status=str(status))
