@@ -324,14 +324,18 @@ class StateEstimator:
         if not stance:  # flight or unloaded: keep the feet that were anchored last
             stance = [i for i in range(2) if self._anchor[i] is not None]
         weight_sum = 0.0
-        base_position = np.zeros(3)
+        bx = by = bz = 0.0  # [m] weighted sum of the per-foot base positions (floats)
+        offsets = sole_offset.tolist()
         for i in stance:
             anchor = self._anchor[i]
             assert anchor is not None
             weight = max(fz_feet[i], 1.0)  # [N]
-            base_position += weight * (anchor - sole_offset[i])
+            (ax, ay, az), (ox, oy, oz) = anchor.tolist(), offsets[i]
+            bx += weight * (ax - ox)
+            by += weight * (ay - oy)
+            bz += weight * (az - oz)
             weight_sum += weight
-        base_position /= weight_sum
+        base_position = np.array([bx / weight_sum, by / weight_sum, bz / weight_sum])
         soles_world = sole_offset + base_position
         # Latch anchors of feet that touched down; free those that lifted off
         # (the last anchored foot is kept through a flight phase).
@@ -357,7 +361,8 @@ class StateEstimator:
 
         # 4. ZMP on the ground plane of the stance soles.
         points += base_position
-        ground_z = float(sum(soles_world[i, 2] for i in stance)) / len(stance)
+        sole_z = soles_world[:, 2].tolist()
+        ground_z = sum(sole_z[i] for i in stance) / len(stance)
         zmp, fz = zmp_from_wrench_lists(
             points.tolist(), forces.tolist(), torques.tolist(), ground_z
         )
