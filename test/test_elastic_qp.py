@@ -12,6 +12,7 @@ import logging
 import numpy as np
 import pytest
 
+from reactive_stepping.footstep import elastic
 from reactive_stepping.footstep.elastic import (
     FootstepSolver,
     FootstepStatus,
@@ -140,6 +141,24 @@ def test_warm_fixed_structure_solution_equals_a_fresh_problem(
         np.testing.assert_array_equal(again.C, pb.C)  # type: ignore[attr-defined]
         compared += 1
     assert compared >= 8
+
+
+def test_templated_build_equals_a_build_from_scratch(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """The per-structure template (Hessian, constant rows, index arrays) changes nothing:
+    every production problem is bitwise the problem built with no template cached."""
+    cfg = _config().footstep
+    fields = ("H", "g", "A", "b", "C", "l", "u")
+    for i, _, _, pb, _ in qp_ticks:
+        elastic._TEMPLATES.clear()
+        scratch = build_elastic(pb.qp, pb.row_sections, cfg)  # type: ignore[attr-defined]
+        assert scratch.layout == pb.layout, i  # type: ignore[attr-defined]
+        for name in fields:
+            np.testing.assert_array_equal(
+                getattr(scratch, name), getattr(pb, name), err_msg=f"tick {i} {name}"
+            )
+    assert len(qp_ticks) >= 8
 
 
 def test_without_slack_the_solution_is_the_hard_qp_optimum(

@@ -15,6 +15,13 @@ in proxsuite form (issue #14):
   backend every row, even an inactive one, enters the KKT factorization (measured on
   a 50-variable problem: 106 rows 2.2 ms, the same with 52 zero rows 7.5 ms; the 50
   box constraints 7.9 ms), so the few bounds on single variables are rows too.
+* Built once per structure. The Hessian (eq. 36 plus the slack weights), the rows that
+  do not depend on the tick (swing-box and sigma >= 0 rows, the fluctuation rows, the
+  slack coefficients of the sole / hull rows) and the index arrays of the rest are a
+  template (:class:`_Template`, cached per structure and bound pattern); a tick copies
+  it and writes only the reach and sole / hull coefficients of the posed problem and the
+  vectors (measured: 160 -> 50 us p50 thread CPU for this embedding). proxsuite's
+  ``update`` still gets every matrix (passing None where unchanged measured 3 us less).
 * Conditioning. Every variable is in metres (footholds, fluctuation amplitudes
   f = P4 dT^4 / 16 instead of P4, shifts, slacks) and every row in metres (or m/s
   for a terminal velocity).
@@ -141,30 +148,51 @@ def fluctuation_mask(qp: FootstepQP) -> np.ndarray:
     return mask
 
 
-def build_elastic(
-    qp: FootstepQP, row_sections: np.ndarray, config: FootstepQPConfig
-) -> ElasticProblem:
-    """The elastic problem of ``qp`` (module docstring: variables and row order).
+@dataclass(frozen=True)
+class _Template:
+    """What :func:`build_elastic` fills every tick, built once per structure and bound
+    pattern: the Hessian, the constant rows (box, sigma >= 0, the fluctuation rows, the
+    slack coefficients of the sole / hull rows) and the index arrays the tick's vectors and
+    its reach and sole / hull coefficients are copied through. Its arrays are read-only:
+    a tick copies them."""
 
-    Args:
-        qp: The problem of :func:`~reactive_stepping.footstep.qp.build_footstep_qp`,
-            its sole / hull rows after the 2 n_u reach rows (``extra_rows``).
-        row_sections: Section bounded by each sole / hull row of ``qp``.
-        config: The slack weight (``slack_weight`` [1/m]).
-    """
+    layout: ElasticLayout
+    posed_hessian: np.ndarray  # the posed Hessian H was built from
+    H: np.ndarray
+    g: np.ndarray  # g with its s part 0: w [1/m] per sigma_j (eq. 31 made elastic)
+    C: np.ndarray  # constant part of C (reach and sole / hull coefficients 0)
+    lo: np.ndarray
+    hi: np.ndarray
+    n_r: int  # reach rows
+    box_rows: np.ndarray
+    box: np.ndarray  # variables of s with a hard box
+    fu_rows: np.ndarray  # f - sigma <= ub rows and their variables
+    fu: np.ndarray
+    fl_rows: np.ndarray  # f + sigma >= lb
+    fl: np.ndarray
+    z_rows: np.ndarray  # sole / hull rows and their row of C_in
+    z_src: np.ndarray
+    zu_rows: np.ndarray  # their upper sides: rows of C, rows of u_in
+    zu_src: np.ndarray
+    zl_rows: np.ndarray  # lower sides
+    zl_src: np.ndarray
+
+
+_TEMPLATES: dict[tuple[object, ...], _Template] = {}
+_TEMPLATES_SIZE = 64  # [-] cached templates (one per structure and bound pattern: a few)
+
+
+def _template(
+    qp: FootstepQP, row_sections: np.ndarray, config: FootstepQPConfig, key: tuple[object, ...]
+) -> _Template:
     n_s, m = qp.n, qp.m
     n = n_s + m
     sig = n_s + np.arange(m)
     H = np.zeros((n, n))
-    H[:n_s, :n_s] = qp.H
+    H[:n_s, :n_s] = qp.H  # eq. (36)
     H[sig, sig] = SLACK_REGULARIZATION
     g = np.zeros(n)
-    g[:n_s] = qp.g
-    g[sig] = config.slack_weight
-    A = np.zeros((qp.A_eq.shape[0], n))
-    A[:, :n_s] = qp.A_eq  # eq. (30) as (34)-(35) [m, m/s]
-    b = qp.b_eq.copy()
-
+    g[sig] = config.slack_weight  # eq. (31) made elastic (module docstring)
     fluct = fluctuation_mask(qp)
     box = np.flatnonzero(~fluct & (np.isfinite(qp.lb) | np.isfinite(qp.ub)))
     f_idx = np.flatnonzero(fluct)
@@ -179,16 +207,11 @@ def build_elastic(
     C = np.zeros((n_in, n))
     lo = np.full(n_in, -INF)
     hi = np.full(n_in, INF)
-    C[:n_r, :n_s] = qp.C_in[:n_r]  # reach / no crossing (hard)
-    lo[:n_r] = qp.l_in[:n_r]
-    hi[:n_r] = qp.u_in[:n_r]
-    r0 = n_r
-    rows = r0 + np.arange(box.size)  # swing-speed box (hard)
-    C[rows, box] = 1.0
-    lo[rows] = qp.lb[box]
-    hi[rows] = qp.ub[box]
+    r0 = n_r  # rows [0, n_r): reach / no crossing (hard), filled per tick
+    box_rows = r0 + np.arange(box.size)  # swing-speed box, eq. (42) (hard)
+    C[box_rows, box] = 1.0
     r0 += box.size
-    rows = r0 + np.arange(m)  # sigma >= 0
+    rows = r0 + np.arange(m)  # sigma >= 0 [m]
     C[rows, sig] = 1.0
     lo[rows] = 0.0
     r0 += m
@@ -197,25 +220,101 @@ def build_elastic(
     rows = r0 + np.arange(f_sides.size)
     C[rows, f_idx[e]] = 1.0
     C[rows, n_s + f_sec[e]] = np.where(upper, -1.0, 1.0)
-    hi[rows[upper]] = qp.ub[f_idx[e[upper]]]
-    lo[rows[~upper]] = qp.lb[f_idx[e[~upper]]]
+    fu_rows, fu = rows[upper], f_idx[e[upper]]
+    fl_rows, fl = rows[~upper], f_idx[e[~upper]]
     r0 += f_sides.size
     e = sides // 2  # sole / hull rows (elastic)
     upper = sides % 2 == 0
     rows = r0 + np.arange(sides.size)
-    C[rows, :n_s] = qp.C_in[n_r + e]
-    C[rows, n_s + np.asarray(row_sections, dtype=int)[e]] = np.where(upper, -1.0, 1.0)
-    hi[rows[upper]] = u_z[e[upper]]
-    lo[rows[~upper]] = l_z[e[~upper]]
-    layout = ElasticLayout(n=n, n_eq=A.shape[0], n_in=n_in, m=m)
-    return ElasticProblem(
-        layout=layout,
-        qp=qp,
-        row_sections=np.asarray(row_sections, dtype=int),
+    C[rows, n_s + row_sections[e]] = np.where(upper, -1.0, 1.0)
+    arrays = (H, g, C, lo, hi)
+    for a in arrays:
+        a.setflags(write=False)
+    tmpl = _Template(
+        layout=ElasticLayout(n=n, n_eq=qp.A_eq.shape[0], n_in=n_in, m=m),
+        posed_hessian=qp.H.copy(),
         H=H,
         g=g,
+        C=C,
+        lo=lo,
+        hi=hi,
+        n_r=n_r,
+        box_rows=box_rows,
+        box=box,
+        fu_rows=fu_rows,
+        fu=fu,
+        fl_rows=fl_rows,
+        fl=fl,
+        z_rows=rows,
+        z_src=n_r + e,
+        zu_rows=rows[upper],
+        zu_src=n_r + e[upper],
+        zl_rows=rows[~upper],
+        zl_src=n_r + e[~upper],
+    )
+    if len(_TEMPLATES) >= _TEMPLATES_SIZE:
+        _TEMPLATES.clear()
+    _TEMPLATES[key] = tmpl
+    return tmpl
+
+
+def build_elastic(
+    qp: FootstepQP, row_sections: np.ndarray, config: FootstepQPConfig
+) -> ElasticProblem:
+    """The elastic problem of ``qp`` (module docstring: variables and row order).
+
+    The matrices' constant part comes from a template built once per structure and bound
+    pattern (:class:`_Template`); per tick only the reach and sole / hull coefficients of
+    ``qp`` and the vectors are copied in.
+
+    Args:
+        qp: The problem of :func:`~reactive_stepping.footstep.qp.build_footstep_qp`,
+            its sole / hull rows after the 2 n_u reach rows (``extra_rows``).
+        row_sections: Section bounded by each sole / hull row of ``qp``.
+        config: The slack weight (``slack_weight`` [1/m]).
+    """
+    row_sections = np.asarray(row_sections, dtype=int)
+    key = (
+        qp.n_u,
+        qp.m,
+        qp.n_o,
+        qp.A_eq.shape[0],
+        config.slack_weight,
+        np.isfinite(qp.lb).tobytes(),
+        np.isfinite(qp.ub).tobytes(),
+        np.isfinite(qp.l_in).tobytes(),
+        np.isfinite(qp.u_in).tobytes(),
+        row_sections.tobytes(),
+    )
+    tmpl = _TEMPLATES.get(key)
+    if tmpl is None or not np.array_equal(tmpl.posed_hessian, qp.H):
+        tmpl = _template(qp, row_sections, config, key)
+    n_s, n_r = qp.n, tmpl.n_r
+    g = tmpl.g.copy()
+    g[:n_s] = qp.g
+    A = np.zeros((qp.A_eq.shape[0], tmpl.layout.n))
+    A[:, :n_s] = qp.A_eq  # eq. (30) as (34)-(35) [m, m/s]
+    C = tmpl.C.copy()
+    lo = tmpl.lo.copy()
+    hi = tmpl.hi.copy()
+    C[:n_r, :n_s] = qp.C_in[:n_r]  # reach / no crossing (hard)
+    lo[:n_r] = qp.l_in[:n_r]
+    hi[:n_r] = qp.u_in[:n_r]
+    lo[tmpl.box_rows] = qp.lb[tmpl.box]  # swing-speed box, eq. (42)
+    hi[tmpl.box_rows] = qp.ub[tmpl.box]
+    hi[tmpl.fu_rows] = qp.ub[tmpl.fu]  # |f| <= limit, widened by sigma
+    lo[tmpl.fl_rows] = qp.lb[tmpl.fl]
+    C[tmpl.z_rows, :n_s] = qp.C_in[tmpl.z_src]  # sole / hull rows, widened by sigma
+    hi[tmpl.zu_rows] = qp.u_in[tmpl.zu_src]
+    lo[tmpl.zl_rows] = qp.l_in[tmpl.zl_src]
+    return ElasticProblem(
+        layout=tmpl.layout,
+        qp=qp,
+        row_sections=row_sections,
+        H=tmpl.H.copy(),  # ~1 us; the problem is the caller's to keep or pass on
+        g=g,
         A=A,
-        b=b,
+        b=qp.b_eq.copy(),
         C=C,
         l=lo,
         u=hi,
@@ -272,6 +371,9 @@ class FootstepSolver:
         L = problem.layout
         slot = self._slots.get(L)
         if slot is not None:
+            # Every matrix is passed: with H, A, C None (proxsuite keeps its copies) the
+            # update measured 14.6 us instead of 17.5 us (41 x 119, thread CPU); 3 us does
+            # not pay for tracking which matrix changed (A and C change every tick).
             slot.qp.update(
                 H=problem.H,
                 g=problem.g,

@@ -218,6 +218,54 @@ def _DtD(n: int) -> np.ndarray:
     return out
 
 
+_COSTS: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_COSTS_SIZE = 64  # [-] cached (Q, Q^-1, H) triples: one per horizon dimension and weights
+
+
+def _cost_matrices(
+    config: FootstepQPConfig, n_u: int, m: int, n_o: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Q, Q^-1, H) of eq. (36) for one plane (Q) and both (H = diag(Q, Q)).
+
+    They depend only on the weights and the horizon's dimensions (the phase skeleton), so
+    they are built once per dimension (read-only here; each problem gets copies, ~1 us).
+    """
+    key = (config.footstep_cost, config.q1, config.q2, config.q3, n_u, m, n_o)
+    cached = _COSTS.get(key)
+    if cached is not None:
+        return cached
+    k = n_u + m + n_o
+    # eq. (36): Q = diag(Q1, Q2). Q1 = q1 I ("absolute": each foothold stays near its
+    # reference) or q1 D^T D with D the first difference ("relative": each step keeps its
+    # displacement from the previous foothold, so after a push the later steps follow
+    # the moved one instead of stepping back to where they were).
+    Q = np.zeros((k, k))
+    Q_inv = np.zeros((k, k))
+    if config.footstep_cost == "relative":
+        L = np.tril(np.ones((n_u, n_u)))  # D^-1: u = L (step displacements)
+        Q[:n_u, :n_u] = config.q1 * _DtD(n_u)
+        Q_inv[:n_u, :n_u] = (L @ L.T) / config.q1
+    else:
+        Q[:n_u, :n_u] = config.q1 * np.eye(n_u)
+        Q_inv[:n_u, :n_u] = np.eye(n_u) / config.q1
+    idx = np.arange(n_u, n_u + m)
+    Q[idx, idx] = config.q2
+    Q_inv[idx, idx] = 1.0 / config.q2
+    if n_o:
+        o_idx = np.arange(n_u + m, k)
+        Q[o_idx, o_idx] = config.q3
+        Q_inv[o_idx, o_idx] = 1.0 / config.q3
+    H = np.zeros((N_PLANES * k, N_PLANES * k))
+    H[:k, :k] = Q
+    H[k:, k:] = Q
+    for a in (Q, Q_inv, H):
+        a.setflags(write=False)
+    if len(_COSTS) >= _COSTS_SIZE:
+        _COSTS.clear()
+    _COSTS[key] = (Q, Q_inv, H)
+    return Q, Q_inv, H
+
+
 def _check_finite(name: str, value: np.ndarray) -> None:
     if not np.all(np.isfinite(value)):
         raise InvalidInputError(name, value, "must be finite")
@@ -334,22 +382,7 @@ def build_footstep_qp(
     # reference) or q1 D^T D with D the first difference ("relative": each step keeps its
     # displacement from the previous foothold, so after a push the later steps follow
     # the moved one instead of stepping back to where they were).
-    Q = np.zeros((k, k))
-    Q_inv = np.zeros((k, k))
-    if config.footstep_cost == "relative":
-        L = np.tril(np.ones((n_u, n_u)))  # D^-1: u = L (step displacements)
-        Q[:n_u, :n_u] = config.q1 * _DtD(n_u)
-        Q_inv[:n_u, :n_u] = (L @ L.T) / config.q1
-    else:
-        Q[:n_u, :n_u] = config.q1 * np.eye(n_u)
-        Q_inv[:n_u, :n_u] = np.eye(n_u) / config.q1
-    idx = np.arange(n_u, n_u + m)
-    Q[idx, idx] = config.q2
-    Q_inv[idx, idx] = 1.0 / config.q2
-    if n_o:
-        o_idx = np.arange(n_u + m, k)
-        Q[o_idx, o_idx] = config.q3
-        Q_inv[o_idx, o_idx] = 1.0 / config.q3
+    Q, Q_inv, H = (a.copy() for a in _cost_matrices(config, n_u, m, n_o))  # writable copies
     u_ref = np.array([f.reference for f in footsteps], dtype=float).reshape(n_u, N_PLANES)
     s_ref = np.zeros(N_PLANES * k)
     s_ref[:n_u] = u_ref[:, 0]
@@ -357,9 +390,6 @@ def build_footstep_qp(
     if fluctuation_ref is not None:
         s_ref[n_u : n_u + m] = fluctuation_ref[:, 0]
         s_ref[k + n_u : k + n_u + m] = fluctuation_ref[:, 1]
-    H = np.zeros((N_PLANES * k, N_PLANES * k))
-    H[:k, :k] = Q
-    H[k:, k:] = Q
     g = -(H @ s_ref)
 
     if capture_omega is not None:

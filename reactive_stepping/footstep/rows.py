@@ -36,6 +36,7 @@ ZMP_SAMPLES = (
 )  # fractions of a single-support section where the ZMP is kept in the sole
 EARLY_SAMPLES = (0.005, 0.015, 0.04, 0.1)  # [s] extra samples at the start of the current section
 HULL_EDGES_MAX = 8  # [-] edges of the convex hull of two rectangles, at most
+N_PLANES = 2  # [-] x and y
 
 
 def sample_times(d: float, tau0: float, first: bool) -> list[float]:
@@ -257,27 +258,23 @@ def _section_sole_rows(
     x2 = x * x
     h00, h10, h01, h11 = hermite_basis(x, d)  # P4 = 0, eq. (14)
     b = 16.0 * x2 * (1.0 - x) ** 2  # fluctuation bump, peak 1 at mid-section
-    coef_u = np.outer(h00, K[j]) + np.outer(h01, K[j + 1])  # (n_s, n_u)
+    outer = np.multiply.outer
+    coef_u = outer(h00, K[j]) + outer(h01, K[j + 1])  # (n_s, n_u)
     if stance_col is not None:
         coef_u[:, stance_col] -= 1.0  # relative to the (moving) sole: cancels
     fixed = (
-        np.outer(h00, off[j])
-        + np.outer(h01, off[j + 1])
-        + np.outer(h10, vel[j])
-        + np.outer(h11, vel[j + 1])
-        - fixed_center
-    )  # (n_s, 2)
+        outer(h00, off[j]) + outer(h01, off[j + 1]) + outer(h10, vel[j]) + outer(h11, vel[j + 1])
+    ) - fixed_center  # (n_s, 2)
     n_s = x.size
-    g = np.zeros((n_s, 2, 2 * k))  # sample, sole axis, decision
-    for plane in (0, 1):
-        a_p = axes[:, plane]  # (2,) component of each sole axis on this plane
-        c0 = plane * k
-        g[:, :, c0 : c0 + n_u] += coef_u[:, None, :] * a_p[None, :, None]
-        g[:, :, c0 + n_u + j] = b[:, None] * a_p[None, :]
-        if j in o_col:
-            g[:, :, c0 + o_col[j]] += h00[:, None] * a_p[None, :]
-        if j + 1 in o_col:
-            g[:, :, c0 + o_col[j + 1]] += h01[:, None] * a_p[None, :]
+    # sample, sole axis, plane, decision of the plane: one broadcast per block of columns
+    g4 = np.zeros((n_s, 2, N_PLANES, k))
+    g4[:, :, :, :n_u] = coef_u[:, None, None, :] * axes[None, :, :, None]
+    g4[:, :, :, n_u + j] = b[:, None, None] * axes[None]
+    if j in o_col:
+        g4[:, :, :, o_col[j]] = h00[:, None, None] * axes[None]
+    if j + 1 in o_col:
+        g4[:, :, :, o_col[j + 1]] = h01[:, None, None] * axes[None]
+    g = g4.reshape(n_s, 2, N_PLANES * k)
     val = fixed @ axes.T  # (n_s, 2)
     blocks = [g.reshape(2 * n_s, 2 * k)]
     lo_parts = [(-half_arr[None, :] - val).ravel()]
