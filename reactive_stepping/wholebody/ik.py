@@ -14,9 +14,10 @@ the QP stays at 20 variables.
 
 The IK runs open loop on its own configuration: the base is where the soles
 put it, not where the robot is; balance feedback enters through the targets
-(:mod:`reactive_stepping.wholebody.stabilizer`). :func:`build_ik_qp` builds the problem,
-:func:`solve_ik_qp` solves it with proxsuite's dense solver, called directly
-and warm-started from the previous solution after the first solve.
+(:mod:`reactive_stepping.wholebody.stabilizer`). :func:`build_ik_qp` builds the problem
+(:func:`build_ik_qp_in_place`, the per-tick path, into arrays allocated once),
+:func:`solve_ik_qp` solves it with proxsuite's dense solver, one object updated
+in place and warm-started from the previous solution after the first solve.
 """
 
 from __future__ import annotations
