@@ -129,9 +129,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def public_row(row: Mapping[str, Any]) -> dict[str, Any]:
     """A results.jsonl row without the machine-dependent keys (robustness.json)."""
-    from sim_bridge.grid.worker import TIMING_KEYS
+    from sim_bridge.grid.worker import PRIVATE_KEYS
 
-    return {k: v for k, v in row.items() if k not in TIMING_KEYS and k != "key"}
+    return {k: v for k, v in row.items() if k not in PRIVATE_KEYS}
 
 
 def write_outputs(

@@ -10,9 +10,9 @@ each with the full controller and ``--reactive off`` then ``on`` (nothing else
 differs), and prints a markdown table (the README's results table) with the
 command that reproduces each row; ``--json`` prints the rows as JSON instead.
 With ``--transport ros`` each run writes ``DIR/<scenario>/<off|on>/`` (summary.json,
-run.mcap), one after the other. With ``--transport inproc`` the runs are cases of
-the grid engine (:mod:`sim_bridge.grid.engine`): Ray actors (``--workers N``,
-default every CPU; ``--address`` joins a cluster; ``--workers 0`` serial), one line
+run.mcap), one after the other. With ``--transport inproc`` (writing
+``DIR/<scenario>/<off|on>/summary.json``) the runs are cases of the grid engine
+(:mod:`sim_bridge.grid.engine`): Ray actors (``--workers N``, default every CPU; ``--address`` joins a cluster; ``--workers 0`` serial), one line
 per run in ``DIR/results.jsonl`` as it finishes, ``--resume`` to continue.
 """
 
@@ -192,6 +192,7 @@ def engine_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     from sim_bridge.grid.cases import Case
     from sim_bridge.grid.engine import ProgressBar, run_cases
     from sim_bridge.grid.store import CaseStatus, ResultStore
+    from sim_bridge.summary import write_summary
 
     cases = [
         Case(
@@ -205,6 +206,7 @@ def engine_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
             stepper_set=tuple(args.stepper_set),
             full_duration=True,
             labels={"arm": arm},
+            keep_summary=True,
         )
         for scenario in scenarios(args.directions, not args.no_scaled)
         for arm, reactive in ARMS
@@ -227,6 +229,7 @@ def engine_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
         if r is None or r.get("status") != CaseStatus.OK.value:
             error = "not run" if r is None else r.get("error")
             raise RuntimeError(f"{case.command()}: {error}")
+        write_summary(r["summary"], args.out / case.scenario / case.labels["arm"])
         rows.append(
             {
                 "scenario": case.scenario,

@@ -92,16 +92,19 @@ class Case:
     full_duration: bool = False
     # descriptive fields copied into the result row (gait, phase, ...); not part of the key
     labels: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
+    # the run's whole summary.json goes into the result row as ``summary`` (sweep writes
+    # DIR/<scenario>/<arm>/summary.json from it); not part of the key
+    keep_summary: bool = field(default=False, compare=False)
 
     def flags(self) -> str:
         """The ``run`` flags of the changes."""
         out = f" --reactive {'on' if self.reactive else 'off'} --transport {TRANSPORT}"
         for flag, value in (
+            ("--duration", self.duration),
             ("--impact-time", self.impact_time),
             ("--azimuth", self.azimuth_deg),
             ("--push-mass", self.mass),
             ("--push-speed", self.speed),
-            ("--duration", self.duration),
         ):
             if value is not None:
                 out += f" {flag} {value:g}"
@@ -157,6 +160,7 @@ class Case:
             "stepper_set": [list(kv) for kv in self.stepper_set],
             "full_duration": self.full_duration,
             "labels": dict(self.labels),
+            "keep_summary": self.keep_summary,
         }
 
     @classmethod
@@ -173,6 +177,7 @@ class Case:
             stepper_set=tuple((str(k), str(v)) for k, v in doc.get("stepper_set", ())),
             full_duration=bool(doc.get("full_duration", False)),
             labels=dict(doc.get("labels", {})),
+            keep_summary=bool(doc.get("keep_summary", False)),
         )
 
 

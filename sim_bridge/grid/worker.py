@@ -10,6 +10,7 @@ The Ray engine wraps one runner per actor (:mod:`sim_bridge.grid.engine`).
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import time
@@ -24,6 +25,8 @@ from sim_bridge.grid.cases import CONTROLLER, STOP_AFTER_FALL, Case
 ERROR_KEY = "__error__"  # run_safe: the case raised (the text of the exception)
 # Keys of a result row that depend on the machine, not on the case.
 TIMING_KEYS = ("wall_time", "real_time_factor", "worker", "sim_reused", "attempts")
+# Keys of a result row that robustness.json leaves out (kept in results.jsonl).
+PRIVATE_KEYS = (*TIMING_KEYS, "key", "summary")
 
 
 def row_of(case: Case, summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -91,6 +94,8 @@ class CaseRunner:
             worker=self.worker,
             sim_reused=reused,
         )
+        if case.keep_summary:
+            row["summary"] = json.loads(json.dumps(result.summary))  # as summary.json holds it
         return row
 
     def run_safe(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
