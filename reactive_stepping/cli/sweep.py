@@ -12,8 +12,9 @@ command that reproduces each row; ``--json`` prints the rows as JSON instead.
 With ``--transport ros`` each run writes ``DIR/<scenario>/<off|on>/`` (summary.json,
 run.mcap), one after the other. With ``--transport inproc`` (writing
 ``DIR/<scenario>/<off|on>/summary.json``) the runs are cases of the grid engine
-(:mod:`sim_bridge.grid.engine`): Ray actors (``--workers N``, default every CPU; ``--address`` joins a cluster; ``--workers 0`` serial), one line
-per run in ``DIR/results.jsonl`` as it finishes, ``--resume`` to continue.
+(:mod:`sim_bridge.grid.engine`): Ray actors (``--workers N``, default every CPU;
+``--address`` joins a cluster; ``--workers 0`` serial), one line per run in
+``DIR/results.jsonl`` as it finishes, ``--resume`` to continue.
 """
 
 from __future__ import annotations
