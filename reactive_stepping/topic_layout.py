@@ -9,6 +9,7 @@ messages and documents each layout.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -191,4 +192,13 @@ def diagnostic_values(msg: Any, name: str) -> dict[str, str] | None:
     for status in msg.status:
         if status.name == name:
             return {kv.key: kv.value for kv in status.values}
+    return None
+
+
+def latest_diagnostic_values(msgs: Sequence[Any], name: str) -> dict[str, str] | None:
+    """Key -> value of the status called ``name`` in the newest of ``msgs`` that has it."""
+    for msg in reversed(msgs):
+        values = diagnostic_values(msg, name)
+        if values is not None:
+            return values
     return None

@@ -58,7 +58,8 @@ def test_moments_cover_one_step_cycle() -> None:
     assert [x.support.value for x in m] == ["single"] * 3 + ["double"]
     cases = robustness_cases(4, 2, [Gait.IN_PLACE])
     assert len(cases) == 4 * 2 * 2
-    assert "--azimuth 90 " in cases[2].command() and "--reactive off" in cases[0].command()
+    words = cases[2].command().split()
+    assert words[words.index("--azimuth") + 1] == "90" and "--reactive off" in cases[0].command()
 
 
 @pytest.mark.sim

@@ -55,11 +55,7 @@ class Probe(RosProbe):
         return float(self.node.get_clock().now().nanoseconds) * 1e-9
 
     def planner_values(self) -> dict[str, str] | None:
-        for msg in reversed(self.diagnostics):
-            values = rmsg.diagnostic_values(msg, DIAGNOSTIC_NAME)
-            if values is not None:
-                return values
-        return None
+        return rmsg.latest_diagnostic_values(self.diagnostics, DIAGNOSTIC_NAME)
 
 
 @pytest.fixture

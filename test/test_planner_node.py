@@ -137,11 +137,7 @@ class Probe(RosProbe):
         return float(response.values[0].double_value)
 
     def latest_diagnostics(self) -> dict[str, str] | None:
-        for msg in reversed(self.rx.diagnostics):
-            values = rmsg.diagnostic_values(msg, DIAGNOSTIC_NAME)
-            if values is not None:
-                return values
-        return None
+        return rmsg.latest_diagnostic_values(self.rx.diagnostics, DIAGNOSTIC_NAME)
 
 
 @pytest.fixture

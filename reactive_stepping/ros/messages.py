@@ -117,6 +117,7 @@ from reactive_stepping.topic_layout import (  # noqa: F401 - re-exported, one la
     array3,
     diagnostic_values,
     footsteps_from_path,
+    latest_diagnostic_values,
     reference_from_msg,
     seconds_from_time,
     trunk_error_from_odometry,
