@@ -161,6 +161,7 @@ def test_lockstep_rates_follow_the_configured_control_period(probe: Probe, start
     assert probe.events[-1][1]["published./joint_states"] == str(n)
 
 
+@pytest.mark.slow
 def test_realtime_mode_publishes_at_the_configured_wall_rate(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
     rtf = 0.5  # 200 Hz simulated -> 100 Hz wall
     bridge = _bridge(
@@ -220,6 +221,7 @@ KNEE_JOINT = "leg_left_4_joint"
 SPEED_LIMIT = 25.0  # [rad/s] joint_speed_limit, config/sim_bridge.yaml
 
 
+@pytest.mark.slow
 def test_driver_refuses_an_absurd_knee_command_and_limits_a_step(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
     pub = probe.command_publisher()
     bridge = _bridge(start_node, "command_timeout:=0.02", "diagnostics_period:=0.05")
@@ -256,6 +258,7 @@ def test_driver_refuses_an_absurd_knee_command_and_limits_a_step(probe: Probe, s
     assert q[elbow] == pytest.approx(q0[elbow] - step, abs=0.03)
 
 
+@pytest.mark.slow
 def test_silence_holds_the_last_valid_command(probe: Probe, start_node) -> None:  # type: ignore[no-untyped-def]
     pub = probe.command_publisher()
     bridge = _bridge(start_node, "command_timeout:=0.01", "diagnostics_period:=0.05")

@@ -80,6 +80,7 @@ def _kind(k: int) -> str:
     return "valid"
 
 
+@pytest.mark.slow
 def test_implausible_trunk_errors_are_dropped_and_the_reference_keeps_its_rate(
     start_node: Callable[..., Any], probe: Probe
 ) -> None:

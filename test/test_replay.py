@@ -326,6 +326,7 @@ def test_cli_refuses_bad_input_with_a_clear_message(
 # --------------------------------------------------------------------------- over DDS
 
 
+@pytest.mark.slow
 def test_replay_republishes_in_order_at_the_rate_with_clock_and_qos(
     synthetic_mcap: Path, start_node: Callable[..., Any], listener: Listener
 ) -> None:

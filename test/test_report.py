@@ -137,6 +137,7 @@ def test_report_series_equal_recording(tmp_path: Path) -> None:
     assert "modified: 0" in summary  # the compared (off) run
 
 
+@pytest.mark.slow
 def test_report_cli(tmp_path: Path) -> None:
     rec = tmp_path / "run.mcap"
     _record(rec, modified=False)

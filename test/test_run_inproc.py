@@ -38,6 +38,7 @@ def test_two_inproc_runs_are_identical() -> None:
         np.testing.assert_array_equal(fa.qpos, fb.qpos)
 
 
+@pytest.mark.slow
 def test_cli_writes_summary_and_video(tmp_path: Path) -> None:
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
     out = tmp_path / "run"

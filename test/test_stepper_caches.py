@@ -102,6 +102,7 @@ def test_cached_update_equals_uncached_update() -> None:
     assert np.allclose(executed_a, executed_b, rtol=0.0, atol=TOL)
 
 
+@pytest.mark.slow
 def test_bench_times_qp_ticks_in_wall_and_cpu_time() -> None:
     out = footstep_bench.run(1500)
     wall, cpu = out["full_update_us"], out["full_update_cpu_us"]
