@@ -88,7 +88,7 @@ planner_node:
       recovery_single_support: 0.0          # [s] single supports after a push detected in single support (0: unchanged)
       recovery_double_support: 0.0          # [s] double supports from the next landing on, after a push detected in single support (0: unchanged)
       recovery_landing_time: 0.0            # [s] after a push toward the stance foot's outer side: the swing foot lands this long after the detection (0: unchanged)
-    timing:                                 # online step timing (issue 13, reactive arm only)
+    timing:                                 # online step timing (reactive arm only)
       enabled: false                        # choose the current swing's landing time online after a push (reactive arm only; fixed_footsteps keeps the paper's timing)
       while_recovering: false               # also decide on the ticks without compensation after a push, until stepping.quiet_steps quiet landings (the re-planned state still carries the push; on-demand first swings)
       min_single_support: 0.25              # [s] shortest single support the timing decision may choose (T6)

@@ -19,7 +19,7 @@ Keys (controllers add theirs through ``extra``)::
 * ``real_time_factor``: simulated time / wall-clock time of the loop.
 
 ``extra`` entries are merged last and may add keys but not silently replace the
-issue-4 ones. Both runners add the evaluation keys of issues 5 and 6, computed by
+simulator's ones. Both runners add the evaluation keys of the closed loop, computed by
 the one function :func:`sim_bridge.evaluation.evaluate` (definitions there):
 ``com_tracking_rms`` [m], ``distance_travelled`` [m], ``steps_taken``,
 ``reactive`` (bool), ``footsteps_modified`` {``count``, ``largest_change`` [m]},
@@ -103,7 +103,7 @@ def build_summary(
     }
     for key, value in (extra or {}).items():
         if key in SUMMARY_KEYS:
-            raise InvalidInputError("extra", key, "would overwrite an issue-4 summary key")
+            raise InvalidInputError("extra", key, "would overwrite a simulator summary key")
         summary[key] = value
     return summary
 

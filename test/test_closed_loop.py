@@ -1,6 +1,6 @@
 """Closed loop with the full controller (stepper + stabilizer) in MuJoCo, both transports.
 
-Reduced forms of the issue-5 scenarios (a few steps instead of 20, 0.6 m instead
+Reduced forms of the walking scenarios (a few steps instead of 20, 0.6 m instead
 of 2 m, product defaults: trunk-error feedback on, config/*.yaml gains): no fall,
 the COG tracks its reference (RMS < 2 cm), every planned step is taken, the walk
 ends near its target, and ``ros`` (three processes, lockstep) agrees with

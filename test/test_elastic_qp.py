@@ -31,7 +31,7 @@ ERRORS = {
     200: ((0.0, 0.0), (-0.45, 0.0)),
     420: ((0.0, 0.0), (0.0, 0.35)),
     650: ((0.0, 0.0), (0.3, -0.2)),
-    900: ((0.3, 0.0), (0.0, 0.0)),  # the large trunk error of issue 14
+    900: ((0.3, 0.0), (0.0, 0.0)),  # a single large trunk error
 }
 TIGHT = 1e-11  # proxsuite tolerance of these tests
 

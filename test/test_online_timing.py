@@ -1,4 +1,4 @@
-"""The stepper with the online step timing (issue 13) on the ideal LIPM harness.
+"""The stepper with the online step timing on the ideal LIPM harness.
 
 A push in the middle of a single support that the footstep QP alone cannot absorb at
 the nominal landing: with ``timing.enabled`` the swing lands earlier, the swing-foot

@@ -162,7 +162,7 @@ def test_config_refuses_bad_values_naming_the_key(tmp_path: Path) -> None:
         load_scenario(bad)
 
 
-def test_every_issue_scenario_loads() -> None:
+def test_every_scenario_loads() -> None:
     names = ["stand", "push_light"] + [
         f"paper_push_{kind}{d}"
         for kind in ("", "scaled_")

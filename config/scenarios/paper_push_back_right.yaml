@@ -13,7 +13,7 @@ push:
   impact_time: 2.0   # [s]
   rod_length: 2.0    # [m]
   bob_radius: 0.08   # [m]
-gait:                # stepping in place when the bob strikes (issue 6)
+gait:                # stepping in place when the bob strikes
   n_steps: 6         # landings at 1.5, 2.3, ... 5.5 s; then standing
   step_length: 0.0   # [m] in place
   stepper:

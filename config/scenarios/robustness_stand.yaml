@@ -1,4 +1,4 @@
-# The robustness grid's "standing" gait (issue 15): the paper's push and push-recovery
+# The robustness grid's "standing" gait: the paper's push and push-recovery
 # settings of paper_push_front, on a robot standing still (no commanded steps; the
 # reactive stepper still steps on demand after a push). `reactive-stepping robustness`
 # moves the strike (--impact-time) and its side (--azimuth) per case.

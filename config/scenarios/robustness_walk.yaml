@@ -1,4 +1,4 @@
-# The robustness grid's "walking" gait (issue 15): walking forward in 0.2 m steps with
+# The robustness grid's "walking" gait: walking forward in 0.2 m steps with
 # the step timing of paper_push_front (0.7 s single / 0.1 s double support, first
 # lift-off at 0.7 s) and its push-recovery settings. `reactive-stepping robustness`
 # moves the strike (--impact-time) and its side (--azimuth) per case.

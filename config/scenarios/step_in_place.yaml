@@ -1,4 +1,4 @@
-# Step in place: 20 steps, 0.7 s single / 0.1 s double support (issue 5).
+# Step in place: 20 steps, 0.7 s single / 0.1 s double support.
 description: "20 steps in place with the full controller (reactive stepper + stabilizer)"
 duration: 20.0     # [s] 0.7 s initial double support + 20 x 0.8 s + settle
 controller: full

@@ -1,4 +1,4 @@
-# Walk 2 m forward in 0.2 m steps (issue 5); the last step closes the feet.
+# Walk 2 m forward in 0.2 m steps; the last step closes the feet.
 description: "walk 2 m forward, 0.2 m steps, full controller"
 duration: 14.0     # [s] 11 steps x 0.8 s + initial double support + settle
 controller: full

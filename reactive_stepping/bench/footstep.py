@@ -16,7 +16,7 @@ it includes preemption by other processes on a shared machine.
 would see. Both also give, over the ticks that ran proxsuite, their own
 percentiles (``qp_tick_p50``, ``qp_tick_p99``) and how many there were.
 
-Issue 14 adds, each ``{p50, p99, max, n}`` [us] (wall time) plus ``qp_ticks``:
+The tick keys, each ``{p50, p99, max, n}`` [us] (wall time) plus ``qp_ticks``:
 
 * ``push_update_us``: every tick of the 1 s after a push, for ``PUSH_CASES`` (eight
   directions x two phases of the step, the same cases every run, each from a fresh

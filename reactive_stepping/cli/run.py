@@ -49,7 +49,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 TRANSPORTS = ("ros", "inproc")
 REACTIVE_CHOICES = {"on": True, "off": False}
 NO_STEPPER_CONTROLLERS = ("posture", "posture_node")  # --reactive means nothing to them
-DEFAULT_TRANSPORT = "ros"  # the issue: the bridge plays the hardware over topics
+DEFAULT_TRANSPORT = "ros"  # the bridge plays the hardware over topics
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -2,7 +2,7 @@
 
 :func:`reactive_stepping.footstep.qp.build_footstep_qp` poses eq. (31) with the
 dimensions of the current horizon. Here that problem is made *elastic* and put
-in proxsuite form (issue #14):
+in proxsuite form:
 
 * Fixed structure. The posed problem has a constant number of variables and rows
   over a phase: the sole rows always sample ``len(ZMP_SAMPLES)`` (+

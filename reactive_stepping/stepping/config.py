@@ -105,7 +105,7 @@ class StepperConfig:
     footstep: FootstepQPConfig = field(default_factory=FootstepQPConfig)
     compensation: CompensationConfig = field(default_factory=CompensationConfig)
     stepping: SteppingConfig = field(default_factory=SteppingConfig)
-    timing: StepTimingConfig = field(default_factory=StepTimingConfig)  # issue 13
+    timing: StepTimingConfig = field(default_factory=StepTimingConfig)
 
     def planner_config(self) -> PlannerConfig:
         """The analytic planner's configuration."""

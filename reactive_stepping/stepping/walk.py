@@ -224,7 +224,7 @@ class WalkBookkeeping:
             self._adapt_landing_time(t, ZERO_COMPENSATION)
 
     def _adapt_landing_time(self, t: float, comp: Compensation) -> None:
-        """Online landing time of the current swing (issue 13, planning/step_timing.py).
+        """Online landing time of the current swing (planning/step_timing.py).
 
         From the compensated COG state of eqs. (37)-(38); lands earlier than planned
         (:meth:`SwingTrajectory.retime`, continuous) when the decision says so.

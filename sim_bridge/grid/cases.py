@@ -26,7 +26,7 @@ from typing import Any
 
 from sim_bridge.robot.config import Scenario, load_scenario
 
-PUSHED_STEP = 2  # [-] the strike falls in the step cycle of this step (the paper's, issue 6)
+PUSHED_STEP = 2  # [-] the strike falls in the step cycle of this step (the paper's)
 CONTROLLER = "full"
 TRANSPORT = "inproc"
 POST_IMPACT = 4.0  # [s] simulated after the impact (1 s of steadiness must fit after recovery)

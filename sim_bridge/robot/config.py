@@ -36,7 +36,7 @@ Scenario YAML schema (``config/scenarios/<name>.yaml``)::
     reactive: true             # optional, for the reactive on/off A/B (kept as given)
 
 Unknown top-level keys are refused (``ConfigError`` naming the key); later
-issues add their sections to :data:`SCENARIO_SECTIONS`. ``push`` is validated
+components add their sections to :data:`SCENARIO_SECTIONS`. ``push`` is validated
 against :class:`PendulumConfig`, ``sim`` against :class:`SimConfig`; ``gait``
 and the extension sections are kept as plain mappings for their consumers.
 """
@@ -239,7 +239,7 @@ class PendulumConfig:
             )
 
 
-# Top-level scenario keys; later issues append their sections.
+# Top-level scenario keys; components append their sections.
 SCENARIO_SECTIONS: tuple[str, ...] = (
     "name",
     "description",
