@@ -539,3 +539,12 @@ def test_trigger_clock_ticks_on_every_clock_and_waits_for_the_previous_trunk_err
     assert time.monotonic() - start >= 0.9 * feedback_wait
     stamps = [_stamp_ns(m.header.stamp) for m in rx.reference]
     assert stamps == [k * period_ns for k in range(5)], stamps  # exactly one per /clock
+    # Tick 5 waits for tick 4's answer; an implausible one (a fallen robot's 2 m) is dropped,
+    # but it is the answer: the tick runs at once instead of stalling the lockstep clock.
+    t5 = tick(5)
+    probe.spin_for(0.3 * feedback_wait)
+    assert not has(t5)(), "tick 5 ran before the trunk error of tick 4"
+    probe.publish_error((2.0, 0.0, 0.0), (0.0, 0.0, 0.0), stamp=4 * period_ns * 1e-9)
+    answered = time.monotonic()
+    probe.spin_until(has(t5), 5.0, "the reference of tick 5 after a dropped trunk error")
+    assert time.monotonic() - answered < 0.5 * feedback_wait

@@ -396,6 +396,9 @@ class PlannerNode(NamedParametersNode):
         self._t_start = 0.0  # [s] node time of the first tick, the planner's t = 0
         self._t_last = -math.inf  # [s] node time of the previous tick
         self._pending_error: TrunkError | None = None
+        # stamp [s] of the newest /trunk_error received, used or dropped: in lockstep it answers
+        # the previous tick whatever its content (a dropped one must not stall the clock)
+        self._feedback_stamp = -math.inf
         self._last_reference: Reference | None = None
         self.counters = InputCounters()
         self._reported = InputCounters()  # counters at the previous diagnostics message
@@ -465,6 +468,13 @@ class PlannerNode(NamedParametersNode):
 
     def _on_trunk_error(self, msg: Odometry) -> None:
         self.counters.trunk_errors_received += 1
+        self._feedback_stamp = messages.seconds_from_time(msg.header.stamp)
+        self._accept_trunk_error(msg)
+        if self._deferred is not None:
+            self._deferred.release_if(self._has_feedback_for)
+
+    def _accept_trunk_error(self, msg: Odometry) -> None:
+        """Keep a valid trunk error for the next tick; drop and count any other."""
         try:
             error = messages.trunk_error_from_odometry(msg)
         except InvalidInputError as exc:
@@ -502,8 +512,6 @@ class PlannerNode(NamedParametersNode):
         if self._pending_error is not None:
             self.counters.trunk_errors_superseded += 1
         self._pending_error = error
-        if self._deferred is not None:
-            self._deferred.release_if(self._has_feedback_for)
 
     def _implausible(self, error: TrunkError) -> str:
         """Why a finite trunk error cannot be a measurement ("" when it can)."""
@@ -539,8 +547,9 @@ class PlannerNode(NamedParametersNode):
             return True  # no stabilizer: nothing to wait for
         if t < self._t_last:  # clock went back: a new run, nothing to wait for
             return True
-        error = self._pending_error
-        return error is not None and error.stamp >= self._t_last - STAMP_SLACK
+        # the stabilizer answered the previous tick (a dropped answer too: the tick then
+        # plans without it, as with no answer, but without waiting feedback_wait)
+        return self._feedback_stamp >= self._t_last - STAMP_SLACK
 
     def _on_clock(self, msg: Clock) -> None:
         deferred = self._deferred
