@@ -85,14 +85,13 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -433,7 +432,9 @@ def _format_value(value: Any) -> str:
 class SimBridgeNode(NamedParametersNode):
     """Wraps :class:`sim_bridge.robot.sim.TalosSim`; see the module docstring for the protocol."""
 
-    def __init__(self, config: BridgeConfig | None = None) -> None:
+    def __init__(
+        self, config: BridgeConfig | None = None, stop: threading.Event | None = None
+    ) -> None:
         super().__init__(BRIDGE_NODE_NAME)
         base = config if config is not None else _default_config()
         self._params = ConfigParameters(self, base, on_change=self._on_config)
@@ -476,7 +477,8 @@ class SimBridgeNode(NamedParametersNode):
         self._pending_reset = False
         self._last_hold_spin = 0.0
         self._started = self.cfg.autostart
-        self._stop = False
+        # set by request_stop or by the signal handlers of main (stop_on_signals)
+        self._stop_event = stop if stop is not None else threading.Event()
         self._published: dict[str, int] = {
             t: 0 for t in (*TICK_TOPICS, TOPIC_EVENTS, TOPIC_DIAGNOSTICS)
         }
@@ -637,7 +639,7 @@ class SimBridgeNode(NamedParametersNode):
         # Stamps from float seconds may be 1 ns off the tick: half a period of slack.
         wanted = self._tick_ns() - self._period_ns // 2
         deadline = time.monotonic() + self.cfg.command_timeout
-        while self._reference_ns < wanted and not self._stop:
+        while self._reference_ns < wanted and not self.stopping:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 self.counters.timeouts += 1
@@ -778,8 +780,13 @@ class SimBridgeNode(NamedParametersNode):
     # ----------------------------------------------------------------- loop
 
     def request_stop(self) -> None:
-        """End the loop at the next opportunity (signal handlers)."""
-        self._stop = True
+        """End the loop at the next opportunity."""
+        self._stop_event.set()
+
+    @property
+    def stopping(self) -> bool:
+        """A stop was requested (by :meth:`request_stop` or a signal)."""
+        return self._stop_event.is_set()
 
     def _spin_for(self, seconds: float) -> None:
         self._executor.spin_once(timeout_sec=max(0.0, min(seconds, SPIN_SLICE)))
@@ -787,7 +794,7 @@ class SimBridgeNode(NamedParametersNode):
     def _await_command(self) -> None:
         """Lockstep: wait for the command of the current tick (or the timeout)."""
         deadline = time.monotonic() + self.cfg.command_timeout
-        while not self._answered_tick() and not self._stop:
+        while not self._answered_tick() and not self.stopping:
             if self.cfg.hold_without_controller and self._sub_cmd.get_publisher_count() == 0:
                 # No controller: hold. Serve services and stray commands, at most every
                 # HOLD_SPIN_PERIOD of wall time (one executor pass costs more than a tick).
@@ -809,7 +816,7 @@ class SimBridgeNode(NamedParametersNode):
 
     def _await_wall(self, wall_deadline: float) -> None:
         """Realtime: serve callbacks until the wall deadline of the next tick."""
-        while not self._stop:
+        while not self.stopping:
             remaining = wall_deadline - time.monotonic()
             if remaining <= 0.0:
                 break
@@ -823,15 +830,15 @@ class SimBridgeNode(NamedParametersNode):
 
     def run(self) -> dict[str, Any] | None:
         """Tick until the duration is simulated (or a stop request); returns the summary."""
-        while not self._started and not self._stop:
+        while not self._started and not self.stopping:
             self._spin_for(SPIN_SLICE)
-        if self._stop:
+        if self.stopping:
             return None
         self._publish_events([SimEvent(t=self._tick_ns() / NS_PER_S, kind="start")])
         diag_every = max(1, round(self.cfg.diagnostics_period / self.control_period))
         wall_start = time.monotonic()
         obs = self.obs
-        while not self._stop and (self.n_ticks == 0 or self._tick < self.n_ticks):
+        while not self.stopping and (self.n_ticks == 0 or self._tick < self.n_ticks):
             self._publish_tick(obs)
             self._publish_events(
                 [_shift(e, self._tick_ns() / NS_PER_S - obs.t) for e in obs.events]
@@ -924,33 +931,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``sim_bridge_node``."""
     args = list(sys.argv if argv is None else argv)
     logger = rclpy.logging.get_logger(BRIDGE_NODE_NAME)
-    # A signal while the model is built (seconds) only sets `early`: no traceback.
-    early = stop_on_signals()
+    # One stop event for the whole life of the process: a signal while the model is built
+    # (seconds) or while running only sets it (no traceback); the node's loops poll it.
+    stop = stop_on_signals()
     try:
         init_without_signal_handlers(args)
     except RCLError as exc:  # e.g. a malformed --params-file
         logger.fatal(f"configuration error, not starting: {exc}")
         return EXIT_CONFIG_ERROR
-    node: SimBridgeNode | None = None
     try:
-        node = SimBridgeNode()
+        node = SimBridgeNode(stop=stop)
     except (ConfigError, ReactiveSteppingError, FileNotFoundError, ParameterException) as exc:
         logger.fatal(f"configuration error, not starting: {exc}")
         rclpy.try_shutdown()
         return EXIT_CONFIG_ERROR
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        assert node is not None
-        node.request_stop()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    if early.is_set():
+    if stop.is_set():
         logger.info("signal received while starting: exiting")
-        node.request_stop()
     try:
         node.run()
-        while not node.cfg.exit_when_done and not node._stop:
+        while not node.cfg.exit_when_done and not node.stopping:
             node._spin_for(SPIN_SLICE)
         # Let reliable subscribers fetch the last samples before the writers go away.
         linger_end = time.monotonic() + 0.5
