@@ -173,7 +173,7 @@ def test_without_slack_the_solution_is_the_hard_qp_optimum(
             continue
         state = FootstepSolverState(dataclasses.replace(cfg, max_iter=10000))
         ref = solve_footstep_qp(pb.qp, state)  # type: ignore[attr-defined]
-        assert ref.status in ("qp", "closed_form")
+        assert ref.status in (FootstepStatus.SOLVED, FootstepStatus.CLOSED_FORM)
         np.testing.assert_allclose(ref.s, pb.s_of(pb.x), atol=1e-6, err_msg=f"tick {i}")  # type: ignore[attr-defined]
         compared += 1
     assert compared >= 3

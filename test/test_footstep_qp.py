@@ -13,6 +13,7 @@ from reactive_stepping.footstep.qp import (
     DecisionFootstep,
     FootstepQP,
     FootstepQPConfig,
+    FootstepStatus,
     build_footstep_qp,
     clamp_footsteps,
     solve_closed_form,
@@ -121,7 +122,7 @@ def test_no_bound_active_qp_equals_closed_form(cost: str, tol: float) -> None:
     assert qp.violation(closed.s) == 0.0  # truly no bound active
     state = FootstepSolverState(FootstepQPConfig(eps_abs=1e-12))
     sol = solve_footstep_qp(qp, state, skip_qp_when_inactive=False)
-    assert sol.status == "qp"
+    assert sol.status is FootstepStatus.SOLVED
     np.testing.assert_allclose(sol.s, closed.s, atol=tol, rtol=0.0)  # eq. (32)
     assert closed.equality_residual < 1e-8  # eq. (30) as assembled (entries ~ e^{omega T})
     assert terminal_residual(base, qp, closed.s) < 1e-8  # eq. (30) from the composition
@@ -186,7 +187,7 @@ def test_bounds_active_kkt_and_bounds_respected(push: tuple[float, float]) -> No
     assert qp.violation(closed.s) > 1e-3  # the bounds matter here
     state = FootstepSolverState(FootstepQPConfig(eps_abs=1e-10))
     sol = solve_footstep_qp(qp, state)
-    assert sol.status == "qp"
+    assert sol.status is FootstepStatus.SOLVED
     y, z = state.multipliers()
     res = kkt_residuals(qp, sol.s, y, z)
     assert res["stationarity"] < 1e-6, res
@@ -228,7 +229,7 @@ def test_stance_zmp_rows_keep_the_zmp_in_the_sole() -> None:
     half = (0.095, 0.055)
     qp = build(base, steps, FootstepQPConfig(), first_section_zmp=_sole_rows(base, steps, half))
     sol = solve_footstep_qp(qp, FootstepSolverState())
-    assert sol.status == "qp"
+    assert sol.status is FootstepStatus.SOLVED
     # Rebuild the first section's ZMP with the solution and sample it densely.
     from reactive_stepping.planning.lipm import SectionTrajectory
 
@@ -266,7 +267,7 @@ def test_clamped_fallback_is_finite_and_meets_the_terminal_condition() -> None:
     qp = build(base, steps, impossible)
     state = FootstepSolverState(impossible)
     sol = solve_footstep_qp(qp, state)
-    assert sol.status == "fallback"
+    assert sol.status is FootstepStatus.FAILED
     assert state.fallbacks == 1
     assert np.all(np.isfinite(sol.s))
     assert sol.equality_residual < 1e-8  # fluctuation re-solved: the COG still ends at rest
@@ -282,7 +283,7 @@ def test_warm_start_reuses_the_solver_and_counts() -> None:
         base, steps = horizon(push=(0.0, dv))
         qp = build(base, steps, tight)
         sol = solve_footstep_qp(qp, state)
-        assert sol.status == "qp"
+        assert sol.status is FootstepStatus.SOLVED
         iters.append(sol.iterations)
     assert state.qp_solves == 3 and state.fallbacks == 0
     assert math.isfinite(sum(iters))
@@ -322,10 +323,11 @@ def test_infeasible_zmp_bounds_are_solved_soft_with_reach_and_terminal_kept() ->
     )
     qp = build(base, steps, cfg)
     state = FootstepSolverState(dataclasses.replace(cfg, soft_bound_weight=0.0))
-    assert solve_footstep_qp(qp, state).status == "fallback"  # infeasible as posed
+    assert solve_footstep_qp(qp, state).status is FootstepStatus.FAILED  # infeasible as posed
     state = FootstepSolverState(cfg)
     sol = solve_footstep_qp(qp, state)
-    assert sol.status == "soft" and state.soft_solves == 1 and state.fallbacks == 0
+    assert sol.status is FootstepStatus.SOLVED_WITH_SLACK
+    assert state.soft_solves == 1 and state.fallbacks == 0
     assert sol.equality_residual < 1e-8
     assert terminal_residual(base, qp, sol.s) < 1e-7
     n_reach = 2 * qp.n_u
@@ -346,7 +348,7 @@ def test_soft_problem_keeps_the_optimum_of_a_feasible_qp() -> None:
     half = (0.095, 0.055)
     qp = build(base, steps, FootstepQPConfig(), first_section_zmp=_sole_rows(base, steps, half))
     hard = solve_footstep_qp(qp, FootstepSolverState())
-    assert hard.status == "qp"
+    assert hard.status is FootstepStatus.SOLVED
     for weight in (1e5, 1e7):
         ref = _solve_daqp(soften_footstep_qp(qp, weight))
         assert np.max(np.abs(ref[: qp.n] - hard.s)) < 10.0 / weight

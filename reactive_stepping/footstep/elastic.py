@@ -62,16 +62,16 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 from proxsuite import proxqp
 
-from reactive_stepping.footstep.qp import (
+from reactive_stepping.footstep.qp import (  # FootstepStatus: re-exported
     N_PLANES,
     FootstepQP,
     FootstepQPConfig,
     FootstepSolution,
+    FootstepStatus,
     clamp_footsteps,
     solution_of,
     solve_fixed_footsteps,
@@ -90,15 +90,6 @@ MAX_INNER_ITER = 30  # [-] proxsuite inner iterations per outer one (default 150
 SLACK_REGULARIZATION = 1.0  # [1/m^2] quadratic weight on each slack (keeps H definite)
 
 
-class FootstepStatus(StrEnum):
-    """Outcome of the footstep step of one tick."""
-
-    NONE = "none"  # no tick yet
-    CLOSED_FORM = "closed_form"  # the analytic plan is inside every bound: eq. (32), no solve
-    HELD = "held"  # the previous QP plan continued (still inside every bound)
-    SOLVED = "solved"  # one proxsuite solve, every bound met
-    SOLVED_WITH_SLACK = "solved_with_slack"  # ZMP bounds widened by the reported slack
-    FAILED = "failed"  # proxsuite did not converge: clamped footsteps, eq. (24) fluctuation
 
 
 @dataclass(frozen=True)
@@ -407,8 +398,8 @@ class FootstepSolver:
         Warm-started from the previous solve of the same structure when ``skeleton``
         (e.g. the horizon's end phases) is that solve's, cold otherwise.
 
-        Returns the solution with status "qp" (every bound met), "soft" (slack used,
-        see :attr:`last_slack`) or "fallback" (solver failure: footsteps clamped into
+        Returns the solution with status SOLVED (every bound met), SOLVED_WITH_SLACK (see
+        :attr:`last_slack`) or FAILED (solver failure: footsteps clamped into
         reach, eq. (24) fluctuation; counted and warned, rate-limited).
         """
         problem = build_elastic(qp, row_sections, self.config)
@@ -434,9 +425,11 @@ class FootstepSolver:
             if self.last_slack > SLACK_TOL:
                 self.slack_solves += 1
                 self.last_status = FootstepStatus.SOLVED_WITH_SLACK
-                return solution_of(qp, problem.s_of(x), "soft", self.last_iterations)
+                return solution_of(
+                    qp, problem.s_of(x), FootstepStatus.SOLVED_WITH_SLACK, self.last_iterations
+                )
             self.last_status = FootstepStatus.SOLVED
-            return solution_of(qp, problem.s_of(x), "qp", self.last_iterations)
+            return solution_of(qp, problem.s_of(x), FootstepStatus.SOLVED, self.last_iterations)
         _cold(slot)
         self.failures += 1
         self.last_status = FootstepStatus.FAILED

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -181,6 +182,18 @@ class FootstepQP(QPMatrices):
         return max(viol, 0.0)
 
 
+
+class FootstepStatus(StrEnum):
+    """Outcome of the footstep step of one tick."""
+
+    NONE = "none"  # no tick yet
+    CLOSED_FORM = "closed_form"  # the analytic plan is inside every bound: eq. (32), no solve
+    HELD = "held"  # the previous QP plan continued (still inside every bound)
+    SOLVED = "solved"  # one proxsuite solve, every bound met
+    SOLVED_WITH_SLACK = "solved_with_slack"  # ZMP bounds widened by the reported slack
+    FAILED = "failed"  # proxsuite did not converge: clamped footsteps, eq. (24) fluctuation
+
+
 @dataclass
 class FootstepSolution:
     """Result of one footstep QP.
@@ -190,9 +203,9 @@ class FootstepSolution:
         footsteps: (n_u, 2) foot placements [m], world frame.
         fluctuation: (m, 2) ZMP fluctuation amplitude per section and plane [m].
         p4: (m, 2) the P4 coefficients of eq. (19) per plane [m/s^4].
-        status: "closed_form" (eq. 32, no bound active), "qp" (proxsuite), "soft"
-            (infeasible as posed: :func:`soften_footstep_qp` solved), or "fallback"
-            (both failed: clamped closed form).
+        status: CLOSED_FORM (eq. 32, no bound active), SOLVED (proxsuite),
+            SOLVED_WITH_SLACK (infeasible as posed: ZMP bounds widened), or FAILED
+            (no solve converged: clamped closed form).
         iterations: proxsuite iterations (0 when not called).
         equality_residual: max |M s - N| [m, m/s].
         shift: (n_o, 2) shifts of single-support ZMP pass points inside their soles [m].
@@ -202,7 +215,7 @@ class FootstepSolution:
     footsteps: np.ndarray
     fluctuation: np.ndarray
     p4: np.ndarray
-    status: str
+    status: FootstepStatus
     iterations: int = 0
     equality_residual: float = 0.0
     shift: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -503,7 +516,7 @@ def _equality_ls(M: np.ndarray, Qinv: np.ndarray, s_ref: np.ndarray, N: np.ndarr
 
 
 def solution_of(
-    qp: FootstepQP, s: np.ndarray, status: str, iterations: int = 0
+    qp: FootstepQP, s: np.ndarray, status: FootstepStatus, iterations: int = 0
 ) -> FootstepSolution:
     k = qp.k
     fluct = qp.fluctuation_of(s)
@@ -542,7 +555,7 @@ def solve_closed_form(qp: FootstepQP) -> FootstepSolution:
         raise SolverError(f"eq. (32): M Q^-1 M^T is singular: {exc}") from exc
     if not np.all(np.isfinite(s)):
         raise SolverError("eq. (32) produced a non-finite solution")
-    return solution_of(qp, s, "closed_form")
+    return solution_of(qp, s, FootstepStatus.CLOSED_FORM)
 
 
 def clamp_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> np.ndarray:
@@ -589,4 +602,4 @@ def solve_fixed_footsteps(qp: FootstepQP, footsteps: np.ndarray) -> FootstepSolu
         s[plane * k + qp.n_u : plane * k + qp.n_u + qp.m] = f
     if not np.all(np.isfinite(s)):
         raise SolverError("fixed-footstep fluctuation is not finite")
-    return solution_of(qp, s, "fallback")
+    return solution_of(qp, s, FootstepStatus.FAILED)

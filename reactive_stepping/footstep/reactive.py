@@ -202,7 +202,7 @@ def reactive_plan(
         new_steps[kk] = dataclasses.replace(
             f, position=(float(sol.footsteps[c, 0]), float(sol.footsteps[c, 1]), f.position[2])
         )
-    if sol.status == "fallback":
+    if sol.status is FootstepStatus.FAILED:
         # Clamped footsteps (inside reach, swing speed) with the analytic fluctuation of
         # eq. (24): the terminal condition holds; only the ZMP bound may be exceeded.
         plan = plan_horizon(

@@ -25,6 +25,7 @@ from reactive_stepping.footstep.qp import (
     N_PLANES,
     FootstepQP,
     FootstepSolution,
+    FootstepStatus,
     QPMatrices,
     clamp_footsteps,
     solution_of,
@@ -140,7 +141,7 @@ class FootstepSolverState:
         self.closed_form_solves = 0
         self.relaxed_solves = 0
         self.held_solutions = 0
-        self.last_status = "none"
+        self.last_status = FootstepStatus.NONE
         self.last_warning = -math.inf  # [s] monotonic time of the last logged failure
 
     @property
@@ -244,7 +245,7 @@ def solve_footstep_qp(
             violates no bound, it is the QP optimum and proxsuite is not called.
 
     Returns:
-        The solution; status "closed_form", "qp" or "fallback". Never NaN: if the
+        The solution; status CLOSED_FORM, SOLVED, SOLVED_WITH_SLACK or FAILED. Never NaN: if the
         QP fails, the closed form is clamped into the bounds and the fluctuation
         re-solved so the terminal condition still holds (counted in
         ``solver_state.fallbacks``).
@@ -256,13 +257,13 @@ def solve_footstep_qp(
         closed = None
     if skip_qp_when_inactive and closed is not None and qp.violation(closed.s) <= BOUND_TOL:
         solver_state.closed_form_solves += 1
-        solver_state.last_status = "closed_form"
+        solver_state.last_status = FootstepStatus.CLOSED_FORM
         return closed
     x, iters, status = solver_state.solve(qp)
     solver_state.qp_solves += 1
     if x is not None:
-        solver_state.last_status = "qp"
-        return solution_of(qp, x, "qp", iters)
+        solver_state.last_status = FootstepStatus.SOLVED
+        return solution_of(qp, x, FootstepStatus.SOLVED, iters)
     weight = solver_state.config.soft_bound_weight
     if weight > 0.0:
         # Infeasible as posed: the least violation of the ZMP bounds, reach kept.
@@ -270,10 +271,10 @@ def solve_footstep_qp(
         iters += more
         if x is not None:
             solver_state.soft_solves += 1
-            solver_state.last_status = "soft"
-            return solution_of(qp, x, "soft", iters)
+            solver_state.last_status = FootstepStatus.SOLVED_WITH_SLACK
+            return solution_of(qp, x, FootstepStatus.SOLVED_WITH_SLACK, iters)
     solver_state.fallbacks += 1
-    solver_state.last_status = f"fallback ({status})"
+    solver_state.last_status = FootstepStatus.FAILED
     now = time.monotonic()
     if now - solver_state.last_warning >= WARNING_PERIOD:
         solver_state.last_warning = now
@@ -287,4 +288,4 @@ def solve_footstep_qp(
         return solve_fixed_footsteps(qp, clamp_footsteps(qp, base))
     except SolverError:
         # Last resort: the reference itself (zero fluctuation); finite by construction.
-        return solution_of(qp, qp.s_ref.copy(), "fallback")
+        return solution_of(qp, qp.s_ref.copy(), FootstepStatus.FAILED)

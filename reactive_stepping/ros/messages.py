@@ -102,8 +102,6 @@ from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.reference import Footstep, Reference, TrunkError
 from reactive_stepping.timing import NS_PER_S, ns_from_seconds
 from reactive_stepping.topic_layout import (  # noqa: F401 - re-exported, one layout
-    _SIDE_FROM_SIGN,
-    _SUPPORT_FROM_CODE,
     COM,
     CONTACT,
     FOOTSTEP_PREFIX,
