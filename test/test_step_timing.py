@@ -25,6 +25,7 @@ from reactive_stepping.planning.step_timing import (
     _box_qp_2,
     contraction_factor,
     decide_step_timing,
+    next_single_support,
     periodic_dcm_offset,
 )
 from reactive_stepping.planning.swing import SwingConfig, SwingTrajectory
@@ -66,21 +67,25 @@ def simulate(
     cfg: StepTimingConfig = CFG,
     n_steps: int = 10,
     step_length: float = 0.0,
+    next_supports: bool = False,
 ) -> Run:
     """Stepping (in place or walking) on the ideal LIPM with a push ``dv`` [m/s]
-    ``push_time`` [s] after the first lift-off; the decision runs every tick."""
+    ``push_time`` [s] after the first lift-off; the decision runs every tick. With
+    ``next_supports`` the next swing lasts the (T10) duration from the last decision's
+    DCM offset (else T_nom)."""
     feet = {1.0: np.array([0.0, 0.5 * WIDTH]), -1.0: np.array([0.0, -0.5 * WIDTH])}
     sign = 1.0  # the left foot swings first
     xi = periodic_dcm(feet[-sign], np.array([step_length, sign * WIDTH]), 0.0)
     run = Run([], [], [], 0)
     pushed = False
+    planned = T_NOM
     for k in range(n_steps):
         stance = feet[-sign]
         step = np.array([step_length, sign * WIDTH])
         u_nom = stance + step
         b_nom = periodic_dcm_offset(step, T_NOM, OMEGA)
         swing = SwingTrajectory.plan(
-            np.r_[feet[sign], 0.0], 0.0, np.r_[u_nom, 0.0], 0.0, 0.0, T_NOM, SWING
+            np.r_[feet[sign], 0.0], 0.0, np.r_[u_nom, 0.0], 0.0, 0.0, planned, SWING
         )
         t = 0.0
         while t < swing.t_end - 1e-9:
@@ -115,6 +120,16 @@ def simulate(
             xi = z + (xi - z) * math.exp(OMEGA * h)  # (T2)
             t += h
         u = np.array(swing.target_position[:2])
+        if next_supports:
+            planned = next_single_support(
+                dcm_offset=xi - u,
+                stance_yaw=0.0,
+                nominal_step_in_stance=(step_length, -sign * WIDTH),
+                reach=reach(-sign),
+                omega=OMEGA,
+                nominal_single_support=T_NOM,
+                config=cfg,
+            )
         run.errors.append(float(np.linalg.norm(xi - u - b_nom)))
         run.durations.append(swing.t_end)
         run.steps.append(u - stance)
@@ -337,6 +352,74 @@ def test_online_timing_recovers_pushes_that_fixed_timing_cannot(
     dv = (mag * math.cos(a), mag * math.sin(a))
     assert converged(simulate(dv, 0.35))
     assert not converged(simulate(dv, 0.35, cfg=FIXED))
+
+
+# ------------------------------------------------- following single supports online (T10)
+@pytest.mark.parametrize("step_length", [0.0, 0.2])
+def test_next_support_is_nominal_without_a_push(step_length: float) -> None:
+    for sign in (1.0, -1.0):  # the next foot swings on side `sign` of the new stance
+        step = np.array([step_length, sign * WIDTH])
+        b_nom = periodic_dcm_offset(-step * np.array([-1.0, 1.0]), T_NOM, OMEGA)  # landing
+        d = next_single_support(
+            dcm_offset=b_nom,
+            stance_yaw=0.0,
+            nominal_step_in_stance=(step_length, sign * WIDTH),
+            reach=reach(sign),
+            omega=OMEGA,
+            nominal_single_support=T_NOM,
+            config=CFG,
+        )
+        assert d == pytest.approx(T_NOM, abs=1e-12)
+
+
+def test_a_pushed_offset_gets_the_longest_support_the_next_step_can_catch() -> None:
+    sign = -1.0  # the right foot swings next, from a left stance
+    nominal = (0.0, sign * WIDTH)
+    b_nom = periodic_dcm_offset(np.array([0.0, -sign * WIDTH]), T_NOM, OMEGA)
+    durations = []
+    for dy in (0.0, 0.05, 0.1, 0.2):  # [m] DCM offset beyond the nominal, outward (right)
+        b = b_nom + np.array([0.0, sign * dy])
+        d = next_single_support(
+            dcm_offset=b,
+            stance_yaw=0.0,
+            nominal_step_in_stance=nominal,
+            reach=reach(sign),
+            omega=OMEGA,
+            nominal_single_support=T_NOM,
+            config=CFG,
+        )
+        durations.append(d)
+        assert CFG.min_single_support - 1e-12 <= d <= T_NOM + 1e-12
+        tau = math.exp(OMEGA * d)
+        need = b * tau - periodic_dcm_offset(np.array(nominal), d, OMEGA)
+        if d > CFG.min_single_support + 1e-9:  # caught in one step, inside the fraction
+            assert abs(need[1] - nominal[1]) <= CFG.reach_fraction * 0.2 + 1e-9, (dy, d)
+            # one tick longer and it would not be
+            t2 = d + CFG.time_resolution
+            if t2 <= T_NOM:
+                tau2 = math.exp(OMEGA * t2)
+                need2 = b * tau2 - periodic_dcm_offset(np.array(nominal), t2, OMEGA)
+                assert abs(need2[1] - nominal[1]) > CFG.reach_fraction * 0.2 - 1e-9
+    assert durations[0] == pytest.approx(T_NOM)
+    assert all(b <= a for a, b in zip(durations, durations[1:], strict=False))  # noqa: RUF007
+    assert durations[-1] < T_NOM - 0.2
+
+
+# On the ideal LIPM the one-step decision already catches these pushes (bisection with
+# simulate(): 0.94 / 0.74 / 0.91 / 0.44 m/s front / swing side / back / stance side,
+# the same with and without T10); T10 must keep that, shorten the supports while the
+# error is large and return to the nominal timing (convergence, T9).
+@pytest.mark.parametrize(("azimuth_deg", "mag"), [(0.0, 0.8), (90.0, 0.6), (180.0, 0.8)])
+def test_following_supports_chosen_online_shorten_then_return_to_nominal(
+    azimuth_deg: float, mag: float
+) -> None:
+    a = math.radians(azimuth_deg)
+    dv = (mag * math.cos(a), mag * math.sin(a))
+    run = simulate(dv, 0.35, n_steps=10, next_supports=True)
+    assert converged(run), (run.errors, run.durations)
+    assert min(run.durations[1:]) < T_NOM - 0.1  # a following support chosen shorter
+    undisturbed = simulate((0.0, 0.0), 0.35, n_steps=4, next_supports=True)
+    assert undisturbed.durations == pytest.approx([T_NOM] * 4, abs=1e-9)
 
 
 # ------------------------------------------------------------------------------ inputs

@@ -58,6 +58,7 @@ __all__ = [
     "TimingDecision",
     "contraction_factor",
     "decide_step_timing",
+    "next_single_support",
     "periodic_dcm_offset",
     "swing_speed_half_width",
 ]
@@ -140,6 +141,19 @@ class StepTimingConfig:
         high=1e9,
         description="w_zmp: weight on holding the ZMP away from the stance point until "
         "landing (T4)",
+    )
+    next_supports: bool = param(
+        True,
+        description="also choose the following single supports online: the longest "
+        "duration up to the nominal from which the next step can still catch the DCM "
+        "predicted at the current landing inside reach_fraction of its reach box (T10)",
+    )
+    reach_fraction: float = param(
+        0.8,
+        low=0.05,
+        high=1.0,
+        description="part of the reach box around the nominal step the next step may use "
+        "when the following single supports are chosen (T10)",
     )
     retime_tolerance: float = param(
         0.01,
@@ -482,3 +496,59 @@ def decide_step_timing(
         nominal=abs(float(times[j]) - t_nom) <= TIME_EPS,
         feasible=feasible,
     )
+
+
+def next_single_support(
+    *,
+    dcm_offset: np.ndarray,
+    stance_yaw: float,
+    nominal_step_in_stance: tuple[float, float],
+    reach: ReachBox,
+    omega: float,
+    nominal_single_support: float,
+    config: StepTimingConfig,
+) -> float:
+    """Duration [s] of the single supports after the current landing (T10).
+
+    ``dcm_offset`` (2, world) [m] is the DCM offset b = ξ(T) − u predicted at the
+    current landing (:attr:`TimingDecision.dcm_offset`), u the new stance foot. With
+    the ZMP on it, the next landing gives ξ(T') − u' = b τ' − s (T2) for the step s
+    (new stance frame), τ' = e^{ω T'}; the step that puts the DCM at the periodic
+    offset b_nom(T') of (T3) is s = b τ' − b_nom(T'). The duration is the longest T'
+    on the tick grid in [min_single_support, T_nom] for which that s lies inside the
+    part ``reach_fraction`` of the reach box around the nominal step, i.e. the next
+    step catches the push in one step and leaves margin. When none does, the shortest
+    T' (the error grows least, e^{ω T'}, before the next foot lands). With b = b_nom
+    (no push) s = s_nom: T_nom (T8).
+
+    Args:
+        dcm_offset: (2,) b [m], world frame.
+        stance_yaw: Yaw of the new stance foot [rad].
+        nominal_step_in_stance: Nominal next step (new stance frame) [m].
+        reach: Reach box of the next step (new stance frame).
+        omega: sqrt(g / z) [1/s].
+        nominal_single_support: T_nom [s].
+        config: Bounds (min_single_support, time_resolution, reach_fraction).
+    """
+    b_w = np.asarray(dcm_offset, dtype=float)[:2]
+    if not (np.all(np.isfinite(b_w)) and omega > 0.0 and nominal_single_support > 0.0):
+        raise InvalidInputError("next_single_support", (b_w, omega), "must be finite")
+    c, s = math.cos(stance_yaw), math.sin(stance_yaw)
+    b = np.array([c * b_w[0] + s * b_w[1], -s * b_w[0] + c * b_w[1]])  # new stance frame
+    t_nom = float(nominal_single_support)
+    t_lo = min(config.min_single_support, t_nom)
+    dt = config.time_resolution
+    k_lo = math.ceil((t_lo - TIME_EPS) / dt)
+    k_hi = math.floor((t_nom + TIME_EPS) / dt)
+    times = np.append(np.arange(k_lo, k_hi + 1, dtype=float) * dt, t_nom)
+    tau = np.exp(omega * times)
+    s_nom = np.asarray(nominal_step_in_stance, dtype=float)
+    b_nom = np.stack([s_nom[0] / (tau - 1.0), -s_nom[1] / (1.0 + tau)], axis=1)  # (T3)
+    need = b[None, :] * tau[:, None] - b_nom  # s = b tau' - b_nom(T')
+    f = config.reach_fraction
+    lo = s_nom + f * (np.array([reach.forward[0], reach.lateral[0]]) - s_nom)
+    hi = s_nom + f * (np.array([reach.forward[1], reach.lateral[1]]) - s_nom)
+    inside = np.all((need >= lo - 1e-12) & (need <= hi + 1e-12), axis=1)
+    if not np.any(inside):
+        return float(times[0])
+    return float(np.max(times[inside]))

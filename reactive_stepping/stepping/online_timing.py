@@ -55,8 +55,9 @@ def landing_time(
     qp: FootstepQPConfig,
     config: StepTimingConfig,
     sole_half_extents: tuple[float, float],
-) -> tuple[SwingTrajectory, TimingDecision] | None:
-    """The retimed swing and the decision, or None when the planned landing stays.
+) -> tuple[SwingTrajectory | None, TimingDecision] | None:
+    """(The retimed swing or None when the planned landing stays, the decision); None
+    outside the swing.
 
     Args:
         t: Now [s].
@@ -103,8 +104,8 @@ def landing_time(
         latest_single_support=planned,
     )
     if decision.single_support >= planned - config.retime_tolerance:
-        return None
+        return None, decision
     retimed = swing.retime(t, swing.t_start + decision.single_support)
     if retimed is swing:
-        return None
+        return None, decision
     return retimed, decision

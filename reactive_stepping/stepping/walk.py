@@ -25,10 +25,11 @@ from reactive_stepping.planning.compensation import (
 )
 from reactive_stepping.planning.gait import GaitConfig, Phase, PhaseKind, Retiming, Walk, schedule
 from reactive_stepping.planning.planner import HorizonPlan
+from reactive_stepping.planning.step_timing import TimingDecision, next_single_support
 from reactive_stepping.planning.swing import SwingTrajectory
 from reactive_stepping.reference import Footstep
 from reactive_stepping.stepping.config import StepperConfig
-from reactive_stepping.stepping.online_timing import landing_time
+from reactive_stepping.stepping.online_timing import landing_time, reach_box
 from reactive_stepping.types import Side
 
 MOVED_TOLERANCE = 1e-3  # [m] a footstep that lands farther than this from its first plan "moved"
@@ -56,6 +57,7 @@ class StepperStats:
     nonfinite_trunk_errors: int = 0
     compensated_ticks: int = 0
     timing_retimes: int = 0  # landings moved earlier by the online timing decision
+    timing_next_changes: int = 0  # following single supports re-chosen online (T10)
 
 
 @dataclass
@@ -243,6 +245,7 @@ class WalkBookkeeping:
         k = phase.step
         gait = self._cfg.gait
         st = self._cfg.stepping
+        timing = self._cfg.timing
         stance_pos, stance_yaw = self._feet[stance]
         out = landing_time(
             t=t,
@@ -265,13 +268,46 @@ class WalkBookkeeping:
         )
         if out is None:
             return
-        self._swing = out[0]
+        retimed, decision = out
         old = self._retiming if self._retiming is not None else Retiming()
         singles = dict(old.singles)
-        singles[k] = out[0].t_end - phase.t_start
-        self._retiming = dataclasses.replace(old, singles=singles)
-        self._stats.timing_retimes += 1
-        self._rebuild_walk()
+        singles_from = old.singles_from
+        changed = False
+        if retimed is not None:
+            self._swing = retimed
+            singles[k] = retimed.t_end - phase.t_start
+            self._stats.timing_retimes += 1
+            changed = True
+        if timing.next_supports and k + 1 < len(self._steps):
+            nxt = self._next_single_support(k, stance, decision)
+            current = old.durations(k + 1, gait.single_support_duration, 1.0)[0]
+            if abs(nxt - current) > timing.retime_tolerance:
+                # Pin every step up to the current one: only the future ones change.
+                for j in range(1, k + 1):
+                    singles.setdefault(j, walk.phases[2 * j - 1].duration)
+                singles_from = (k + 1, nxt)
+                for j in [j for j in singles if j > k]:
+                    del singles[j]
+                self._stats.timing_next_changes += 1
+                changed = True
+        if changed:
+            self._retiming = dataclasses.replace(old, singles=singles, singles_from=singles_from)
+            self._rebuild_walk()
+
+    def _next_single_support(self, k: int, stance: Side, decision: TimingDecision) -> float:
+        """Single supports after landing ``k`` from the decision's DCM offset (T10)."""
+        gait = self._cfg.gait
+        step = self._steps[k]
+        nxt = self._steps[k + 1]
+        return next_single_support(
+            dcm_offset=decision.dcm_offset,
+            stance_yaw=step.yaw,
+            nominal_step_in_stance=nxt.relative,
+            reach=reach_box(stance.lateral_sign, gait.step_width, self._cfg.footstep),
+            omega=self.omega,
+            nominal_single_support=gait.single_support_duration,
+            config=self._cfg.timing,
+        )
 
     def _apply_recovery_durations(self, t: float, comp: Compensation) -> None:
         """Step timing after the first push detected in a single support of this walk.
