@@ -37,6 +37,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "robustness": (
         "reactive_stepping.cli.robustness", "push survival over directions x moments x gaits"
     ),
+    "robustness-check": (
+        "reactive_stepping.cli.robustness_check",
+        "a sample of the robustness grid in-process and over ROS, compared",
+    ),
 }
 
 

@@ -93,6 +93,12 @@ def add_engine_arguments(parser: argparse.ArgumentParser, out: str) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``robustness``."""
+    add_grid_arguments(parser)
+    add_engine_arguments(parser, "out/robustness")
+
+
+def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
+    """The grid's flags (robustness, robustness-check): directions, moments, gaits, push."""
     parser.add_argument(
         "--directions",
         type=_positive_int,
@@ -124,7 +130,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--after", type=float, default=None, help="simulated time after the impact [s] (default 4)"
     )
-    add_engine_arguments(parser, "out/robustness")
 
 
 def public_row(row: Mapping[str, Any]) -> dict[str, Any]:

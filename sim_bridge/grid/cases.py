@@ -96,9 +96,9 @@ class Case:
     # DIR/<scenario>/<arm>/summary.json from it); not part of the key
     keep_summary: bool = field(default=False, compare=False)
 
-    def flags(self) -> str:
-        """The ``run`` flags of the changes."""
-        out = f" --reactive {'on' if self.reactive else 'off'} --transport {TRANSPORT}"
+    def flags(self, transport: str = TRANSPORT) -> str:
+        """The ``run`` flags of the changes (``transport``: the grid's, ``inproc``)."""
+        out = f" --reactive {'on' if self.reactive else 'off'} --transport {transport}"
         for flag, value in (
             ("--duration", self.duration),
             ("--impact-time", self.impact_time),
@@ -112,10 +112,14 @@ class Case:
             out += " --set " + shlex.quote(f"{key}={text}")
         return out
 
-    def command(self) -> str:
-        """The ``reactive-stepping run`` command that reproduces this case."""
+    def command(self, transport: str = TRANSPORT) -> str:
+        """The ``reactive-stepping run`` command that reproduces this case.
+
+        ``transport``: ``inproc`` (the grid's, the key) or ``ros`` (the same case over
+        the three processes, :mod:`sim_bridge.grid.transport_check`).
+        """
         return f"reactive-stepping run --scenario {self.scenario} --controller {CONTROLLER}" + (
-            self.flags()
+            self.flags(transport)
         )
 
     @property
