@@ -126,3 +126,53 @@ def test_while_recovering_decides_for_the_on_demand_first_swing() -> None:
         results[name] = stepper.stats.timing_retimes
     assert results["push tick only"] == 0
     assert results["while recovering"] >= 1
+
+
+def _durations(stepper: ReactiveStepper) -> list[float]:
+    """Single-support durations of the executed steps [s] (lift-off to landing)."""
+    g = stepper.config.gait
+    lands = [f.t_land for f in stepper.executed_footsteps if f.index > 0]
+    lifts = [g.initial_double_support_duration] + [t + g.double_support_duration for t in lands]
+    return [land - lift for land, lift in zip(lands, lifts, strict=False)]
+
+
+@pytest.mark.parametrize("dv", [(0.5, 0.0), (-0.5, 0.0), (0.0, -0.3)])
+def test_following_supports_are_chosen_online_and_return_to_nominal(
+    dv: tuple[float, float],
+) -> None:
+    """T10 in the stepper: after a push mid-swing a following single support is chosen
+    shorter than the one-step decision alone makes it, and once the push is absorbed
+    (quiet landings) the supports are nominal again and the stepping stops."""
+    base = lipm_config()
+    on = dataclasses.replace(
+        base, timing=dataclasses.replace(base.timing, enabled=True, while_recovering=True)
+    )
+    no_next = dataclasses.replace(on, timing=dataclasses.replace(on.timing, next_supports=False))
+    g = base.gait
+    k = round(
+        (
+            g.initial_double_support_duration
+            + g.single_support_duration
+            + g.double_support_duration
+            + PUSH_ELAPSED
+        )
+        / DT
+    )
+    runs = {}
+    for name, cfg in (("next", on), ("one step", no_next)):
+        stepper = start(cfg, WalkCommand(6, 0.0))
+        refs = run(stepper, 0.0, 10.0, {k: push_error(dv, k * DT)})
+        assert not stepper.walking  # converged: back to standing
+        assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+        com = np.array([r.com_position[:2] for r in refs])
+        com_vel = np.array([r.com_velocity[:2] for r in refs])
+        steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
+        assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
+        runs[name] = (stepper, _durations(stepper))
+    (with_next, d_on), (without, d_off) = runs["next"], runs["one step"]
+    assert with_next.stats.timing_next_changes >= 1
+    assert without.stats.timing_next_changes == 0
+    # The steps after the pushed one (index 2): shorter with T10, never longer.
+    assert all(a <= b + 1e-9 for a, b in zip(d_on[2:4], d_off[2:4], strict=True))
+    assert min(d_on[2:4]) < min(d_off[2:4]) - 0.02
+    assert d_on[-2:] == pytest.approx([g.single_support_duration] * 2, abs=1e-9)

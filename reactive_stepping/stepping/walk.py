@@ -294,6 +294,21 @@ class WalkBookkeeping:
             self._retiming = dataclasses.replace(old, singles=singles, singles_from=singles_from)
             self._rebuild_walk()
 
+    def _restore_nominal_supports(self, k: int) -> None:
+        """The push is absorbed (quiet landings): single supports after landing ``k`` that
+        the online decision shortened (T10) are nominal again; steps up to ``k`` pinned."""
+        old = self._retiming
+        walk = self._walk
+        if old is None or walk is None or old.singles_from is None:
+            return
+        if not self._cfg.timing.next_supports:
+            return
+        singles = {j: d for j, d in old.singles.items() if j <= k}
+        for j in range(1, k + 1):
+            singles.setdefault(j, walk.phases[2 * j - 1].duration)
+        self._retiming = dataclasses.replace(old, singles=singles, singles_from=None)
+        self._rebuild_walk()
+
     def _next_single_support(self, k: int, stance: Side, decision: TimingDecision) -> float:
         """Single supports after landing ``k`` from the decision's DCM offset (T10)."""
         gait = self._cfg.gait
@@ -450,5 +465,7 @@ class WalkBookkeeping:
         self._quiet = 0 if self._disturbed else self._quiet + 1
         self._disturbed = False
         if self._quiet >= self._cfg.stepping.quiet_steps:
+            if self._timing_active:
+                self._restore_nominal_supports(k)
             self._timing_active = False
             self._truncate_when_quiet()
