@@ -19,6 +19,7 @@ from reactive_stepping.footstep.elastic import (
     build_elastic,
     fluctuation_mask,
 )
+from reactive_stepping.footstep.warm_start import map_solution
 from reactive_stepping.footstep.reference_solver import FootstepSolverState, solve_footstep_qp
 from reactive_stepping.reference import TrunkError
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
@@ -73,6 +74,9 @@ def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
 
     def record(i: int, stepper: ReactiveStepper) -> None:
         solver = stepper._solver
+        if solver.mapped_starts != len(_MAPPED):
+            _MAPPED.append(i)
+        _ITERATIONS.append((i, solver.last_iterations))
         out.append(
             (i, solver.last_status, solver.last_slack, solver.last_problem, solver.kkt_residual())
         )
@@ -83,6 +87,8 @@ def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
 
 
 _STRUCTURES: list[int] = []
+_MAPPED: list[int] = []
+_ITERATIONS: list[tuple[int, int]] = []  # (tick, proxsuite iterations)  # ticks whose solve started from the last solution mapped by keys
 
 
 def structures_created(_: object) -> int:
@@ -100,7 +106,7 @@ def test_structure_is_constant_over_phases_and_pushes(
     assert len(qp_ticks) >= 8 and any(i >= 900 for i in ticks) and any(i < 420 for i in ticks)
     by_skeleton: dict[tuple[int, ...], set[tuple[int, int, int]]] = {}
     for _, _, _, pb, _ in qp_ticks:
-        key = tuple(pb.skeleton)  # type: ignore[attr-defined]
+        key = pb.skeleton.end_phases  # type: ignore[attr-defined]
         dims = (pb.layout.n, pb.layout.n_eq, pb.layout.n_in)  # type: ignore[attr-defined]
         by_skeleton.setdefault(key, set()).add(dims)
     assert any(len(v) == 1 for v in by_skeleton.values())
@@ -223,3 +229,46 @@ def test_solver_failure_keeps_a_finite_plan_counted_and_warned(
     warnings = [r for r in caplog.records if "footstep QP failed" in r.getMessage()]
     assert 1 <= len(warnings) < stepper.stats.qp_fallbacks or stepper.stats.qp_fallbacks == 1
     assert stepper.stats.planner_failures == 0
+
+
+def test_keys_name_every_variable_and_row_once(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """Every variable and row of every production problem has a key, no two the same, so
+    a problem read through its own keys is itself."""
+    for i, _, _, pb, _ in qp_ticks:
+        keys = pb.keys()  # type: ignore[attr-defined]
+        assert keys is not None, i
+        L = pb.layout  # type: ignore[attr-defined]
+        assert len(keys.variables) == L.n and len(set(keys.variables)) == L.n, i
+        assert len(keys.equalities) == L.n_eq, i
+        assert len(keys.inequalities) == L.n_in, i
+        assert len(set(keys.inequalities)) == L.n_in, (i, L.n_in - len(set(keys.inequalities)))
+        x = pb.x  # type: ignore[attr-defined]
+        y, z = np.arange(L.n_eq, dtype=float), np.arange(L.n_in, dtype=float)
+        mx, my, mz = map_solution(keys, x, y, z, keys, np.full(L.n, np.nan))
+        np.testing.assert_array_equal(mx, x)
+        np.testing.assert_array_equal(my, y)
+        np.testing.assert_array_equal(mz, z)
+
+
+def test_a_new_horizon_starts_from_the_mapped_solution(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """When a phase starts, the solve starts from the last solution read through the keys
+    (primal and dual): the same optimum as a cold solve (the comparison with a fresh
+    problem above covers these ticks too), in fewer proxsuite iterations in total."""
+    assert len(_MAPPED) >= 5, _MAPPED
+    cfg = _config().footstep
+    by_tick = {i: pb for i, _, _, pb, _ in qp_ticks}
+    iterations = {i: it for i, it in _ITERATIONS}
+    mapped_total = cold_total = 0
+    for i in _MAPPED:
+        pb = by_tick[i]
+        fresh = FootstepSolver(cfg)
+        sol = fresh.solve(pb.qp, pb.row_sections)  # type: ignore[attr-defined]
+        np.testing.assert_allclose(sol.s, pb.s_of(pb.x), atol=1e-8, err_msg=f"tick {i}")  # type: ignore[attr-defined]
+        mapped_total += iterations[i]
+        cold_total += fresh.last_iterations
+    print(f"mapped starts: {len(_MAPPED)}, iterations {mapped_total} (cold: {cold_total})")
+    assert mapped_total < 0.8 * cold_total, (mapped_total, cold_total)

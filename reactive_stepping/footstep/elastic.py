@@ -33,8 +33,11 @@ in proxsuite form:
   with w above the bounds' multipliers the solution is the hard QP's whenever that
   one is feasible (exact penalty). One solve, no retry.
 * Warm start. From the previous solve of the same structure when the horizon has the
-  same sections (skeleton); otherwise cold (measured in the 0.3 m trunk error case:
-  25-50 iterations cold, up to 390 warm-started from another phase's solution).
+  same sections (skeleton). When the horizon moves (a phase starts), from the last
+  solution read through keys that name each variable and row independently of its
+  position (:mod:`reactive_stepping.footstep.warm_start`: primal *and* dual; a primal
+  start alone measured as many iterations as cold, 30-50). Cold only when there is no
+  previous solution.
 
 Variables: ``x = [s (qp.n, the layout of build_footstep_qp), sigma (m)]``.
 
@@ -75,6 +78,13 @@ from reactive_stepping.footstep.qp import (  # FootstepStatus: re-exported
     clamp_footsteps,
     solution_of,
     solve_fixed_footsteps,
+)
+from reactive_stepping.footstep.warm_start import (
+    HorizonKeys,
+    ProblemKeys,
+    elastic_keys,
+    map_solution,
+    posed_keys,
 )
 
 log = logging.getLogger(__name__)
@@ -121,6 +131,28 @@ class ElasticProblem:
     u: np.ndarray
     x: np.ndarray | None = None  # the solution, once solved
     skeleton: object = None  # what the solve was told (the horizon's end phases)
+    template: _Template | None = None
+
+    def keys(self) -> ProblemKeys | None:
+        """What each variable and row stands for (:mod:`~reactive_stepping.footstep.
+        warm_start`), when the problem was built for a :class:`HorizonKeys`."""
+        if not isinstance(self.skeleton, HorizonKeys) or self.template is None:
+            return None
+        t = self.template
+        return elastic_keys(
+            posed_keys(self.qp, self.row_sections, self.skeleton),
+            self.skeleton,
+            self.layout.n_in,
+            t.box_rows,
+            t.box,
+            t.sigma_rows,
+            (
+                (t.fu_rows, t.fu, "up", True),
+                (t.fl_rows, t.fl, "lo", True),
+                (t.zu_rows, t.zu_src, "up", False),
+                (t.zl_rows, t.zl_src, "lo", False),
+            ),
+        )
 
     def s_of(self, x: np.ndarray) -> np.ndarray:
         """qp's decision vector s (see :mod:`reactive_stepping.footstep.qp`) from x."""
@@ -157,6 +189,7 @@ class _Template:
     n_r: int  # reach rows
     box_rows: np.ndarray
     box: np.ndarray  # variables of s with a hard box
+    sigma_rows: np.ndarray  # sigma_j >= 0
     fu_rows: np.ndarray  # f - sigma <= ub rows and their variables
     fu: np.ndarray
     fl_rows: np.ndarray  # f + sigma >= lb
@@ -202,7 +235,7 @@ def _template(
     box_rows = r0 + np.arange(box.size)  # swing-speed box, eq. (42) (hard)
     C[box_rows, box] = 1.0
     r0 += box.size
-    rows = r0 + np.arange(m)  # sigma >= 0 [m]
+    rows = sigma_rows = r0 + np.arange(m)  # sigma >= 0 [m]
     C[rows, sig] = 1.0
     lo[rows] = 0.0
     r0 += m
@@ -232,6 +265,7 @@ def _template(
         n_r=n_r,
         box_rows=box_rows,
         box=box,
+        sigma_rows=sigma_rows,
         fu_rows=fu_rows,
         fu=fu,
         fl_rows=fl_rows,
@@ -309,6 +343,7 @@ def build_elastic(
         C=C,
         l=lo,
         u=hi,
+        template=tmpl,
     )
 
 
@@ -345,18 +380,22 @@ class FootstepSolver:
         self.last_iterations = 0
         self.max_iterations = 0
         self.last_problem: ElasticProblem | None = None
+        self.mapped_starts = 0  # solves warm-started through the keys (a new horizon)
+        self._last_solved: tuple[ElasticProblem, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._last_warning = -math.inf  # [s] monotonic
 
     def reset(self) -> None:
         """Start the next solves cold (the proxsuite objects are kept)."""
         for slot in self._slots.values():
             _cold(slot)
+        self._last_solved = None
 
     def set_config(self, config: FootstepQPConfig) -> None:
         """New weights / limits / solver settings (the objects are created again)."""
         self.config = config
         self._slots.clear()
         self._slot = None
+        self._last_solved = None
 
     def _slot_for(self, problem: ElasticProblem) -> _Slot:
         L = problem.layout
@@ -396,7 +435,10 @@ class FootstepSolver:
         """One solve of the elastic problem of ``qp`` (never a retry).
 
         Warm-started from the previous solve of the same structure when ``skeleton``
-        (e.g. the horizon's end phases) is that solve's, cold otherwise.
+        (e.g. the horizon's end phases) is that solve's; otherwise, when both this
+        problem and the last solved one were built for a :class:`HorizonKeys`, from the
+        last solution mapped through the keys (:mod:`~reactive_stepping.footstep.
+        warm_start`); cold when there is none.
 
         Returns the solution with status SOLVED (every bound met), SOLVED_WITH_SLACK (see
         :attr:`last_slack`) or FAILED (solver failure: footsteps clamped into
@@ -406,10 +448,19 @@ class FootstepSolver:
         self.last_problem = problem
         slot = self._slot_for(problem)
         self._slot = slot
+        problem.skeleton = skeleton
+        start = None
         if skeleton != slot.skeleton:
             _cold(slot)  # its previous solution belongs to other sections
-        slot.skeleton = problem.skeleton = skeleton
-        slot.qp.solve()
+            start = self._mapped_start(problem)
+        slot.skeleton = skeleton
+        if start is None:
+            slot.qp.solve()
+        else:
+            self.mapped_starts += 1
+            slot.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+            slot.qp.solve(*start)  # proxsuite's default mu (mu 1e-2..1e-5 measured no better)
+            slot.qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
         info = slot.qp.results.info
         self.qp_solves += 1
         self.last_iterations = int(info.iter)
@@ -420,6 +471,8 @@ class FootstepSolver:
             if not slot.warm:
                 slot.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
                 slot.warm = True
+            res = slot.qp.results
+            self._last_solved = (problem, x, np.array(res.y), np.array(res.z))
             slack = problem.slack_of(x)
             self.last_slack = float(np.max(slack)) if slack.size else 0.0
             if self.last_slack > SLACK_TOL:
@@ -431,6 +484,7 @@ class FootstepSolver:
             self.last_status = FootstepStatus.SOLVED
             return solution_of(qp, problem.s_of(x), FootstepStatus.SOLVED, self.last_iterations)
         _cold(slot)
+        self._last_solved = None
         self.failures += 1
         self.last_status = FootstepStatus.FAILED
         self.last_slack = 0.0
@@ -445,6 +499,22 @@ class FootstepSolver:
                 self.failures,
             )
         return solve_fixed_footsteps(qp, clamp_footsteps(qp, qp.footsteps_of(qp.s_ref)))
+
+    def _mapped_start(
+        self, problem: ElasticProblem
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(x, y, z) of the last solution in ``problem``'s layout, or None (no previous
+        solution, or one of the two without keys)."""
+        if self._last_solved is None:
+            return None
+        old, x, y, z = self._last_solved
+        old_keys = old.keys()
+        new_keys = problem.keys()
+        if old_keys is None or new_keys is None:
+            return None
+        x_default = np.zeros(problem.layout.n)
+        x_default[: problem.qp.n] = problem.qp.s_ref  # eq. (33); slacks 0
+        return map_solution(old_keys, x, y, z, new_keys, x_default)
 
     def kkt_residual(self) -> tuple[float, float, float]:
         """(stationarity, equality, inequality) residuals of the last solve on the

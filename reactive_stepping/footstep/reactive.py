@@ -24,6 +24,7 @@ from reactive_stepping.footstep.qp import (
     build_footstep_qp,
 )
 from reactive_stepping.footstep.rows import double_support_rows, single_sections, sole_rows
+from reactive_stepping.footstep.warm_start import HorizonKeys
 from reactive_stepping.planning.gait import PhaseKind, Walk
 from reactive_stepping.planning.lipm import Float2
 from reactive_stepping.planning.planner import HorizonPlan, PlannerConfig, plan_horizon
@@ -194,7 +195,13 @@ def reactive_plan(
     capture_omega = None if (qp_cfg.terminal == "rest" or ends_walk) else base.omega
     f_ref = np.column_stack([base.p4_x, base.p4_y]) * (durations**4 / 16.0)[:, None]
     qp, shifts, row_sections = build()
-    sol = solver.solve(qp, row_sections, base.end_phases)  # one elastic solve, no retry
+    horizon = HorizonKeys(
+        end_phases=tuple(base.end_phases),
+        free=tuple(free),
+        first_double=base.end_phases[0] >= 0
+        and walk.phases[base.end_phases[0]].kind is not PhaseKind.SINGLE,
+    )
+    sol = solver.solve(qp, row_sections, horizon)  # one elastic solve, no retry
     new_steps = list(footsteps)
     for kk in free:
         c = col[kk]
