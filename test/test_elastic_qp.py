@@ -19,8 +19,8 @@ from reactive_stepping.footstep.elastic import (
     build_elastic,
     fluctuation_mask,
 )
-from reactive_stepping.footstep.warm_start import map_solution
 from reactive_stepping.footstep.reference_solver import FootstepSolverState, solve_footstep_qp
+from reactive_stepping.footstep.warm_start import map_solution
 from reactive_stepping.reference import TrunkError
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
 from reactive_stepping.stepping.stepper import ReactiveStepper
@@ -87,8 +87,8 @@ def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
 
 
 _STRUCTURES: list[int] = []
-_MAPPED: list[int] = []
-_ITERATIONS: list[tuple[int, int]] = []  # (tick, proxsuite iterations)  # ticks whose solve started from the last solution mapped by keys
+_MAPPED: list[int] = []  # ticks whose solve started from the last solution mapped by keys
+_ITERATIONS: list[tuple[int, int]] = []  # (tick, proxsuite iterations)
 
 
 def structures_created(_: object) -> int:
