@@ -507,6 +507,8 @@ def next_single_support(
     omega: float,
     nominal_single_support: float,
     config: StepTimingConfig,
+    swing: SwingConfig | None = None,
+    swing_start_in_stance: tuple[float, float] | None = None,
 ) -> float:
     """Duration [s] of the single supports after the current landing (T10).
 
@@ -529,6 +531,10 @@ def next_single_support(
         omega: sqrt(g / z) [1/s].
         nominal_single_support: T_nom [s].
         config: Bounds (min_single_support, time_resolution, reach_fraction).
+        swing: Swing shape; with ``swing_start_in_stance`` the step must also be one a
+            swing of duration T' can make from rest (the swing-speed box of T5).
+        swing_start_in_stance: Where the next swing foot starts (the current stance
+            foot), new stance frame [m].
     """
     b_w = np.asarray(dcm_offset, dtype=float)[:2]
     if not (np.all(np.isfinite(b_w)) and omega > 0.0 and nominal_single_support > 0.0):
@@ -549,6 +555,11 @@ def next_single_support(
     lo = s_nom + f * (np.array([reach.forward[0], reach.lateral[0]]) - s_nom)
     hi = s_nom + f * (np.array([reach.forward[1], reach.lateral[1]]) - s_nom)
     inside = np.all((need >= lo - 1e-12) & (need <= hi + 1e-12), axis=1)
+    if swing is not None and swing_start_in_stance is not None:
+        window = (1.0 - swing.liftoff_margin - swing.touchdown_margin) * times
+        half, _, _ = swing_speed_half_width(window, swing, config.swing_acc_max)  # (T5)
+        start = np.asarray(swing_start_in_stance, dtype=float)
+        inside &= np.all(np.abs(need - start[None, :]) <= half[:, None] + 1e-12, axis=1)
     if not np.any(inside):
         return float(times[0])
     return float(np.max(times[inside]))

@@ -314,6 +314,8 @@ class WalkBookkeeping:
         gait = self._cfg.gait
         step = self._steps[k]
         nxt = self._steps[k + 1]
+        start = self._feet[stance][0][:2] - decision.footstep_in_world
+        c, s = math.cos(step.yaw), math.sin(step.yaw)
         return next_single_support(
             dcm_offset=decision.dcm_offset,
             stance_yaw=step.yaw,
@@ -322,6 +324,8 @@ class WalkBookkeeping:
             omega=self.omega,
             nominal_single_support=gait.single_support_duration,
             config=self._cfg.timing,
+            swing=self._cfg.swing,
+            swing_start_in_stance=(c * start[0] + s * start[1], -s * start[0] + c * start[1]),
         )
 
     def _apply_recovery_durations(self, t: float, comp: Compensation) -> None:
