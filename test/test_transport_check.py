@@ -22,6 +22,8 @@ from reactive_stepping.cli.main import build_parser
 from sim_bridge.grid.cases import Case, Gait, robustness_cases
 from sim_bridge.grid.transport_check import (
     Tolerances,
+    change_points,
+    compare_rows,
     differences,
     domain_ids,
     outcome_of,
@@ -82,6 +84,46 @@ def test_the_comparison_names_every_difference() -> None:
     # a case that failed or never ran on one side does not agree
     assert differences(fallen, outcome_of(None), tol)
     assert differences(outcome_of({"status": "error", "error": "boom"}), fallen, tol)
+
+
+def test_footsteps_are_compared_at_the_ros_samples_not_only_at_the_fall() -> None:
+    """Seen on the grid: a footstep modified 0.05 s before a fall, after the last sample."""
+    case = Case("robustness_stand", True, impact_time=1.65, azimuth_deg=22.5, duration=5.65)
+    ticks = [k * CONTROL_PERIOD for k in range(700)]  # 0 .. 3.495 s
+    timeline = change_points(
+        (t, 0 if t < 2.47 else 1 if t < 2.82 else 2, 0.0 if t < 2.47 else 0.36 if t < 2.82
+         else 0.41) for t in ticks
+    )
+    assert [p[:2] for p in timeline] == [[0.0, 0], [2.47, 1], [2.82, 2]]
+    inproc = {**_row(True, 2.868, None, 2, 0.41), "sim_time": 3.37,
+              "footsteps_timeline": timeline}
+
+    def ros(samples: list[list[float]]) -> dict[str, Any]:
+        last = [s for s in samples if s[0] <= 2.868][-1]
+        return {**_row(True, 2.868, None, int(last[1]), last[2]), "footsteps_samples": samples}
+
+    same = [[round(0.1 * k, 1), 0 if k < 25 else 1 if k < 29 else 2,
+             0.0 if k < 25 else 0.36 if k < 29 else 0.41] for k in range(1, 57)]
+    row = compare_rows(case, inproc, ros(same))
+    assert row["agree"] and row["differences"] == [], row
+    assert row["ros"]["footsteps_modified"]["count"] == 1  # its last sample, at 2.8 s
+    assert row["ros"]["footsteps_sampled_at"] == pytest.approx(2.8)
+    assert row["notes"] and "2.80 s" in row["notes"][0]
+    # a sample taken just before the planner's tick of its time still agrees
+    late = sorted([*same, [2.47, 0, 0.0]])  # in-process: 1 from the tick of 2.47 s on
+    assert compare_rows(case, inproc, ros(late))["agree"]
+    early = sorted([*same, [2.465, 1, 0.36]])  # one tick before it: not the same run
+    assert not compare_rows(case, inproc, ros(early))["agree"]
+    # a footstep the ROS run modified and the in-process one did not: found at its sample
+    extra = [list(s) for s in same]
+    extra[25] = [2.6, 2, 0.41]
+    row = compare_rows(case, inproc, ros(extra))
+    assert not row["agree"] and row["differences"][0].startswith(
+        "footsteps_modified at t = 2.600 s"
+    ), row
+    # samples after the fall do not count (the planner goes on while Talos lies down)
+    after = [*same, [3.0, 5, 0.9]]
+    assert compare_rows(case, inproc, ros(after))["agree"]
 
 
 def test_domain_ids_stay_within_the_linux_safe_range() -> None:
@@ -161,6 +203,8 @@ def test_a_reduced_sample_gives_the_same_outcomes_over_ros(
     proc = subprocess.run(cmd, env=ros_env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
     log = proc.stdout[-4000:] + proc.stderr[-4000:]
     doc = json.loads((out / "robustness-check.json").read_text())
+    if doc["code"]["changed"]:  # a shared tree edited meanwhile: the check proves nothing
+        pytest.skip(f"the source tree changed during the check: {doc['code']}")
     assert len(doc["cases"]) == 2, log
     for case in doc["cases"]:
         assert case["inproc"]["status"] == case["ros"]["status"] == "ok", case

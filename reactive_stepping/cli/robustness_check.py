@@ -14,8 +14,11 @@ runs each in-process (the grid's ``CaseRunner``; ``--workers`` as for
 other (bridge, planner and stabilizer as three processes in lockstep, each run in
 a ``ROS_DOMAIN_ID`` of its own from ``--domain-id`` on, loopback discovery), and
 compares the two: ``fell``, ``fall_time`` and ``time_to_recover`` (null on both
-or within ``--time-tolerance``, default one control period), the modified footsteps
-(same count, largest change within ``--length-tolerance``).
+or within ``--time-tolerance``, default one control period), and the modified
+footsteps (same count, largest change within ``--length-tolerance``) at every
+sample the ROS run has of them (the planner's ``/diagnostics``, every 0.1 s, up to
+the fall) against the in-process counters of every tick — the summary figures alone
+would differ whenever a footstep is modified in the last 0.1 s before a fall.
 
 Outputs in DIR (default ``out/robustness-check``):
 
@@ -30,7 +33,8 @@ Outputs in DIR (default ``out/robustness-check``):
   ``fall_reason``, ``time_to_recover``, ``footsteps_modified`` {count,
   largest_change}, ``wall_time``, ``real_time_factor``, ``sim_time``; ROS also
   ``ros_domain_id``, ``ros_dir``, ``ros_ticks``, ``ros_timeouts``, ``ros_lost``),
-  ``agree``, ``differences`` (text, empty when they agree), ``command`` and
+  ``agree``, ``differences`` (text, empty when they agree), ``notes`` (summary
+  figures that differ only by the sampling), ``command`` and
   ``ros_command`` (the ``run`` commands that reproduce each side);
 * ``robustness-check.md`` — the same as a table, the agreement count and wall times.
 
@@ -146,6 +150,7 @@ def run(
     from sim_bridge.grid.store import ResultStore
     from sim_bridge.grid.transport_check import (
         ROS_FOLDER,
+        InprocCheckRunner,
         RosCaseRunner,
         Tolerances,
         compare_rows,
@@ -176,6 +181,8 @@ def run(
     inproc_store = ResultStore(out / "inproc" / "results.jsonl")
     ros_store = ResultStore(out / ROS_FOLDER / "results.jsonl")
     print("in-process:", flush=True)
+    if inproc_factory is None:
+        inproc_factory = InprocCheckRunner
     inproc_report = run_cases(
         cases,
         inproc_store,

@@ -16,10 +16,14 @@ checks that on grid cases:
   retry and resume): one :func:`~sim_bridge.ros.runner.run_ros` per case, the
   scenario built exactly as in-process (:meth:`Case.build`), in a folder of its own
   and a ``ROS_DOMAIN_ID`` of its own (loopback discovery);
-* :func:`compare_rows` compares the two rows of a case: ``fell``, ``fall_time``,
-  ``time_to_recover`` (null on both or within ``time_tolerance``), the modified
-  footsteps (same count, largest change within ``length_tolerance``), and both
-  ``ok``; :func:`markdown_report` writes the per-case table.
+* :func:`compare_rows` compares the two rows of a case: both ``ok``, ``fell``,
+  ``fall_time``, ``time_to_recover`` (null on both or within ``time_tolerance``), and
+  the modified footsteps (same count, largest change within ``length_tolerance``) at
+  every sample the ROS run has of them: the planner's ``/diagnostics`` (every 0.1 s,
+  :func:`ros_counter_samples`) against the in-process counters of every tick
+  (:class:`InprocCheckRunner`), up to the fall. (The summary figures alone differ
+  whenever a footstep is modified in the last 0.1 s before a fall: the ROS figure is
+  the last sample before it.) :func:`markdown_report` writes the per-case table.
 
 The in-process row is the grid's own (the case stops :data:`STOP_AFTER_FALL` after a
 fall); the ROS run simulates the whole duration (the bridge has no early stop). None
@@ -40,14 +44,14 @@ import re
 import shutil
 import socket
 import time
-from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from sim_bridge.grid.cases import CONTROLLER, Case
 from sim_bridge.grid.store import CaseStatus
-from sim_bridge.grid.worker import ERROR_KEY, row_of
+from sim_bridge.grid.worker import ERROR_KEY, CaseRunner, row_of
 
 DEFAULT_SEED = 13  # [-] the sample of the acceptance run (issue 13)
 TIME_TOLERANCE = 0.005  # [s] one control period: fall and recovery on the same tick
@@ -202,6 +206,85 @@ def default_first_domain() -> int:
     return 1 + (os.getpid() * 7) % DOMAIN_IDS
 
 
+# (t [s], footsteps modified, largest change [m]) of the stepper's counters
+CounterSample = tuple[float, int, float]
+
+
+def change_points(samples: Iterable[Sequence[float]]) -> list[list[float]]:
+    """The samples at which the counters change (the first one included): a step function."""
+    out: list[list[float]] = []
+    for t, count, largest in samples:
+        if not out or (int(count), float(largest)) != (int(out[-1][1]), out[-1][2]):
+            out.append([float(t), int(count), float(largest)])
+    return out
+
+
+def counters_over(
+    timeline: Sequence[Sequence[float]], t0: float, t1: float
+) -> list[tuple[int, float]]:
+    """The values a step-function timeline (:func:`change_points`) takes on [t0, t1]."""
+    values: list[tuple[int, float]] = [(0, 0.0)]
+    for t, count, largest in timeline:
+        if t <= t0 + 1e-9:
+            values = [(int(count), float(largest))]
+        elif t <= t1 + 1e-9:
+            values.append((int(count), float(largest)))
+    return values
+
+
+def ros_counter_samples(mcap: Path) -> list[list[float]]:
+    """Every footstep-counter sample of a ROS run: the planner's ``/diagnostics`` in run.mcap.
+
+    The figures :func:`sim_bridge.evaluation.evaluation_log_from_mcap` takes its
+    ``footsteps_modified`` from (one every ``diagnostics_period`` of simulated time).
+    """
+    from reactive_stepping.recording.mcap_io import iter_messages
+    from reactive_stepping.timing import NS_PER_S
+    from sim_bridge.evaluation import PLANNER_DIAGNOSTIC, TOPIC_DIAGNOSTICS
+
+    def number(text: str | None) -> float:
+        try:
+            return 0.0 if text is None else float(text)
+        except ValueError:
+            return 0.0
+
+    out: list[list[float]] = []
+    for rec in iter_messages(mcap, [TOPIC_DIAGNOSTICS]):
+        msg = rec.decoded
+        if msg is None:
+            continue
+        t = (int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)) / NS_PER_S
+        for status in msg.status:
+            if status.name == PLANNER_DIAGNOSTIC:
+                values = {kv.key: kv.value for kv in status.values}
+                out.append([
+                    t,
+                    int(number(values.get("footsteps_modified"))),
+                    number(values.get("largest_footstep_change")),
+                ])
+    out.sort(key=lambda sample: sample[0])
+    return out
+
+
+class InprocCheckRunner(CaseRunner):
+    """The grid's :class:`CaseRunner`, its rows with ``footsteps_timeline``.
+
+    ``footsteps_timeline``: the change points (:func:`change_points`) of the stepper's
+    counters sampled at every control tick, so they can be read at the times the ROS
+    run sampled its own (:func:`differences`).
+    """
+
+    def run(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
+        """:meth:`CaseRunner.run` plus ``footsteps_timeline``."""
+        from sim_bridge.evaluation import EvaluationLog
+
+        row, result = self.run_with_result(case_doc)
+        evaluation = getattr(result.controller, "evaluation", None)
+        samples = evaluation.stepper_counters if isinstance(evaluation, EvaluationLog) else []
+        row["footsteps_timeline"] = change_points(samples)
+        return row
+
+
 class RosCaseRunner:
     """Runs :class:`Case` objects (as dicts) over ROS, one :func:`run_ros` each.
 
@@ -237,6 +320,8 @@ class RosCaseRunner:
         wall0 = time.perf_counter()
         summary = run_ros(scenario, CONTROLLER, run_dir, env=env)
         wall = time.perf_counter() - wall0
+        mcap = run_dir / RECORDING
+        samples = ros_counter_samples(mcap) if mcap.exists() else []
         if not self.keep_recordings:
             (run_dir / RECORDING).unlink(missing_ok=True)
         self.cases_run += 1
@@ -254,6 +339,7 @@ class RosCaseRunner:
             ros_ticks=summary.get("ticks"),
             ros_timeouts=commands.get("timeouts"),
             ros_lost=recording.get("lost"),
+            footsteps_samples=samples,
         )
         return row
 
@@ -310,13 +396,84 @@ def outcome_of(row: Mapping[str, Any] | None) -> dict[str, Any]:
     for key in ("ros_domain_id", "ros_dir", "ros_ticks", "ros_timeouts", "ros_lost"):
         if key in row:
             out[key] = row[key]
+    if "footsteps_samples" in row:  # ROS: the /diagnostics sample the summary figure is
+        sample = _last_sample(row["footsteps_samples"], _horizon(out))
+        out["footsteps_sampled_at"] = None if sample is None else sample[0]
     return out
 
 
-def differences(
-    inproc: Mapping[str, Any], ros: Mapping[str, Any], tol: Tolerances = Tolerances()
+def _horizon(outcome: Mapping[str, Any]) -> float:
+    """Samples count up to the fall (the end without one), as in the summary."""
+    if outcome.get("fell") and outcome.get("fall_time") is not None:
+        return float(outcome["fall_time"])
+    return math.inf
+
+
+def _last_sample(samples: Sequence[Sequence[float]], t: float) -> Sequence[float] | None:
+    chosen = None
+    for sample in samples:
+        if sample[0] > t + 1e-9:
+            break
+        chosen = sample
+    return chosen
+
+
+def _footstep_differences(
+    fi: Mapping[str, Any], fr: Mapping[str, Any], tol: Tolerances, where: str = ""
 ) -> list[str]:
-    """What differs between the outcomes of :func:`outcome_of` (empty: they agree)."""
+    out: list[str] = []
+    if int(fi["count"]) != int(fr["count"]):
+        out.append(f"footsteps_modified.count{where}: inproc {fi['count']}, ros {fr['count']}")
+    if not _close(fi["largest_change"], fr["largest_change"], tol.length):
+        out.append(
+            f"footsteps_modified.largest_change{where}: inproc {fi['largest_change']:.4f}, "
+            f"ros {fr['largest_change']:.4f}"
+        )
+    return out
+
+
+def sampled_footstep_differences(
+    inproc_timeline: Sequence[Sequence[float]],
+    ros_samples: Sequence[Sequence[float]],
+    horizon: float,
+    tol: Tolerances = Tolerances(),
+) -> list[str]:
+    """The ROS counter samples up to ``horizon`` [s] against the in-process counters then.
+
+    Over ROS the planner reports its counters on ``/diagnostics`` every 0.1 s of
+    simulated time, from a timer whose firing at t may come before or after the
+    planner's tick of t: a sample at t agrees when the in-process counters (every
+    tick) take its value somewhere in [t − ``tol.time``, t]. The first sample that
+    does not is reported.
+    """
+    for t, count, largest in ros_samples:
+        if t > horizon + 1e-9:
+            break
+        values = counters_over(inproc_timeline, t - tol.time, t)
+        if any(c == int(count) and _close(lg, largest, tol.length) for c, lg in values):
+            continue
+        c, lg = values[-1]
+        return [
+            f"footsteps_modified at t = {t:.3f} s (ROS /diagnostics sample): "
+            f"inproc {c}, {lg:.4f} m; ros {int(count)}, {float(largest):.4f} m"
+        ]
+    return []
+
+
+def differences(
+    inproc: Mapping[str, Any],
+    ros: Mapping[str, Any],
+    tol: Tolerances = Tolerances(),
+    inproc_timeline: Sequence[Sequence[float]] | None = None,
+    ros_samples: Sequence[Sequence[float]] | None = None,
+) -> list[str]:
+    """What differs between the outcomes of :func:`outcome_of` (empty: they agree).
+
+    The modified footsteps: with both counter histories (``footsteps_timeline`` of the
+    in-process row, ``footsteps_samples`` of the ROS row), every ROS sample up to the
+    fall (the end of the shorter run without one) against the in-process counters at
+    its time (:func:`sampled_footstep_differences`); else the two summary figures.
+    """
     if inproc.get("status") != CaseStatus.OK.value or ros.get("status") != CaseStatus.OK.value:
         return [f"status: inproc {inproc.get('status')}, ros {ros.get('status')}"]
     out: list[str] = []
@@ -326,14 +483,30 @@ def differences(
         if not _close(inproc[key], ros[key], tol.time):
             out.append(f"{key}: inproc {inproc[key]}, ros {ros[key]}")
     fi, fr = inproc["footsteps_modified"], ros["footsteps_modified"]
-    if fi["count"] != fr["count"]:
-        out.append(f"footsteps_modified.count: inproc {fi['count']}, ros {fr['count']}")
-    if not _close(fi["largest_change"], fr["largest_change"], tol.length):
-        out.append(
-            f"footsteps_modified.largest_change: inproc {fi['largest_change']:.4f}, "
-            f"ros {fr['largest_change']:.4f}"
-        )
+    if inproc_timeline is not None and ros_samples:
+        horizon = min(_horizon(ros), float(inproc.get("sim_time") or math.inf))
+        out += sampled_footstep_differences(inproc_timeline, ros_samples, horizon, tol)
+    else:
+        out += _footstep_differences(fi, fr, tol)
     return out
+
+
+def notes_of(
+    inproc: Mapping[str, Any], ros: Mapping[str, Any], tol: Tolerances = Tolerances()
+) -> list[str]:
+    """Differences of the summary figures that are the sampling, not the runs."""
+    if inproc.get("status") != CaseStatus.OK.value or ros.get("status") != CaseStatus.OK.value:
+        return []
+    fi, fr = inproc["footsteps_modified"], ros["footsteps_modified"]
+    if not _footstep_differences(fi, fr, tol):
+        return []
+    at = ros.get("footsteps_sampled_at")
+    when = "" if at is None else f" at {float(at):.2f} s"
+    return [
+        f"footsteps modified: inproc {fi['count']} ({100.0 * fi['largest_change']:.1f} cm, "
+        f"every tick, up to the fall or end), ros {fr['count']} "
+        f"({100.0 * fr['largest_change']:.1f} cm, its last /diagnostics sample{when})"
+    ]
 
 
 def compare_rows(
@@ -344,7 +517,10 @@ def compare_rows(
 ) -> dict[str, Any]:
     """One case of the check: its labels, both outcomes, ``agree`` and ``differences``."""
     inproc, ros = outcome_of(inproc_row), outcome_of(ros_row)
-    diffs = differences(inproc, ros, tol)
+    timeline = None if inproc_row is None else inproc_row.get("footsteps_timeline")
+    samples = None if ros_row is None else ros_row.get("footsteps_samples")
+    diffs = differences(inproc, ros, tol, timeline, samples)
+    notes = notes_of(inproc, ros, tol) if not diffs else []
     return {
         **dict(case.labels),
         "scenario": case.scenario,
@@ -356,6 +532,7 @@ def compare_rows(
         "ros": ros,
         "agree": not diffs,
         "differences": diffs,
+        "notes": notes,
         "command": case.command(),
         "ros_command": case.command("ros"),
     }
@@ -374,7 +551,9 @@ def _steps_cell(o: Mapping[str, Any]) -> str:
     if o.get("status") != CaseStatus.OK.value:
         return "–"
     f = o["footsteps_modified"]
-    return f"{f['count']}, {100.0 * f['largest_change']:.1f} cm"
+    at = o.get("footsteps_sampled_at")
+    when = "" if at is None else f" (at {float(at):.1f} s)"
+    return f"{f['count']}, {100.0 * f['largest_change']:.1f} cm{when}"
 
 
 def _wall_cell(o: Mapping[str, Any]) -> str:
@@ -406,6 +585,8 @@ def markdown_report(rows: Sequence[Mapping[str, Any]], title: str) -> str:
     for k, r in enumerate(rows, 1):
         i, o = r["inproc"], r["ros"]
         agree = "yes" if r["agree"] else "**NO**: " + "; ".join(r["differences"])
+        if r["agree"] and r.get("notes"):
+            agree += " (note " + str(k) + ")"
         phase = str(r.get("phase", ""))
         moment = phase if phase.startswith("t ") else f"{phase} (t = {r['impact_time']:g} s)"
         lines.append(
@@ -415,11 +596,18 @@ def markdown_report(rows: Sequence[Mapping[str, Any]], title: str) -> str:
             f"{_wall_cell(i)} / {_wall_cell(o)} |"
         )
     t = totals(rows)
+    notes = [(k, n) for k, r in enumerate(rows, 1) for n in r.get("notes", ())]
+    if notes:
+        lines.append("")
+        lines += [f"Note {k}: {n}." for k, n in notes]
     lines += [
         "",
-        f"**{t['agree']} of {t['cases']} cases agree** (fell, fall time and time to recover "
-        "within the time tolerance, modified footsteps: same count, largest change within "
-        "the length tolerance).",
+        f"**{t['agree']} of {t['cases']} cases agree**: the same fall (or none), fall time "
+        "and time to recover within the time tolerance, and the same modified footsteps "
+        "(count; largest change within the length tolerance) at every /diagnostics sample "
+        "of the ROS run (every 0.1 s, up to the fall) against the in-process counters of "
+        "every tick. Footsteps columns: the summary figures (in-process: at the fall or "
+        "the end; ROS: its last /diagnostics sample before them, time in brackets).",
         "",
         f"Wall time: in-process {t['inproc_wall_time']:.1f} s for {t['inproc_sim_time']:.1f} s "
         f"simulated; ROS {t['ros_wall_time']:.1f} s for {t['ros_sim_time']:.1f} s simulated.",

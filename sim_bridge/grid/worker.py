@@ -75,6 +75,11 @@ class CaseRunner:
 
     def run(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
         """Simulate one case; the row of :func:`row_of` plus timing keys."""
+        row, _ = self.run_with_result(case_doc)
+        return row
+
+    def run_with_result(self, case_doc: Mapping[str, Any]) -> tuple[dict[str, Any], Any]:
+        """:meth:`run`, and the :class:`~sim_bridge.runner.InprocResult` (its controller)."""
         from sim_bridge.runner import reusable, simulate
 
         case = Case.from_dict(case_doc)
@@ -96,7 +101,7 @@ class CaseRunner:
         )
         if case.keep_summary:
             row["summary"] = json.loads(json.dumps(result.summary))  # as summary.json holds it
-        return row
+        return row, result
 
     def run_safe(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
         """:meth:`run`, an exception returned as ``{ERROR_KEY: "Type: message"}``.
