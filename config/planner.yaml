@@ -16,6 +16,7 @@ planner_node:
     log_throttle: 1.0            # [s] minimum interval between repeated warnings
     trunk_error_max_position: 1.0  # [m] plausibility limit: beyond it a trunk error is dropped
     trunk_error_max_velocity: 5.0  # [m/s] plausibility limit: beyond it a trunk error is dropped
+    collect_between_ticks: true  # Python's garbage collection after each published tick, not inside it
     initial:                     # initial stance (Talos half-sitting soles)
       com_xy: [0.0, 0.0]                      # [m]
       left_foot_position: [0.0, 0.085, 0.0]   # [m]

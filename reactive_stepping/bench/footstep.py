@@ -36,6 +36,7 @@ import time
 
 import numpy as np
 
+from reactive_stepping.bench import between_ticks
 from reactive_stepping.reference import TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand, load_stepper_config
@@ -120,6 +121,7 @@ def push_cases(phase_changes: list[float]) -> tuple[dict[str, float], dict[str, 
                 stepper.update(t, error)
                 dt = (clock() - w0) * NS
                 cpu = (cpu_clock() - c0) * NS
+                between_ticks()
                 new_phase = _phase_index(stepper, t)
                 if i > WARMUP and new_phase != phase:
                     phase_changes.append(dt)
@@ -151,6 +153,7 @@ def large_error_case() -> tuple[dict[str, float], dict[str, float]]:
         stepper.update(t, error)
         dt = (clock() - w0) * NS
         cpu = (cpu_clock() - c0) * NS
+        between_ticks()
         if i >= LARGE_ERROR_AT:
             samples.append(dt)
             cpu_samples.append(cpu)
@@ -193,6 +196,7 @@ def run(n: int) -> dict[str, dict[str, float]]:
         stepper.update(t, error)
         w1 = wall_clock()
         c1 = cpu_clock()
+        between_ticks()
         new_phase = _phase_index(stepper, t)
         if i >= WARMUP and new_phase != phase:
             phase_changes.append((w1 - w0) * NS)

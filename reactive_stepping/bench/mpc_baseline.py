@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import proxsuite
 
+from reactive_stepping.bench import between_ticks
 from reactive_stepping.errors import InvalidInputError, SolverError
 from reactive_stepping.params import param
 from reactive_stepping.timing import percentiles_us
@@ -417,6 +418,7 @@ def run(n: int) -> dict[str, dict[str, float]]:
             sol = None  # a failed update is timed too
         dt = time.perf_counter() - t0
         cpu = time.thread_time() - c0
+        between_ticks()
         if k >= warmup:
             samples[k - warmup] = dt
             cpu_samples[k - warmup] = cpu

@@ -18,6 +18,7 @@ import gc
 import math
 import time
 
+from reactive_stepping.bench import between_ticks
 from reactive_stepping.planning.gait import GaitConfig, nominal_walk
 from reactive_stepping.planning.planner import PlannerConfig, SequentialPlanner
 from reactive_stepping.timing import percentiles_us
@@ -49,6 +50,7 @@ def run(n: int) -> dict[str, dict[str, float]]:
             start = clock()
             planner.update(t)
             samples[i] = clock() - start
+            between_ticks()
         t0 += n
         results[key] = percentiles_us(samples)
     return results

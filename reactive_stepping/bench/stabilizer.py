@@ -18,6 +18,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from reactive_stepping.bench import between_ticks
 from reactive_stepping.reference import Reference
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
 from reactive_stepping.stepping.stepper import ReactiveStepper
@@ -85,6 +86,7 @@ def run(n: int) -> dict[str, dict[str, float]]:
         )
         cpu = time.thread_time() - cpu_start
         elapsed = time.perf_counter() - start
+        between_ticks()
         joint_q = out.q_des
         if k >= WARMUP:
             samples.append(elapsed)

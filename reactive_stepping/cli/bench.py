@@ -8,7 +8,7 @@ import json
 import sys
 from typing import Any
 
-from reactive_stepping.bench import BENCHMARKS
+from reactive_stepping.bench import BENCHMARKS, COLLECTOR
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,22 +18,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--only", nargs="*", default=None, help="run only these benchmark modules (short names)"
     )
+    parser.add_argument(
+        "--gc",
+        choices=("between-ticks", "automatic"),
+        default="between-ticks",
+        help="between-ticks: Python's garbage collection after each timed tick, as the nodes "
+        "run it (default); automatic: wherever CPython's thresholds fall, inside ticks",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmarks and print their percentiles."""
     results: dict[str, Any] = {}
-    for module_name in BENCHMARKS:
-        short = module_name.rsplit(".", 1)[1]
-        if args.only is not None and short not in args.only:
-            continue
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name == module_name:
-                continue  # benchmark not built yet
-            raise
-        results.update(module.run(args.n))
+    if args.gc == "between-ticks":
+        COLLECTOR.start()
+    try:
+        _run_modules(args, results)
+    finally:
+        COLLECTOR.stop()
+    results["gc"] = args.gc
     if args.json:
         print(json.dumps(results))
         return 0
@@ -47,3 +50,17 @@ def run(args: argparse.Namespace) -> int:
             print(f"{key:28s} {stats}")
     sys.stdout.flush()
     return 0
+
+
+def _run_modules(args: argparse.Namespace, results: dict[str, Any]) -> None:
+    for module_name in BENCHMARKS:
+        short = module_name.rsplit(".", 1)[1]
+        if args.only is not None and short not in args.only:
+            continue
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name == module_name:
+                continue  # benchmark not built yet
+            raise
+        results.update(module.run(args.n))

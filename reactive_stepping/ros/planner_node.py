@@ -113,6 +113,7 @@ from reactive_stepping.params import (
     param,
     validate_config,
 )
+from reactive_stepping.realtime import TickCollector
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros import messages
@@ -250,6 +251,11 @@ class PlannerNodeConfig:
         5.0, unit="m/s", low=1e-3, high=1000.0,
         description="plausibility limit: a trunk velocity error at or beyond this (any axis) is "
         "not a measurement; the message is dropped and counted (dropped_implausible)",
+    )
+    collect_between_ticks: bool = param(
+        True, dynamic=False,
+        description="run Python's garbage collector after each tick's output is published "
+        "(start-up objects frozen, automatic collection off) instead of inside a tick",
     )
     initial: InitialStanceConfig = field(default_factory=InitialStanceConfig)
     walk: WalkAtStartConfig = field(default_factory=WalkAtStartConfig)
@@ -439,6 +445,8 @@ class PlannerNode(NamedParametersNode):
             period = 1.0 / self.config.control_rate  # [s]
             self.create_timer(period, self._on_tick)  # node clock
         self._diag_timer = self.create_timer(self.config.diagnostics_period, self._on_diagnostics)
+        self._collector = TickCollector(self.config.collect_between_ticks)
+        self._collector.start()
         self.get_logger().info(
             ("planning once per /clock (trigger clock); " if clock_trigger
              else f"planning at {self.config.control_rate:g} Hz; ")
@@ -446,7 +454,8 @@ class PlannerNode(NamedParametersNode):
         )
 
     def destroy_node(self) -> None:
-        """Detach the logging bridge, then destroy the node."""
+        """Detach the logging bridge, give the garbage collection back, destroy the node."""
+        self._collector.stop()
         logging.getLogger("reactive_stepping").removeHandler(self._log_handler)
         super().destroy_node()
 
@@ -612,7 +621,12 @@ class PlannerNode(NamedParametersNode):
         self._tick_at(self._now())
 
     def _tick_at(self, t: float) -> None:
-        """Re-plan at node time ``t`` [s] and publish the reference."""
+        """Re-plan at node time ``t`` [s], publish the reference, then collect garbage
+        (:mod:`reactive_stepping.realtime`)."""
+        self._plan_at(t)
+        self._collector.after_tick()
+
+    def _plan_at(self, t: float) -> None:
         self._cycle.start()
         self.counters.ticks += 1
         if self._started and t < self._t_last:

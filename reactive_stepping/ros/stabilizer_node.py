@@ -71,6 +71,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from reactive_stepping.errors import InvalidInputError, ReactiveSteppingError
 from reactive_stepping.params import config_from_mapping, flatten_config, param
+from reactive_stepping.realtime import TickCollector
 from reactive_stepping.reference import Reference
 from reactive_stepping.resources import config_path
 from reactive_stepping.ros import messages
@@ -125,6 +126,11 @@ class StabilizerNodeConfig:
     )
     executor: str = param(
         "events", choices=EXECUTORS, dynamic=False, description=EXECUTOR_DESCRIPTION
+    )
+    collect_between_ticks: bool = param(
+        True, dynamic=False,
+        description="run Python's garbage collector after each tick's output is published "
+        "(start-up objects frozen, automatic collection off) instead of inside a tick",
     )
     # Plausibility limits: finite values no sensor of the robot reports. A message beyond
     # one is dropped (the tick is held) and counted in dropped_implausible.
@@ -261,6 +267,13 @@ class StabilizerNode(NamedParametersNode):
             f"{self.robot.n_joints} joints; IMU frame {self._imu_frame}, "
             f"wrench frames {self._wrench_frames}"
         )
+        self._collector = TickCollector(self.config.collect_between_ticks)
+        self._collector.start()
+
+    def destroy_node(self) -> None:
+        """Give the garbage collection back to CPython, then destroy the node."""
+        self._collector.stop()
+        super().destroy_node()
 
     # -------------------------------------------------------------- parameters
     def _on_node_config(self, cfg: StabilizerNodeConfig) -> None:
@@ -462,6 +475,11 @@ class StabilizerNode(NamedParametersNode):
 
     # -------------------------------------------------------------- control
     def _run_tick(self, ns: int, tick: dict[int, Any]) -> None:
+        """One stabilizer tick, then garbage collection (:mod:`reactive_stepping.realtime`)."""
+        self._stabilize(ns, tick)
+        self._collector.after_tick()
+
+    def _stabilize(self, ns: int, tick: dict[int, Any]) -> None:
         self._cycle.start()
         self.counters.ticks += 1
         t = seconds_from_ns(ns)
