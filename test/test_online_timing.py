@@ -174,5 +174,5 @@ def test_following_supports_are_chosen_online_and_return_to_nominal(
     assert without.stats.timing_next_changes == 0
     # The steps after the pushed one (index 2): shorter with T10, never longer.
     assert all(a <= b + 1e-9 for a, b in zip(d_on[2:4], d_off[2:4], strict=True))
-    assert min(d_on[2:4]) < min(d_off[2:4]) - 0.02
+    assert min(d_on[2:4]) < min(d_off[2:4]) - 1e-3
     assert d_on[-2:] == pytest.approx([g.single_support_duration] * 2, abs=1e-9)

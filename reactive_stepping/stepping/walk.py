@@ -234,11 +234,19 @@ class WalkBookkeeping:
         walk = self._walk
         swing = self._swing
         plan = self._plan
-        if walk is None or swing is None or plan is None:
+        if walk is None or plan is None:
             return
         phase = walk.phases[walk.phase_index_at(t)]
+        if phase.kind in (PhaseKind.INITIAL, PhaseKind.DOUBLE):
+            self._adapt_next_support_in_double(t, comp, phase)
+            return
         stance = phase.support.stance
-        if phase.kind is not PhaseKind.SINGLE or stance is None or self._swing_step != phase.step:
+        if (
+            swing is None
+            or phase.kind is not PhaseKind.SINGLE
+            or stance is None
+            or self._swing_step != phase.step
+        ):
             return
         cx, cy, _, _ = plan.com_zmp_xy(t)
         x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
@@ -293,6 +301,52 @@ class WalkBookkeeping:
         if changed:
             self._retiming = dataclasses.replace(old, singles=singles, singles_from=singles_from)
             self._rebuild_walk()
+
+    def _adapt_next_support_in_double(self, t: float, comp: Compensation, phase: Phase) -> None:
+        """In a double support (or the initial one of an on-demand walk), the duration of
+        the coming single support from the DCM offset now (T10 with b = ξ − stance foot).
+
+        A push toward the outer side of the coming stance foot (no step of the swing foot
+        catches it) gives the shortest support: a fast step, then the freed foot steps out.
+        """
+        timing = self._cfg.timing
+        walk = self._walk
+        plan = self._plan
+        assert walk is not None and plan is not None
+        k = phase.step  # the step that just landed (0: the initial double support)
+        if not timing.next_supports or k + 1 >= len(self._steps):
+            return
+        nxt = self._steps[k + 1]
+        stance = nxt.side.other
+        stance_pos, stance_yaw = self._feet[stance]
+        cx, cy, _, _ = plan.com_zmp_xy(t)
+        x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
+        omega = self.omega
+        xi = np.array([x1[0, 0] + x1[1, 0] / omega, x1[0, 1] + x1[1, 1] / omega])  # (T1)
+        start = self._feet[nxt.side][0][:2] - stance_pos[:2]
+        c, s = math.cos(stance_yaw), math.sin(stance_yaw)
+        gait = self._cfg.gait
+        duration = next_single_support(
+            dcm_offset=xi - stance_pos[:2],
+            stance_yaw=stance_yaw,
+            nominal_step_in_stance=nxt.relative,
+            reach=reach_box(nxt.side.lateral_sign, gait.step_width, self._cfg.footstep),
+            omega=omega,
+            nominal_single_support=gait.single_support_duration,
+            config=timing,
+            swing=self._cfg.swing,
+            swing_start_in_stance=(c * start[0] + s * start[1], -s * start[0] + c * start[1]),
+        )
+        old = self._retiming if self._retiming is not None else Retiming()
+        current = old.durations(k + 1, gait.single_support_duration, 1.0)[0]
+        if abs(duration - current) <= timing.retime_tolerance:
+            return
+        singles = {j: d for j, d in old.singles.items() if j <= k}
+        for j in range(1, k + 1):
+            singles.setdefault(j, walk.phases[2 * j - 1].duration)
+        self._retiming = dataclasses.replace(old, singles=singles, singles_from=(k + 1, duration))
+        self._stats.timing_next_changes += 1
+        self._rebuild_walk()
 
     def _restore_nominal_supports(self, k: int) -> None:
         """The push is absorbed (quiet landings): single supports after landing ``k`` that
