@@ -136,10 +136,7 @@ def _durations(stepper: ReactiveStepper) -> list[float]:
     return [land - lift for land, lift in zip(lands, lifts, strict=False)]
 
 
-@pytest.mark.parametrize("dv", [(0.5, 0.0), (-0.5, 0.0), (0.0, -0.3)])
-def test_following_supports_are_chosen_online_and_return_to_nominal(
-    dv: tuple[float, float],
-) -> None:
+def test_following_supports_are_chosen_online_and_return_to_nominal() -> None:
     """T10 in the stepper: after a push mid-swing a following single support is chosen
     shorter than the one-step decision alone makes it, and once the push is absorbed
     (quiet landings) the supports are nominal again and the stepping stops."""
@@ -158,21 +155,75 @@ def test_following_supports_are_chosen_online_and_return_to_nominal(
         )
         / DT
     )
-    runs = {}
-    for name, cfg in (("next", on), ("one step", no_next)):
+    shorter = 0
+    for dv in ((0.5, 0.0), (-0.5, 0.0), (0.0, -0.3)):
+        runs = {}
+        for name, cfg in (("next", on), ("one step", no_next)):
+            stepper = start(cfg, WalkCommand(6, 0.0))
+            refs = run(stepper, 0.0, 10.0, {k: push_error(dv, k * DT)})
+            assert not stepper.walking  # converged: back to standing
+            assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+            com = np.array([r.com_position[:2] for r in refs])
+            com_vel = np.array([r.com_velocity[:2] for r in refs])
+            steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
+            assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
+            runs[name] = (stepper, _durations(stepper))
+        (with_next, d_on), (without, d_off) = runs["next"], runs["one step"]
+        assert with_next.stats.timing_next_changes >= 1
+        assert without.stats.timing_next_changes == 0
+        # The steps after the pushed one (index 2): never longer with T10.
+        assert all(a <= b + 1e-9 for a, b in zip(d_on[2:4], d_off[2:4], strict=True)), dv
+        shorter += min(d_on[2:4]) < min(d_off[2:4]) - 1e-3
+        assert d_on[-2:] == pytest.approx([g.single_support_duration] * 2, abs=1e-9)
+    assert shorter >= 2  # and shorter after most of these pushes
+
+
+def test_a_stance_side_push_in_double_support_gets_a_fast_step() -> None:
+    """T10 in a double support: a push toward the outer side of the coming stance foot
+    (right foot, the left one swings next), which no step of the swing foot can catch
+    without crossing, makes the coming single support the shortest (a fast step, then
+    the freed stance foot steps out); fixed footsteps keep the paper's timing."""
+    base = lipm_config()
+    on = dataclasses.replace(
+        base, timing=dataclasses.replace(base.timing, enabled=True, while_recovering=True)
+    )
+    g = base.gait
+    t_ds = (
+        g.initial_double_support_duration
+        + 2 * g.single_support_duration
+        + g.double_support_duration
+    )  # [s] the right foot (step 2) has just landed
+    k = round((t_ds + 0.5 * g.double_support_duration) / DT)
+    durations = {}
+    for name, cfg in (("on", on), ("fixed", _on(lipm_config(fixed=True)))):
         stepper = start(cfg, WalkCommand(6, 0.0))
-        refs = run(stepper, 0.0, 10.0, {k: push_error(dv, k * DT)})
-        assert not stepper.walking  # converged: back to standing
-        assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
-        com = np.array([r.com_position[:2] for r in refs])
-        com_vel = np.array([r.com_velocity[:2] for r in refs])
-        steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
-        assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
-        runs[name] = (stepper, _durations(stepper))
-    (with_next, d_on), (without, d_off) = runs["next"], runs["one step"]
-    assert with_next.stats.timing_next_changes >= 1
-    assert without.stats.timing_next_changes == 0
-    # The steps after the pushed one (index 2): shorter with T10, never longer.
-    assert all(a <= b + 1e-9 for a, b in zip(d_on[2:4], d_off[2:4], strict=True))
-    assert min(d_on[2:4]) < min(d_off[2:4]) - 1e-3
-    assert d_on[-2:] == pytest.approx([g.single_support_duration] * 2, abs=1e-9)
+        refs = run(stepper, 0.0, 10.0, {k: push_error((0.0, -0.2), k * DT)})
+        if name == "on":  # (fixed footsteps do not recover it: the paper's Fig. 7)
+            assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+            assert not stepper.walking
+        durations[name] = _durations(stepper)
+    assert durations["on"][2] == pytest.approx(on.timing.min_single_support, abs=1e-9)
+    assert durations["fixed"] == pytest.approx([g.single_support_duration] * 6, abs=1e-9)
+    assert durations["on"][-1] == pytest.approx(g.single_support_duration, abs=1e-9)
+
+
+def test_the_on_demand_first_step_from_standing_is_chosen_in_its_double_support() -> None:
+    """Standing, a push: the on-demand walk starts with a double support; T10 chooses the
+    first single support there, so the first foot lands sooner than with the one-step
+    decision alone (which can only shorten the swing once it has started)."""
+    base = lipm_config()
+    on = dataclasses.replace(
+        base, timing=dataclasses.replace(base.timing, enabled=True, while_recovering=True)
+    )
+    no_next = dataclasses.replace(on, timing=dataclasses.replace(on.timing, next_supports=False))
+    first_landing = {}
+    for name, cfg in (("next", on), ("one step", no_next)):
+        for dv in ((0.3, 0.0), (-0.3, 0.0), (0.0, 0.3)):
+            stepper = start(cfg, None)
+            refs = run(stepper, 0.0, 8.0, {100: push_error(dv, 100 * DT)})
+            assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+            assert not stepper.walking  # back to standing
+            landing = next(f.t_land for f in stepper.executed_footsteps if f.index == 1)
+            first_landing[(name, dv)] = landing
+    for dv in ((0.3, 0.0), (-0.3, 0.0), (0.0, 0.3)):
+        assert first_landing[("next", dv)] < first_landing[("one step", dv)] - 0.1

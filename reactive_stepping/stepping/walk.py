@@ -304,7 +304,8 @@ class WalkBookkeeping:
 
     def _adapt_next_support_in_double(self, t: float, comp: Compensation, phase: Phase) -> None:
         """In a double support (or the initial one of an on-demand walk), the duration of
-        the coming single support from the DCM offset now (T10 with b = ξ − stance foot).
+        the coming single support from the DCM offset at its lift-off (T10 with
+        b = ξ(lift-off) − stance foot).
 
         A push toward the outer side of the coming stance foot (no step of the swing foot
         catches it) gives the shortest support: a fast step, then the freed foot steps out.
@@ -319,10 +320,15 @@ class WalkBookkeeping:
         nxt = self._steps[k + 1]
         stance = nxt.side.other
         stance_pos, stance_yaw = self._feet[stance]
-        cx, cy, _, _ = plan.com_zmp_xy(t)
-        x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
+        # ξ at the coming lift-off: the plan's (its ZMP moves onto the stance foot during
+        # the double support), plus this tick's compensation grown by e^{ω Δt} (T2: a
+        # DCM perturbation grows so whatever the ZMP path).
         omega = self.omega
-        xi = np.array([x1[0, 0] + x1[1, 0] / omega, x1[0, 1] + x1[1, 1] / omega])  # (T1)
+        t_lift = walk.phases[phase.index + 1].t_start
+        cx, cy, _, _ = plan.com_zmp_xy(t_lift)
+        xi = np.array([cx[0] + cx[1] / omega, cy[0] + cy[1] / omega])  # (T1)
+        if not comp.is_zero:
+            xi = xi + comp.capture_shift(omega) * math.exp(omega * max(t_lift - t, 0.0))
         start = self._feet[nxt.side][0][:2] - stance_pos[:2]
         c, s = math.cos(stance_yaw), math.sin(stance_yaw)
         gait = self._cfg.gait
