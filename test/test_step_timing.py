@@ -391,14 +391,15 @@ def test_a_pushed_offset_gets_the_longest_support_the_next_step_can_catch() -> N
         durations.append(d)
         assert CFG.min_single_support - 1e-12 <= d <= T_NOM + 1e-12
         tau = math.exp(OMEGA * d)
-        need = b * tau - periodic_dcm_offset(np.array(nominal), d, OMEGA)
+        target = periodic_dcm_offset(np.array(nominal), T_NOM, OMEGA)  # the nominal gait's
+        need = b * tau - target
         if d > CFG.min_single_support + 1e-9:  # caught in one step, inside the fraction
             assert abs(need[1] - nominal[1]) <= CFG.reach_fraction * 0.2 + 1e-9, (dy, d)
             # one tick longer and it would not be
             t2 = d + CFG.time_resolution
             if t2 <= T_NOM:
                 tau2 = math.exp(OMEGA * t2)
-                need2 = b * tau2 - periodic_dcm_offset(np.array(nominal), t2, OMEGA)
+                need2 = b * tau2 - target
                 assert abs(need2[1] - nominal[1]) > CFG.reach_fraction * 0.2 - 1e-9
     assert durations[0] == pytest.approx(T_NOM)
     assert all(b <= a for a, b in zip(durations, durations[1:], strict=False))  # noqa: RUF007

@@ -515,8 +515,8 @@ def next_single_support(
     ``dcm_offset`` (2, world) [m] is the DCM offset b = ξ(T) − u predicted at the
     current landing (:attr:`TimingDecision.dcm_offset`), u the new stance foot. With
     the ZMP on it, the next landing gives ξ(T') − u' = b τ' − s (T2) for the step s
-    (new stance frame), τ' = e^{ω T'}; the step that puts the DCM at the periodic
-    offset b_nom(T') of (T3) is s = b τ' − b_nom(T'). The duration is the longest T'
+    (new stance frame), τ' = e^{ω T'}; the step that puts the DCM at the nominal
+    gait's offset b_nom of (T3) is s = b τ' − b_nom. The duration is the longest T'
     on the tick grid in [min_single_support, T_nom] for which that s lies inside the
     part ``reach_fraction`` of the reach box around the nominal step, i.e. the next
     step catches the push in one step and leaves margin. When none does, the shortest
@@ -549,8 +549,11 @@ def next_single_support(
     times = np.append(np.arange(k_lo, k_hi + 1, dtype=float) * dt, t_nom)
     tau = np.exp(omega * times)
     s_nom = np.asarray(nominal_step_in_stance, dtype=float)
-    b_nom = np.stack([s_nom[0] / (tau - 1.0), -s_nom[1] / (1.0 + tau)], axis=1)  # (T3)
-    need = b[None, :] * tau[:, None] - b_nom  # s = b tau' - b_nom(T')
+    # Target: the nominal gait's offset (T3 at T_nom), as the decision's own (T4): the
+    # supports return to T_nom afterwards, so the next landing should be on that gait.
+    tau_nom = math.exp(omega * t_nom)
+    b_nom = np.array([s_nom[0] / (tau_nom - 1.0), -s_nom[1] / (1.0 + tau_nom)])  # (T3)
+    need = b[None, :] * tau[:, None] - b_nom[None, :]  # s = b tau' - b_nom
     f = config.reach_fraction
     lo = s_nom + f * (np.array([reach.forward[0], reach.lateral[0]]) - s_nom)
     hi = s_nom + f * (np.array([reach.forward[1], reach.lateral[1]]) - s_nom)
