@@ -323,12 +323,20 @@ class WalkBookkeeping:
         # ξ at the coming lift-off: the plan's (its ZMP moves onto the stance foot during
         # the double support), plus this tick's compensation grown by e^{ω Δt} (T2: a
         # DCM perturbation grows so whatever the ZMP path).
+        # In the initial double support of an on-demand walk (from standing) the COG is
+        # still between the feet: ξ now, as pushed (the plan's lift-off state assumes the
+        # COG shifted onto the stance foot in that short double support).
         omega = self.omega
-        t_lift = walk.phases[phase.index + 1].t_start
-        cx, cy, _, _ = plan.com_zmp_xy(t_lift)
-        xi = np.array([cx[0] + cx[1] / omega, cy[0] + cy[1] / omega])  # (T1)
-        if not comp.is_zero:
-            xi = xi + comp.capture_shift(omega) * math.exp(omega * max(t_lift - t, 0.0))
+        if phase.kind is PhaseKind.INITIAL:
+            cx, cy, _, _ = plan.com_zmp_xy(t)
+            x1 = initial_com_state(np.array([cx[0], cy[0]]), np.array([cx[1], cy[1]]), comp)
+            xi = np.array([x1[0, 0] + x1[1, 0] / omega, x1[0, 1] + x1[1, 1] / omega])  # (T1)
+        else:
+            t_lift = walk.phases[phase.index + 1].t_start
+            cx, cy, _, _ = plan.com_zmp_xy(t_lift)
+            xi = np.array([cx[0] + cx[1] / omega, cy[0] + cy[1] / omega])  # (T1)
+            if not comp.is_zero:
+                xi = xi + comp.capture_shift(omega) * math.exp(omega * max(t_lift - t, 0.0))
         start = self._feet[nxt.side][0][:2] - stance_pos[:2]
         c, s = math.cos(stance_yaw), math.sin(stance_yaw)
         gait = self._cfg.gait
