@@ -93,7 +93,7 @@ def test_scenario_parameter_files_give_the_nodes_the_inproc_configuration(
     expected = stepper_config_of(with_reactive(scenario, reactive), com_height)
     assert stepper_cfg == expected
     assert stepper_cfg.stepping.fixed_footsteps is (not reactive)
-    assert stepper_cfg.stepping.recovery_single_support > 0.0  # the scenario's, not the default
+    assert stepper_cfg.swing.apex_time_fraction == 0.8  # the scenario's, not the default 0.5
     walk = walk_from_gait(scenario.gait)
     assert walk is not None and node_cfg.walk.n_steps == walk.n_steps
     assert node_cfg.trigger == "clock"  # lockstep, as run --transport ros

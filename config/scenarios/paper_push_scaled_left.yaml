@@ -24,8 +24,6 @@ gait:                # stepping in place when the bob strikes
     swing:             # same for on and off: horizontal motion over the whole swing, apex
       touchdown_margin: 0.0      # late, so a step retargeted after the push can reach its
       apex_time_fraction: 0.8    # target (with 0.1 / 0.5 it landed ~10 cm short on Talos)
-    stepping:          # same for on and off: after the push, shorter single supports
-      recovery_single_support: 0.25  # [s] (0.7 nominal)
   stabilizer:        # landed feet where the estimator saw them touch down (short landings)
     landed_feet: measured
 # reactive: true     # default; `--reactive off` = stepping.fixed_footsteps (paper Fig. 7)

@@ -1,4 +1,4 @@
-# The robustness grid's "standing" gait: the paper's push and push-recovery
+# The robustness grid's "standing" gait: the paper's push and the swing and stabilizer
 # settings of paper_push_front, on a robot standing still (no commanded steps; the
 # reactive stepper still steps on demand after a push). `reactive-stepping robustness`
 # moves the strike (--impact-time) and its side (--azimuth) per case.
@@ -24,7 +24,5 @@ gait:
     swing:
       touchdown_margin: 0.0
       apex_time_fraction: 0.8
-    stepping:
-      recovery_single_support: 0.25  # [s]
   stabilizer:
     landed_feet: measured

@@ -1,6 +1,6 @@
 # The robustness grid's "walking" gait: walking forward in 0.2 m steps with
 # the step timing of paper_push_front (0.7 s single / 0.1 s double support, first
-# lift-off at 0.7 s) and its push-recovery settings. `reactive-stepping robustness`
+# lift-off at 0.7 s) and its swing and stabilizer settings. `reactive-stepping robustness`
 # moves the strike (--impact-time) and its side (--azimuth) per case.
 description: "walking forward, 0.2 m steps, the paper's push (7.5 kg at 4.3 m/s, chest)"
 duration: 6.0      # [s] impact at 2 s + 4 s
@@ -24,7 +24,5 @@ gait:
     swing:
       touchdown_margin: 0.0
       apex_time_fraction: 0.8
-    stepping:
-      recovery_single_support: 0.25  # [s]
   stabilizer:
     landed_feet: measured
