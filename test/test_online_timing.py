@@ -27,6 +27,11 @@ def _on(cfg: StepperConfig) -> StepperConfig:
     return dataclasses.replace(cfg, timing=dataclasses.replace(cfg.timing, enabled=True))
 
 
+def _off(cfg: StepperConfig) -> StepperConfig:
+    """The paper's fixed timing in the reactive arm (footsteps still adapted)."""
+    return dataclasses.replace(cfg, timing=dataclasses.replace(cfg.timing, enabled=False))
+
+
 def _pushed_run(
     cfg: StepperConfig, dv: tuple[float, float]
 ) -> tuple[ReactiveStepper, list[Reference], int]:
@@ -48,9 +53,15 @@ def _landing(stepper: ReactiveStepper, index: int) -> float:
 def test_a_push_mid_swing_lands_earlier_and_the_references_stay_continuous(
     dv: tuple[float, float],
 ) -> None:
-    base = lipm_config()
+    base = _off(lipm_config())
     off, refs_off, k = _pushed_run(base, dv)
-    on, refs_on, _ = _pushed_run(_on(base), dv)
+    on, refs_on, _ = _pushed_run(
+        dataclasses.replace(
+            _on(base),
+            timing=dataclasses.replace(base.timing, enabled=True, while_recovering=False),
+        ),
+        dv,
+    )
     nominal = _landing(off, 2)
     assert on.stats.timing_retimes >= 1
     assert _landing(on, 2) < nominal - 0.03
@@ -113,9 +124,10 @@ def test_while_recovering_decides_for_the_on_demand_first_swing() -> None:
     """Standing, a push: the trunk error is seen once (ideal LIPM), the on-demand walk
     starts in double support; only ``while_recovering`` lets the decision act on the
     first swing (from the re-planned state). The stepping stops afterwards."""
-    base = _on(lipm_config())
-    recovering = dataclasses.replace(
-        base, timing=dataclasses.replace(base.timing, while_recovering=True)
+    recovering = _on(lipm_config())
+    base = dataclasses.replace(
+        recovering,
+        timing=dataclasses.replace(recovering.timing, while_recovering=False, next_supports=False),
     )
     results = {}
     for name, cfg in (("push tick only", base), ("while recovering", recovering)):

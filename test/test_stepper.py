@@ -209,8 +209,11 @@ def test_swing_retarget_is_continuous_and_set_config_applies() -> None:
 
 
 def test_recovery_single_support_shortens_the_steps_after_a_push() -> None:
-    """``stepping.recovery_single/double_support``: later phases shorten, COG stays smooth."""
+    """``stepping.recovery_single/double_support``: later phases shorten, COG stays smooth.
+
+    (The knobs alone: the online timing, which supersedes them, is switched off.)"""
     base = StepperConfig()
+    base = dataclasses.replace(base, timing=dataclasses.replace(base.timing, enabled=False))
     cfg = dataclasses.replace(
         base,
         stepping=dataclasses.replace(
@@ -256,8 +259,10 @@ def test_recovery_landing_time_lands_the_swing_foot_early_after_an_outward_push(
     sole, where the right swing foot cannot catch it): the swing foot lands
     ``recovery_landing_time`` after the detection, on its (QP) target, and the
     commanded COG stays continuous. A push toward the swing side keeps the timing.
+    (The knob alone: the online timing, which supersedes it, is switched off.)
     """
     base = StepperConfig()
+    base = dataclasses.replace(base, timing=dataclasses.replace(base.timing, enabled=False))
     landing = 0.1  # [s]
     cfg = dataclasses.replace(
         base, stepping=dataclasses.replace(base.stepping, recovery_landing_time=landing)

@@ -73,12 +73,12 @@ class StepTimingConfig:
     """Bounds and weights of the online step-timing decision (T4–T6)."""
 
     enabled: bool = param(
-        False,
+        True,
         description="choose the current swing's landing time online after a push (reactive "
         "arm only; fixed_footsteps keeps the paper's timing)",
     )
     while_recovering: bool = param(
-        False,
+        True,
         description="also decide on the ticks without compensation after a push, until "
         "stepping.quiet_steps quiet landings (the re-planned state still carries the push; "
         "on-demand first swings)",
