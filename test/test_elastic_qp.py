@@ -7,6 +7,7 @@ tests read the problem its solver built and solved (``FootstepSolver.last_proble
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 
 import numpy as np
@@ -35,13 +36,16 @@ ERRORS = {
     900: ((0.3, 0.0), (0.0, 0.0)),  # a single large trunk error
 }
 TIGHT = 1e-11  # proxsuite tolerance of these tests
+TIGHT_MAX_ITER = 1000  # [-] outer iterations: the production cap is sized for its own tolerance
 
 
 def _config() -> StepperConfig:
     cfg = StepperConfig()
     return dataclasses.replace(
         cfg,
-        footstep=dataclasses.replace(cfg.footstep, elastic_eps_abs=TIGHT, eps_abs=TIGHT),
+        footstep=dataclasses.replace(
+            cfg.footstep, elastic_eps_abs=TIGHT, eps_abs=TIGHT, elastic_max_iter=TIGHT_MAX_ITER
+        ),
     )
 
 
@@ -99,20 +103,29 @@ def structures_created(_: object) -> int:
 def test_structure_is_constant_over_phases_and_pushes(
     qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
 ) -> None:
-    """Within a phase (same skeleton: the horizon's sections) every tick's problem has the
-    same dimensions, whatever the push; across phases and pushes the number of
-    structures stays the number of phase kinds met, each created once."""
+    """For one horizon (the same sections and decision footsteps) every tick's problem has
+    the same dimensions, whatever the push. Within a phase the decisions change only when
+    a footstep leaves them (its swing retimed into its last min_modification_time); across
+    phases and pushes the number of structures stays the number of phase kinds met, each
+    created once."""
     ticks = [i for i, *_ in qp_ticks]
     assert len(qp_ticks) >= 8 and any(i >= 900 for i in ticks) and any(i < 420 for i in ticks)
-    by_skeleton: dict[tuple[int, ...], set[tuple[int, int, int]]] = {}
+    by_horizon: dict[object, set[tuple[int, int, int]]] = {}
+    free_by_phase: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
     for _, _, _, pb, _ in qp_ticks:
-        key = pb.skeleton.end_phases  # type: ignore[attr-defined]
+        horizon = pb.skeleton  # type: ignore[attr-defined]
         dims = (pb.layout.n, pb.layout.n_eq, pb.layout.n_in)  # type: ignore[attr-defined]
-        by_skeleton.setdefault(key, set()).add(dims)
-    assert any(len(v) == 1 for v in by_skeleton.values())
-    assert all(len(v) == 1 for v in by_skeleton.values()), by_skeleton
+        by_horizon.setdefault(horizon, set()).add(dims)
+        seen = free_by_phase.setdefault(horizon.end_phases, [])
+        if not seen or seen[-1] != horizon.free:
+            seen.append(horizon.free)
+    assert any(len(v) == 1 for v in by_horizon.values())
+    assert all(len(v) == 1 for v in by_horizon.values()), by_horizon
+    for phases, frees in free_by_phase.items():
+        for before, after in itertools.pairwise(frees):
+            assert before[-len(after):] == after and len(after) < len(before), (phases, frees)
     layouts = {pb.layout for _, _, _, pb, _ in qp_ticks}  # type: ignore[attr-defined]
-    assert len(layouts) <= 4  # single / double support, rest / capture-point terminal
+    assert len(layouts) <= 6  # single / double support x decision footsteps, terminal kind
     assert structures_created(qp_ticks) == len(layouts)
 
 
@@ -220,7 +233,9 @@ def test_solver_failure_keeps_a_finite_plan_counted_and_warned(
     """An iteration cap of 1 cannot converge: the tick reports FAILED, counts it, warns
     once (rate-limited), and the reference stays finite."""
     cfg = StepperConfig()
-    cfg = dataclasses.replace(cfg, footstep=dataclasses.replace(cfg.footstep, max_iter=1))
+    cfg = dataclasses.replace(
+        cfg, footstep=dataclasses.replace(cfg.footstep, elastic_max_iter=1)
+    )
     statuses: list[FootstepStatus] = []
     with caplog.at_level(logging.WARNING):
         stepper = _walk(cfg, lambda i, st: statuses.append(st.stats.last_qp_status))

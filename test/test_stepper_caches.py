@@ -59,7 +59,10 @@ def _run(clear_every_tick: bool) -> tuple[list[list[float]], list[str], Reactive
     # result by up to that tolerance, so it is solved tightly here (TOL is the caches' claim).
     cfg = StepperConfig()
     cfg = dataclasses.replace(
-        cfg, footstep=dataclasses.replace(cfg.footstep, elastic_eps_abs=ELASTIC_EPS)
+        cfg,
+        footstep=dataclasses.replace(
+            cfg.footstep, elastic_eps_abs=ELASTIC_EPS, elastic_max_iter=1000
+        ),
     )
     half = 0.5 * cfg.gait.step_width
     stepper = ReactiveStepper(cfg)

@@ -99,7 +99,16 @@ class FootstepQPConfig:
         100,
         low=1,
         high=100000,
-        description="proxsuite iteration limit",
+        description="proxsuite iteration limit of the analysis solver (`solve_footstep_qp`)",
+    )
+    elastic_max_iter: int = param(
+        25,
+        low=1,
+        high=100000,
+        description="proxsuite outer-iteration limit of the per-tick elastic footstep QP (each "
+        "runs at most 30 inner ones): sized to the tick, above what a converging solve needs "
+        "(at most 20 over the bench's walk, push and large-error cases); a solve that does "
+        "not converge stops there (status failed)",
     )
     soft_bound_weight: float = param(
         1.0e5,

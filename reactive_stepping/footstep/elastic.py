@@ -420,7 +420,7 @@ class FootstepSolver:
         qp.settings.eps_rel = 0.0
         qp.settings.eps_primal_inf = INFEASIBILITY_EPS
         qp.settings.eps_dual_inf = INFEASIBILITY_EPS
-        qp.settings.max_iter = self.config.max_iter
+        qp.settings.max_iter = self.config.elastic_max_iter  # outer iterations
         qp.settings.max_iter_in = MAX_INNER_ITER  # bounded time per tick
         qp.settings.verbose = False
         qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
