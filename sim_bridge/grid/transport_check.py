@@ -42,7 +42,6 @@ import os
 import random
 import re
 import shutil
-import socket
 import time
 from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -51,7 +50,7 @@ from typing import Any
 
 from sim_bridge.grid.cases import CONTROLLER, Case
 from sim_bridge.grid.store import CaseStatus
-from sim_bridge.grid.worker import ERROR_KEY, CaseRunner, row_of
+from sim_bridge.grid.worker import CaseRunner, RunnerBase, row_of
 
 DEFAULT_SEED = 13  # [-] the sample of the acceptance run (issue 13)
 TIME_TOLERANCE = 0.005  # [s] one control period: fall and recovery on the same tick
@@ -285,7 +284,7 @@ class InprocCheckRunner(CaseRunner):
         return row
 
 
-class RosCaseRunner:
+class RosCaseRunner(RunnerBase):
     """Runs :class:`Case` objects (as dicts) over ROS, one :func:`run_ros` each.
 
     Args:
@@ -298,11 +297,10 @@ class RosCaseRunner:
     def __init__(
         self, out_dir: Path, domains: Iterator[int], keep_recordings: bool = True
     ) -> None:
+        super().__init__()
         self.out_dir = Path(out_dir)
         self._domains = domains
         self.keep_recordings = keep_recordings
-        self.cases_run = 0
-        self.worker = f"{socket.gethostname()}:{os.getpid()}"
 
     def run(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
         """Run one case over ROS; the row of :func:`row_of` plus timing and ROS keys."""
@@ -343,16 +341,6 @@ class RosCaseRunner:
         )
         return row
 
-    def run_safe(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
-        """:meth:`run`, an exception returned as ``{ERROR_KEY: "Type: message"}``."""
-        try:
-            return self.run(case_doc)
-        except Exception as exc:  # reported by the engine, never dropped
-            return {ERROR_KEY: f"{type(exc).__name__}: {exc}"}
-
-    def ping(self) -> str:
-        """The runner's identity."""
-        return self.worker
 
 
 # --------------------------------------------------------------------------- comparison

@@ -63,15 +63,41 @@ def row_of(case: Case, summary: Mapping[str, Any]) -> dict[str, Any]:
     return row
 
 
-class CaseRunner:
+class RunnerBase:
+    """What the engine calls on every runner: ``run`` (a subclass's), :meth:`run_safe`,
+    :meth:`ping`; the runner's identity and case count."""
+
+    def __init__(self) -> None:
+        self.cases_run = 0
+        self.worker = f"{socket.gethostname()}:{os.getpid()}"
+
+    def run(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
+        """One case; its row."""
+        raise NotImplementedError
+
+    def run_safe(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
+        """:meth:`run`, an exception returned as ``{ERROR_KEY: "Type: message"}``.
+
+        (Exceptions cross Ray as text: a project exception need not be picklable.)
+        """
+        try:
+            return self.run(case_doc)
+        except Exception as exc:  # reported by the engine, never dropped
+            return {ERROR_KEY: f"{type(exc).__name__}: {exc}"}
+
+    def ping(self) -> str:
+        """The worker's identity (the engine waits for every actor before timing)."""
+        return self.worker
+
+
+class CaseRunner(RunnerBase):
     """Runs :class:`Case` objects (as dicts) on one reusable simulation."""
 
     def __init__(self) -> None:
         from sim_bridge.robot.sim import TalosSim
 
+        super().__init__()
         self._sim: TalosSim | None = None
-        self.cases_run = 0
-        self.worker = f"{socket.gethostname()}:{os.getpid()}"
 
     def run(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
         """Simulate one case; the row of :func:`row_of` plus timing keys."""
@@ -103,16 +129,3 @@ class CaseRunner:
             row["summary"] = json.loads(json.dumps(result.summary))  # as summary.json holds it
         return row, result
 
-    def run_safe(self, case_doc: Mapping[str, Any]) -> dict[str, Any]:
-        """:meth:`run`, an exception returned as ``{ERROR_KEY: "Type: message"}``.
-
-        (Exceptions cross Ray as text: a project exception need not be picklable.)
-        """
-        try:
-            return self.run(case_doc)
-        except Exception as exc:  # reported by the engine, never dropped
-            return {ERROR_KEY: f"{type(exc).__name__}: {exc}"}
-
-    def ping(self) -> str:
-        """The worker's identity (the engine waits for every actor before timing)."""
-        return self.worker
