@@ -135,7 +135,8 @@ def test_while_recovering_decides_for_the_on_demand_first_swing() -> None:
         refs = run(stepper, 0.0, 8.0, {100: push_error((0.3, 0.0), 100 * DT)})
         assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
         assert not stepper.walking  # back to standing: no divergent stepping
-        results[name] = stepper.stats.timing_retimes
+        # the first swing shortened once lifted off, or chosen short before (T10)
+        results[name] = stepper.stats.timing_retimes + stepper.stats.timing_next_changes
     assert results["push tick only"] == 0
     assert results["while recovering"] >= 1
 
