@@ -102,5 +102,5 @@ planner_node:
       time_resolution: 0.005                # [s] candidate landing times are this far apart (the control period)
       weight_zmp: 1.0                       # [1/m^2] w_zmp: weight on holding the ZMP away from the stance point until landing (T4)
       next_supports: true                   # also choose the following single supports online (T10): the longest up to the nominal from which the next step catches the DCM predicted at the current landing
-      reach_fraction: 0.15                  # part of the reach box around the nominal step the next step may use when the following single supports are chosen (T10)
+      reach_fraction: 0.3                   # part of the reach box around the nominal step the next step may use when the following single supports are chosen (T10)
       retime_tolerance: 0.01                # [s] a chosen landing earlier than the planned one by less than this keeps the current swing

@@ -149,7 +149,7 @@ class StepTimingConfig:
         "predicted at the current landing inside reach_fraction of its reach box (T10)",
     )
     reach_fraction: float = param(
-        0.15,
+        0.3,
         low=0.05,
         high=1.0,
         description="part of the reach box around the nominal step the next step may use "
