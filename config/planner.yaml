@@ -67,6 +67,7 @@ planner_node:
       eps_abs: 1.0e-9                       # proxsuite absolute tolerance
       max_iter: 100                         # proxsuite iteration limit of the analysis solver
       elastic_max_iter: 25                  # proxsuite outer iterations of the per-tick QP (then: failed)
+      warm_start_new_horizon: true          # a new phase's QP starts from the last solution mapped by keys
       soft_bound_weight: 1.0e+5             # [1/m^2] analysis solver (solve_footstep_qp): infeasible QP solved again with soft ZMP bounds, this weight on the squared violation (0: off)
       slack_weight: 1.0e+3                  # [1/m] per-tick elastic QP: linear weight on the slack widening a section's ZMP bounds
       elastic_eps_abs: 1.0e-7               # proxsuite absolute tolerance of the per-tick elastic footstep QP

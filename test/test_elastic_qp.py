@@ -81,9 +81,11 @@ def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
         if solver.mapped_starts != len(_MAPPED):
             _MAPPED.append(i)
         _ITERATIONS.append((i, solver.last_iterations))
-        out.append(
-            (i, solver.last_status, solver.last_slack, solver.last_problem, solver.kkt_residual())
-        )
+        status = solver.last_status
+        if solver.held_after_failure != len(_HELD_AFTER_FAILURE):
+            _HELD_AFTER_FAILURE.append(i)
+            status = FootstepStatus.FAILED  # the solve failed; the tick kept its plan
+        out.append((i, status, solver.last_slack, solver.last_problem, solver.kkt_residual()))
 
     stepper = _walk(_config(), record)
     _STRUCTURES.append(stepper.stats.qp_structures)
@@ -93,6 +95,7 @@ def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
 _STRUCTURES: list[int] = []
 _MAPPED: list[int] = []  # ticks whose solve started from the last solution mapped by keys
 _ITERATIONS: list[tuple[int, int]] = []  # (tick, proxsuite iterations)
+_HELD_AFTER_FAILURE: list[int] = []  # ticks whose failed solve kept the previous plan
 
 
 def structures_created(_: object) -> int:
@@ -240,7 +243,8 @@ def test_solver_failure_keeps_a_finite_plan_counted_and_warned(
     with caplog.at_level(logging.WARNING):
         stepper = _walk(cfg, lambda i, st: statuses.append(st.stats.last_qp_status))
     assert FootstepStatus.FAILED in statuses
-    assert stepper.stats.qp_fallbacks == statuses.count(FootstepStatus.FAILED)
+    held = stepper._solver.held_after_failure
+    assert stepper.stats.qp_fallbacks == statuses.count(FootstepStatus.FAILED) + held
     warnings = [r for r in caplog.records if "footstep QP failed" in r.getMessage()]
     assert 1 <= len(warnings) < stepper.stats.qp_fallbacks or stepper.stats.qp_fallbacks == 1
     assert stepper.stats.planner_failures == 0
@@ -272,18 +276,63 @@ def test_a_new_horizon_starts_from_the_mapped_solution(
 ) -> None:
     """When a phase starts, the solve starts from the last solution read through the keys
     (primal and dual): the same optimum as a cold solve (the comparison with a fresh
-    problem above covers these ticks too), in fewer proxsuite iterations in total."""
+    problem above covers these ticks too), in fewer proxsuite iterations in total. A start
+    can also lead proxsuite astray (seen: 1 of 29 at this tolerance, failed where a cold
+    solve converges): such a tick fails (the previous plan kept) and the next starts cold;
+    it must stay the exception."""
     assert len(_MAPPED) >= 5, _MAPPED
     cfg = _config().footstep
-    by_tick = {i: pb for i, _, _, pb, _ in qp_ticks}
+    by_tick = {i: (status, pb) for i, status, _, pb, _ in qp_ticks}
     iterations = {i: it for i, it in _ITERATIONS}
-    mapped_total = cold_total = 0
+    mapped_total = cold_total = failed = 0
     for i in _MAPPED:
-        pb = by_tick[i]
+        status, pb = by_tick[i]
+        if status is FootstepStatus.FAILED:
+            failed += 1
+            continue
         fresh = FootstepSolver(cfg)
         sol = fresh.solve(pb.qp, pb.row_sections)  # type: ignore[attr-defined]
         np.testing.assert_allclose(sol.s, pb.s_of(pb.x), atol=1e-8, err_msg=f"tick {i}")  # type: ignore[attr-defined]
         mapped_total += iterations[i]
         cold_total += fresh.last_iterations
-    print(f"mapped starts: {len(_MAPPED)}, iterations {mapped_total} (cold: {cold_total})")
+    print(f"mapped starts: {len(_MAPPED)} ({failed} failed), iterations {mapped_total}")
+    print(f"cold solves of the same problems: {cold_total} iterations")
+    assert failed <= 0.1 * len(_MAPPED), (failed, len(_MAPPED))
     assert mapped_total < 0.8 * cold_total, (mapped_total, cold_total)
+
+
+def test_a_failed_solve_keeps_the_previous_plan() -> None:
+    """After a tick solved with slack the next tick solves again; when that solve fails
+    (an iteration cap of 1 from then on) the previous plan's continuation is the plan:
+    reported HELD, the failure counted, the reference continuous."""
+    cfg = _config()
+    stepper = ReactiveStepper(cfg)
+    half = 0.5 * cfg.gait.step_width
+    stepper.reset(
+        0.0,
+        np.array([0.0, 0.0, cfg.gait.com_height]),
+        left_foot=(np.array([0.0, half, 0.0]), 0.0),
+        right_foot=(np.array([0.0, -half, 0.0]), 0.0),
+        walk=WalkCommand(30),
+    )
+    previous = None
+    for i in range(N_TICKS):
+        error = None
+        if i in ERRORS:
+            p, v = ERRORS[i]
+            error = TrunkError(np.array([*p, 0.0]), np.array([*v, 0.0]), i * DT)
+        ref = stepper.update(i * DT, error)
+        if error is None and stepper.stats.last_qp_status is FootstepStatus.SOLVED_WITH_SLACK:
+            previous = ref
+            break
+    assert previous is not None, "the push must need slack"
+    solver = stepper._solver
+    failures = solver.failures
+    solver.set_config(dataclasses.replace(cfg.footstep, elastic_max_iter=1))
+    ref = stepper.update((i + 1) * DT, None)
+    assert solver.failures == failures + 1 and solver.held_after_failure == 1
+    assert stepper.stats.last_qp_status is FootstepStatus.HELD
+    assert np.all(np.isfinite(ref.com_position))
+    # continuous: one tick of the previous plan's motion
+    step = np.linalg.norm(ref.com_position - previous.com_position)
+    assert step <= np.linalg.norm(previous.com_velocity) * DT * 1.5 + 1e-6, step

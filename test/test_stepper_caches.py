@@ -26,12 +26,12 @@ DT = 5e-3  # [s] control tick
 N_TICKS = 1400  # [-] 7 s: several steps, pushes in x and y
 PUSHES = {200: (0.35, 0.0), 520: (0.0, 0.3), 840: (-0.3, 0.0), 1160: (0.0, -0.3)}  # [m/s]
 ELASTIC_EPS = 1e-11  # [-] proxsuite tolerance of the per-tick footstep QP in this test
-TOL = 1e-8  # [m, m/s, m/s^2] (seen 7.5e-12 with the earlier hard QP; 1.0e-10 with the elastic QP,
+TOL = 1e-9  # [m, m/s, m/s^2] (seen 7.5e-12 with the earlier hard QP; 1.0e-10 with the elastic QP,
 # whose problems and solutions are bitwise equal in both runs: the difference enters after the
 # solve, in the plan assembled on the cached vs the rebuilt skeleton; not isolated further.
-# 1.4e-9 to 4.4e-9 since a new horizon starts from the previous solution mapped through keys
-# (footstep/warm_start.py): where proxsuite stops then depends on that start, which differs
-# by those 1e-10; without the mapping 4.9e-11)
+# With the mapped warm start of a new horizon (footstep/warm_start.py) where proxsuite stops
+# depends on that start, which differs by those 1e-10: 1.4e-9 to 4.4e-9, and once a solve
+# that failed in one run and converged in the other; this test of the caches runs without it)
 
 
 def _clear_caches() -> None:
@@ -61,7 +61,10 @@ def _run(clear_every_tick: bool) -> tuple[list[list[float]], list[str], Reactive
     cfg = dataclasses.replace(
         cfg,
         footstep=dataclasses.replace(
-            cfg.footstep, elastic_eps_abs=ELASTIC_EPS, elastic_max_iter=1000
+            cfg.footstep,
+            elastic_eps_abs=ELASTIC_EPS,
+            elastic_max_iter=1000,
+            warm_start_new_horizon=False,  # where a mapped start stops depends on 1e-10
         ),
     )
     half = 0.5 * cfg.gait.step_width

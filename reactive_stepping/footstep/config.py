@@ -101,6 +101,11 @@ class FootstepQPConfig:
         high=100000,
         description="proxsuite iteration limit of the analysis solver (`solve_footstep_qp`)",
     )
+    warm_start_new_horizon: bool = param(
+        True,
+        description="when a phase starts, start the elastic QP from the last solution read "
+        "through keys (primal and dual; footstep/warm_start.py) instead of cold",
+    )
     elastic_max_iter: int = param(
         25,
         low=1,

@@ -375,6 +375,7 @@ class FootstepSolver:
         self.failures = 0
         self.closed_form_solves = 0
         self.held_solutions = 0
+        self.held_after_failure = 0  # failed solves whose tick kept the previous plan
         self.last_status = FootstepStatus.NONE
         self.last_slack = 0.0  # [m] largest slack of the last solve
         self.last_iterations = 0
@@ -505,7 +506,7 @@ class FootstepSolver:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(x, y, z) of the last solution in ``problem``'s layout, or None (no previous
         solution, or one of the two without keys)."""
-        if self._last_solved is None:
+        if self._last_solved is None or not self.config.warm_start_new_horizon:
             return None
         old, x, y, z = self._last_solved
         old_keys = old.keys()

@@ -68,7 +68,9 @@ def reactive_plan(
             trajectory (same P4 and pass points from the current ZMP on); while it still
             respects every bound it is kept and the QP is not solved again (a plan
             solved with slack is not held: re-solving it from the next state measured
-            better in the paper's left push, which fell when it was held).
+            better in the paper's left push, which fell when it was held). When the
+            solve fails (status FAILED, counted and warned by ``solver``) its
+            continuation is the plan, reported HELD; without one, clamped footsteps.
 
     Returns:
         (plan, footsteps with the QP's placements, solution or None when no
@@ -210,8 +212,17 @@ def reactive_plan(
             f, position=(float(sol.footsteps[c, 0]), float(sol.footsteps[c, 1]), f.position[2])
         )
     if sol.status is FootstepStatus.FAILED:
-        # Clamped footsteps (inside reach, swing speed) with the analytic fluctuation of
-        # eq. (24): the terminal condition holds; only the ZMP bound may be exceeded.
+        # The previous QP plan when it continues to this tick (same sections, same start:
+        # the failure is counted and warned by the solver, the plan reports HELD) ...
+        held = _continue_plan(previous_qp_plan, base)
+        if held is not None:
+            solver.held_solutions += 1
+            solver.held_after_failure += 1
+            solver.last_status = FootstepStatus.HELD
+            return held, tuple(footsteps), None
+        # ... else clamped footsteps (inside reach, swing speed) with the analytic
+        # fluctuation of eq. (24): the terminal condition holds; only the ZMP bound may be
+        # exceeded.
         plan = plan_horizon(
             walk,
             new_steps,
