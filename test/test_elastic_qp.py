@@ -49,7 +49,8 @@ def _config() -> StepperConfig:
     )
 
 
-def _walk(cfg: StepperConfig, on_qp_tick) -> ReactiveStepper:  # type: ignore[no-untyped-def]
+def _stepper(cfg: StepperConfig) -> ReactiveStepper:
+    """A stepper standing in the initial stance, about to walk 30 steps in place."""
     stepper = ReactiveStepper(cfg)
     half = 0.5 * cfg.gait.step_width
     stepper.reset(
@@ -59,6 +60,11 @@ def _walk(cfg: StepperConfig, on_qp_tick) -> ReactiveStepper:  # type: ignore[no
         right_foot=(np.array([0.0, -half, 0.0]), 0.0),
         walk=WalkCommand(30),
     )
+    return stepper
+
+
+def _walk(cfg: StepperConfig, on_qp_tick) -> ReactiveStepper:  # type: ignore[no-untyped-def]
+    stepper = _stepper(cfg)
     for i in range(N_TICKS):
         error = None
         if i in ERRORS:
@@ -306,15 +312,7 @@ def test_a_failed_solve_keeps_the_previous_plan() -> None:
     (an iteration cap of 1 from then on) the previous plan's continuation is the plan:
     reported HELD, the failure counted, the reference continuous."""
     cfg = _config()
-    stepper = ReactiveStepper(cfg)
-    half = 0.5 * cfg.gait.step_width
-    stepper.reset(
-        0.0,
-        np.array([0.0, 0.0, cfg.gait.com_height]),
-        left_foot=(np.array([0.0, half, 0.0]), 0.0),
-        right_foot=(np.array([0.0, -half, 0.0]), 0.0),
-        walk=WalkCommand(30),
-    )
+    stepper = _stepper(cfg)
     previous = None
     for i in range(N_TICKS):
         error = None
