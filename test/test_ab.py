@@ -95,6 +95,22 @@ def back_on(
     return out
 
 
+REPRODUCED_REL = 1e-9  # [-] a rerun in another process: floats equal to this (numpy's SIMD
+# reductions depend on memory alignment, so bitwise equality across processes is not given;
+# seen 1e-14 in the push figures), every other value exactly
+
+
+def _same(a: object, b: object) -> bool:
+    """``a == b`` with floats compared to REPRODUCED_REL, recursively."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == pytest.approx(b, rel=REPRODUCED_REL, abs=1e-12)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
 def _summary(run_dir: Path) -> dict:
     summary: dict = json.loads((run_dir / "summary.json").read_text())
     return summary
@@ -308,7 +324,7 @@ def test_sweep_impact_time_and_set_reach_the_runs_and_the_row_commands(tmp_path:
     again = _summary(tmp_path / "rerun")
     first = _summary(tmp_path / "sweep" / "paper_push_right" / "on")
     for key in ("fell", "fall_time", "footsteps_modified", "push", "max_tilt_deg"):
-        assert again[key] == first[key], key
+        assert _same(again[key], first[key]), (key, again[key], first[key])
     # --set reaches the planner configuration both transports build from the scenario
     scenario = with_stepper_overrides(
         load_scenario("paper_push_right"), {"stepping.recovery_single_support": 0.3}

@@ -67,6 +67,10 @@ def _run(clear_every_tick: bool) -> tuple[list[list[float]], list[str], Reactive
             warm_start_new_horizon=False,  # where a mapped start stops depends on 1e-10
         ),
     )
+    # The online step timing picks the cheapest landing time on the tick grid: a near tie
+    # there turns the caches' 1e-10 into another tick (seen: a status flip at tick 1172 in a
+    # clean clone, none in the source tree). The caches are what this test checks.
+    cfg = dataclasses.replace(cfg, timing=dataclasses.replace(cfg.timing, enabled=False))
     half = 0.5 * cfg.gait.step_width
     stepper = ReactiveStepper(cfg)
     stepper.reset(
