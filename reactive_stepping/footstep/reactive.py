@@ -204,6 +204,13 @@ def reactive_plan(
         and walk.phases[base.end_phases[0]].kind is not PhaseKind.SINGLE,
     )
     sol = solver.solve(qp, row_sections, horizon)  # one elastic solve, no retry
+    if sol.status is FootstepStatus.FAILED and held is not None:
+        # The previous QP plan continued to this tick (same sections, same start; computed
+        # above): the failure is counted and warned by the solver, the plan reports HELD.
+        solver.held_solutions += 1
+        solver.held_after_failure += 1
+        solver.last_status = FootstepStatus.HELD
+        return held, tuple(footsteps), None
     new_steps = list(footsteps)
     for kk in free:
         c = col[kk]
@@ -212,17 +219,9 @@ def reactive_plan(
             f, position=(float(sol.footsteps[c, 0]), float(sol.footsteps[c, 1]), f.position[2])
         )
     if sol.status is FootstepStatus.FAILED:
-        # The previous QP plan when it continues to this tick (same sections, same start:
-        # the failure is counted and warned by the solver, the plan reports HELD) ...
-        held = _continue_plan(previous_qp_plan, base)
-        if held is not None:
-            solver.held_solutions += 1
-            solver.held_after_failure += 1
-            solver.last_status = FootstepStatus.HELD
-            return held, tuple(footsteps), None
-        # ... else clamped footsteps (inside reach, swing speed) with the analytic
-        # fluctuation of eq. (24): the terminal condition holds; only the ZMP bound may be
-        # exceeded.
+        # No plan to continue: clamped footsteps (inside reach, swing speed) with the
+        # analytic fluctuation of eq. (24): the terminal condition holds; only the ZMP
+        # bound may be exceeded.
         plan = plan_horizon(
             walk,
             new_steps,

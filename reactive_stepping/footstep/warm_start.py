@@ -28,6 +28,7 @@ solution is the same problem's to its tolerance whatever the start.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 
@@ -85,29 +86,22 @@ def posed_keys(qp: FootstepQP, row_sections: np.ndarray, horizon: HorizonKeys) -
     rows: list[Key] = [("reach", horizon.free[c], a) for c in range(n_u) for a in (0, 1)]
     n_regular = 2 * len(ZMP_SAMPLES)  # samples x sole axes
     n_early = 2 * len(EARLY_SAMPLES)
-    sections = np.asarray(row_sections, dtype=int)
-    start = 0
-    while start < sections.size:
-        j = int(sections[start])
-        stop = start
-        while stop < sections.size and sections[stop] == j:
-            stop += 1
+    for j, group in itertools.groupby(np.asarray(row_sections, dtype=int).tolist()):
+        size = len(list(group))  # rows of section j (consecutive)
         phase = _phase_key(horizon, j)
         if j == 0 and horizon.first_double:
-            rows += [("hull", phase, o) for o in range(stop - start)]
-        else:
-            n_samples = n_regular + (n_early if j == 0 else 0)
-            for o in range(stop - start):
-                if o < n_regular:
-                    rows.append(("sole", phase, o))
-                elif o < n_samples:
-                    rows.append(("early", phase, o - n_regular))
-                else:  # pairs (sole axis) per shifted pass point r in (j, j + 1)
-                    pair = (o - n_samples) // 2
-                    points = [r for r in (j, j + 1) if r in shifted]
-                    r = points[pair] if pair < len(points) else -1
-                    rows.append(("shift", _phase_key(horizon, r - 1), (o - n_samples) % 2))
-        start = stop
+            rows += [("hull", phase, o) for o in range(size)]
+            continue
+        n_samples = n_regular + (n_early if j == 0 else 0)
+        points = [_phase_key(horizon, r - 1) for r in (j, j + 1) if r in shifted]
+        for o in range(size):
+            if o < n_regular:
+                rows.append(("sole", phase, o))
+            elif o < n_samples:
+                rows.append(("early", phase, o - n_regular))
+            else:  # a pair (sole axes) per shifted pass point r in (j, j + 1)
+                pair, axis = divmod(o - n_samples, 2)
+                rows.append(("shift", phase, points[pair], axis))
     return ProblemKeys(variables, equalities, tuple(rows))
 
 

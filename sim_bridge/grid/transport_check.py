@@ -50,7 +50,7 @@ from typing import Any
 
 from sim_bridge.grid.cases import CONTROLLER, Case
 from sim_bridge.grid.store import CaseStatus
-from sim_bridge.grid.worker import CaseRunner, RunnerBase, row_of
+from sim_bridge.grid.worker import CaseRunner, RunnerBase, footsteps_modified_of, row_of
 
 DEFAULT_SEED = 13  # [-] the sample of the acceptance run (issue 13)
 TIME_TOLERANCE = 0.005  # [s] one control period: fall and recovery on the same tick
@@ -373,10 +373,7 @@ def outcome_of(row: Mapping[str, Any] | None) -> dict[str, Any]:
         "fall_time": row.get("fall_time"),
         "fall_reason": row.get("fall_reason"),
         "time_to_recover": row.get("time_to_recover"),
-        "footsteps_modified": {
-            "count": int(modified.get("count", 0)),
-            "largest_change": float(modified.get("largest_change", 0.0)),
-        },
+        "footsteps_modified": footsteps_modified_of(modified),
         "wall_time": row.get("wall_time"),
         "real_time_factor": row.get("real_time_factor"),
         "sim_time": row.get("sim_time"),

@@ -29,6 +29,15 @@ TIMING_KEYS = ("wall_time", "real_time_factor", "worker", "sim_reused", "attempt
 PRIVATE_KEYS = (*TIMING_KEYS, "key", "summary")
 
 
+def footsteps_modified_of(modified: Mapping[str, Any]) -> dict[str, Any]:
+    """``footsteps_modified`` of a summary or row as a row holds it: count and largest change
+    [m], 0 when absent."""
+    return {
+        "count": int(modified.get("count", 0)),
+        "largest_change": float(modified.get("largest_change", 0.0)),
+    }
+
+
 def row_of(case: Case, summary: Mapping[str, Any]) -> dict[str, Any]:
     """The result row of one case (robustness.json keys, see reactive_stepping.cli.robustness)."""
     push = summary.get("push") or {}
@@ -51,10 +60,7 @@ def row_of(case: Case, summary: Mapping[str, Any]) -> dict[str, Any]:
         "separation_time": push.get("separation_time"),
         "com_velocity_change": push.get("com_velocity_change"),
         "impulse": push.get("impulse"),
-        "footsteps_modified": {
-            "count": int(modified.get("count", 0)),
-            "largest_change": float(modified.get("largest_change", 0.0)),
-        },
+        "footsteps_modified": footsteps_modified_of(modified),
         "max_tilt_deg": float(summary["max_tilt_deg"]),
         "com_tracking_rms": summary.get("com_tracking_rms"),
         "sim_time": float(summary["duration"]),
