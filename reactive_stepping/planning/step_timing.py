@@ -350,9 +350,9 @@ def _box_qp_2(
     pp[3], pp[4] = p_lo, p_hi
     uu[3:5] = np.minimum(np.maximum((ws * u_nom + wd * (c - kk * pp[3:5])) / (ws + wd), u_lo), u_hi)
     cost = ws * (uu - u_nom) ** 2 + wd * (c - uu - kk * pp) ** 2 + wp * (pp - p_nom) ** 2
-    outside = (uu[0] < u_lo) | (uu[0] > u_hi) | (pp[0] < p_lo) | (pp[0] > p_hi)
-    cost[0][outside] = np.inf
-    j = np.argmin(cost, axis=0).ravel()
+    u0, p0 = uu[0], pp[0]
+    cost[0][(u0 < u_lo) | (u0 > u_hi) | (p0 < p_lo) | (p0 > p_hi)] = np.inf  # not inside
+    j = cost.argmin(axis=0).ravel()
     cols = np.arange(j.size)
     return uu.reshape(5, -1)[j, cols].reshape(c.shape), pp.reshape(5, -1)[j, cols].reshape(c.shape)
 
@@ -426,7 +426,7 @@ def decide_step_timing(
     k_hi = math.floor((t_hi + TIME_EPS) / dt)
     times = np.arange(k_lo, k_hi + 1, dtype=float) * dt
     if t_lo - TIME_EPS <= t_nom <= t_hi + TIME_EPS:
-        times = np.append(times, t_nom)
+        times = np.concatenate((times, (t_nom,)))
     if times.size == 0:
         times = np.array([max(t_lo, min(t_hi, t_nom)) if t_lo <= t_hi else t_lo])
     remaining = times - t_el
@@ -448,8 +448,8 @@ def decide_step_timing(
     r_lo, r_hi = reach.world_bounds(np.asarray(stance_in_world, dtype=float), stance_yaw)
     lo = np.maximum(r_lo[None, :], center - half[:, None])
     hi = np.minimum(r_hi[None, :], center + half[:, None])
-    ok = np.all(lo <= hi, axis=1)
-    feasible = bool(np.any(ok))
+    ok = (lo[:, 0] <= hi[:, 0]) & (lo[:, 1] <= hi[:, 1])
+    feasible = bool(ok.any())
     if not feasible:  # nothing satisfies the swing speed: reach box only
         lo = np.broadcast_to(r_lo, (times.size, 2))
         hi = np.broadcast_to(r_hi, (times.size, 2))
@@ -477,14 +477,17 @@ def decide_step_timing(
     b = xi_land - u
     tau = np.exp(omega * times)
     tau_nom = math.exp(omega * t_nom)
+    du = (u - u_nom) ** 2  # per axis; the sums below are over the two axes
+    db = (b - b_nom) ** 2
+    dp = (zmp - p) ** 2
     cost = (
-        ws * np.sum((u - u_nom[None, :]) ** 2, axis=1)
-        + wd * np.sum((b - b_nom[None, :]) ** 2, axis=1)
-        + wp * np.sum((zmp - p[None, :]) ** 2, axis=1)
+        ws * (du[:, 0] + du[:, 1])
+        + wd * (db[:, 0] + db[:, 1])
+        + wp * (dp[:, 0] + dp[:, 1])
         + wt * (tau / tau_nom - 1.0) ** 2
     )  # (T4)
-    cost = np.where(ok, cost, np.inf)
-    j = int(np.argmin(cost))
+    cost[~ok] = np.inf
+    j = int(cost.argmin())
     return TimingDecision(
         single_support=float(times[j]),
         remaining=float(remaining[j]),
@@ -546,7 +549,7 @@ def next_single_support(
     dt = config.time_resolution
     k_lo = math.ceil((t_lo - TIME_EPS) / dt)
     k_hi = math.floor((t_nom + TIME_EPS) / dt)
-    times = np.append(np.arange(k_lo, k_hi + 1, dtype=float) * dt, t_nom)
+    times = np.concatenate((np.arange(k_lo, k_hi + 1, dtype=float) * dt, (t_nom,)))
     tau = np.exp(omega * times)
     s_nom = np.asarray(nominal_step_in_stance, dtype=float)
     # Target: the nominal gait's offset (T3 at T_nom), as the decision's own (T4): the
@@ -557,12 +560,21 @@ def next_single_support(
     f = config.reach_fraction
     lo = s_nom + f * (np.array([reach.forward[0], reach.lateral[0]]) - s_nom)
     hi = s_nom + f * (np.array([reach.forward[1], reach.lateral[1]]) - s_nom)
-    inside = np.all((need >= lo - 1e-12) & (need <= hi + 1e-12), axis=1)
+    lo -= 1e-12
+    hi += 1e-12
+    inside = (
+        (need[:, 0] >= lo[0])
+        & (need[:, 0] <= hi[0])
+        & (need[:, 1] >= lo[1])
+        & (need[:, 1] <= hi[1])
+    )
     if swing is not None and swing_start_in_stance is not None:
         window = (1.0 - swing.liftoff_margin - swing.touchdown_margin) * times
         half, _, _ = swing_speed_half_width(window, swing, config.swing_acc_max)  # (T5)
         start = np.asarray(swing_start_in_stance, dtype=float)
-        inside &= np.all(np.abs(need - start[None, :]) <= half[:, None] + 1e-12, axis=1)
-    if not np.any(inside):
+        gap = np.abs(need - start)
+        half += 1e-12
+        inside &= (gap[:, 0] <= half) & (gap[:, 1] <= half)
+    if not inside.any():
         return float(times[0])
-    return float(np.max(times[inside]))
+    return float(times[inside].max())
