@@ -64,7 +64,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from proxsuite import proxqp
@@ -98,8 +98,6 @@ INFEASIBILITY_EPS = 1e-12  # [-] proxsuite's primal/dual infeasibility threshold
 # ticks, 1e-12: 1)
 MAX_INNER_ITER = 30  # [-] proxsuite inner iterations per outer one (default 1500)
 SLACK_REGULARIZATION = 1.0  # [1/m^2] quadratic weight on each slack (keeps H definite)
-
-
 
 
 @dataclass(frozen=True)
@@ -139,7 +137,15 @@ class ElasticProblem:
         if not isinstance(self.skeleton, HorizonKeys) or self.template is None:
             return None
         t = self.template
-        return elastic_keys(
+        # The keys depend only on the structure (the template) and what the horizon is:
+        # computed once per phase, not on every mapped start.
+        memo_key = (self.skeleton, tuple(self.qp.shifts))
+        keys = t.keys_memo.get(memo_key)
+        if keys is not None:
+            return keys
+        if len(t.keys_memo) >= _KEYS_MEMO_SIZE:
+            t.keys_memo.clear()
+        keys = t.keys_memo[memo_key] = elastic_keys(
             posed_keys(self.qp, self.row_sections, self.skeleton),
             self.skeleton,
             self.layout.n_in,
@@ -153,6 +159,7 @@ class ElasticProblem:
                 (t.zl_rows, t.zl_src, "lo", False),
             ),
         )
+        return keys
 
     def s_of(self, x: np.ndarray) -> np.ndarray:
         """qp's decision vector s (see :mod:`reactive_stepping.footstep.qp`) from x."""
@@ -200,6 +207,10 @@ class _Template:
     zu_src: np.ndarray
     zl_rows: np.ndarray  # lower sides
     zl_src: np.ndarray
+    keys_memo: dict[object, ProblemKeys] = field(default_factory=dict, compare=False)
+
+
+_KEYS_MEMO_SIZE = 16  # [-] horizons whose keys a template keeps (one per phase)
 
 
 _TEMPLATES: dict[tuple[object, ...], _Template] = {}

@@ -182,7 +182,6 @@ class FootstepQP(QPMatrices):
         return max(viol, 0.0)
 
 
-
 class FootstepStatus(StrEnum):
     """Outcome of the footstep step of one tick."""
 

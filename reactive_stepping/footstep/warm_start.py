@@ -31,6 +31,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -63,6 +64,14 @@ class ProblemKeys:
     variables: tuple[Key, ...]
     equalities: tuple[Key, ...]
     inequalities: tuple[Key, ...]
+
+    @cached_property
+    def index(self) -> tuple[dict[Key, int], dict[Key, int], dict[Key, int]]:
+        """Position of each key of the variables, equalities and inequalities."""
+        return tuple(  # type: ignore[return-value]
+            {key: i for i, key in enumerate(keys)}
+            for keys in (self.variables, self.equalities, self.inequalities)
+        )
 
 
 def _phase_key(horizon: HorizonKeys, j: int) -> Key:
@@ -145,9 +154,8 @@ def elastic_keys(
 
 
 def _gather(
-    old: Sequence[Key], values: np.ndarray, new: Sequence[Key], default: np.ndarray
+    index: dict[Key, int], values: np.ndarray, new: Sequence[Key], default: np.ndarray
 ) -> np.ndarray:
-    index = {key: i for i, key in enumerate(old)}
     out = default.copy()
     for i, key in enumerate(new):
         k = index.get(key)
@@ -166,8 +174,9 @@ def map_solution(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(x, y, z) of the old problem read through the keys into the new problem's layout;
     variables without a counterpart take ``x_default``, multipliers 0."""
+    i_var, i_eq, i_in = old.index
     return (
-        _gather(old.variables, x, new.variables, x_default),
-        _gather(old.equalities, y, new.equalities, np.zeros(len(new.equalities))),
-        _gather(old.inequalities, z, new.inequalities, np.zeros(len(new.inequalities))),
+        _gather(i_var, x, new.variables, x_default),
+        _gather(i_eq, y, new.equalities, np.zeros(len(new.equalities))),
+        _gather(i_in, z, new.inequalities, np.zeros(len(new.inequalities))),
     )
