@@ -47,22 +47,33 @@ def percentiles_us(samples_s: np.ndarray | list[float]) -> dict[str, float]:
 
 
 class CycleStats:
-    """Rolling window of cycle durations [s]."""
+    """Rolling window of cycle durations [s]: wall time and the thread's CPU time.
+
+    The wall time is what the control period sees; the CPU time of the same interval
+    (``time.thread_time``) is the computation alone. Their difference is the time the
+    thread was not running (preempted by other processes on a shared machine).
+    """
 
     def __init__(self, window: int = 2000) -> None:
         self._samples: deque[float] = deque(maxlen=window)
+        self._cpu_samples: deque[float] = deque(maxlen=window)
         self._start: float | None = None
+        self._cpu_start = 0.0
+        self.last_cpu = 0.0  # [s] CPU time of the last cycle
 
     def start(self) -> None:
         """Mark the beginning of a cycle."""
+        self._cpu_start = time.thread_time()
         self._start = time.perf_counter()
 
     def stop(self) -> float:
-        """Mark the end of a cycle; returns its duration [s]."""
+        """Mark the end of a cycle; returns its (wall) duration [s]."""
         if self._start is None:
             return 0.0
         dt = time.perf_counter() - self._start
+        self.last_cpu = time.thread_time() - self._cpu_start
         self._samples.append(dt)
+        self._cpu_samples.append(self.last_cpu)
         self._start = None
         return dt
 
@@ -71,5 +82,9 @@ class CycleStats:
         self._samples.append(duration_s)
 
     def summary_us(self) -> dict[str, float]:
-        """p50/p99/max over the window [us]."""
+        """p50/p99/max over the window [us] (wall time)."""
         return percentiles_us(list(self._samples))
+
+    def cpu_summary_us(self) -> dict[str, float]:
+        """p50/p99/max of the thread CPU time over the window [us]."""
+        return percentiles_us(list(self._cpu_samples))

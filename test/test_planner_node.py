@@ -27,7 +27,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_helpers import RosProbe
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float64
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -48,6 +48,7 @@ VELOCITY_THRESHOLD = 0.05  # [m/s]
 PUSH_VELOCITY_ERROR = -0.4  # [m/s] desired - measured: the trunk moves forward faster than planned
 DISCOVERY_TIMEOUT = 15.0  # [s]
 QOS = QoSProfile(depth=500)  # the probe must not lose 200 Hz messages while it is busy
+CPU_CLOCK_SLACK_US = 20.0  # [us] thread_time and perf_counter are read a few instructions apart
 
 
 def _finite(*values: float) -> bool:
@@ -70,6 +71,8 @@ class Received:
     swing: list[PoseStamped] = field(default_factory=list)
     markers: list[MarkerArray] = field(default_factory=list)
     diagnostics: list[DiagnosticArray] = field(default_factory=list)
+    cycle_time: list[float] = field(default_factory=list)  # [us] wall
+    cycle_cpu_time: list[float] = field(default_factory=list)  # [us] thread CPU
 
 
 class Probe(RosProbe):
@@ -107,6 +110,12 @@ class Probe(RosProbe):
             n.create_subscription(PointStamped, "/reference/zmp", rx.zmp.append, QOS),
             n.create_subscription(PoseStamped, "/reference/swing_foot", rx.swing.append, QOS),
             n.create_subscription(MarkerArray, "/planner/markers", rx.markers.append, QOS),
+            n.create_subscription(
+                Float64, "/planner/cycle_time", lambda m: rx.cycle_time.append(m.data), QOS
+            ),
+            n.create_subscription(
+                Float64, "/planner/cycle_cpu_time", lambda m: rx.cycle_cpu_time.append(m.data), QOS
+            ),
         ]
 
     def now(self) -> float:
@@ -259,12 +268,19 @@ def test_planner_node_over_topics(
     others = probe.subscribe_other_outputs()
     probe.wait_matched(DISCOVERY_TIMEOUT, subscriptions=others, what="the other outputs")
     probe.spin_until(
-        lambda: min(len(rx.com), len(rx.zmp), len(rx.swing)) >= 50 and len(rx.markers) >= 3,
-        5.0, "COG, ZMP, swing foot and marker messages",
+        lambda: min(len(rx.com), len(rx.zmp), len(rx.swing), len(rx.cycle_time),
+                    len(rx.cycle_cpu_time)) >= 50 and len(rx.markers) >= 3,
+        5.0, "COG, ZMP, swing foot, marker and cycle-time messages",
     )
     for sub in others:
         probe.node.destroy_subscription(sub)
     assert all(m.header.frame_id == "world" for m in rx.com + rx.zmp + rx.swing)
+    # The update's thread CPU time is part of its wall time (same interval, one thread).
+    wall, cpu = np.array(rx.cycle_time), np.array(rx.cycle_cpu_time)
+    assert np.all(np.isfinite(wall)) and np.all(wall > 0.0)
+    assert np.all(np.isfinite(cpu)) and np.all(cpu > 0.0)
+    assert np.median(cpu) <= 1.05 * np.median(wall) + CPU_CLOCK_SLACK_US, (np.median(cpu),
+                                                                            np.median(wall))
     # They are the /reference bundle's values at the same stamp.
     bundle = {_stamp_ns(m.header.stamp): rmsg.reference_from_msg(m) for m in rx.reference}
     for com, zmp in zip(rx.com, rx.zmp, strict=False):

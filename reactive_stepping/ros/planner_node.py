@@ -26,6 +26,9 @@ message at its time, see below) the node re-plans with
   ``threshold.velocity`` [m/s]);
 * ``/planner/cycle_time`` (std_msgs/Float64): duration of each planner update
   [us], while someone subscribes (for histograms);
+* ``/planner/cycle_cpu_time`` (std_msgs/Float64): the thread CPU time of the same
+  update [us], while someone subscribes (cycle_time minus it: the time the update
+  was preempted);
 
 and subscribes ``/trunk_error`` (nav_msgs/Odometry, world frame,
 ``pose.pose.position`` = position error, ``twist.twist.linear`` = velocity
@@ -428,6 +431,7 @@ class PlannerNode(NamedParametersNode):
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         # Duration of each planner update [us], for cycle-time histograms (report).
         self._pub_cycle_time = self.create_publisher(Float64, "/planner/cycle_time", qos)
+        self._pub_cycle_cpu_time = self.create_publisher(Float64, "/planner/cycle_cpu_time", qos)
         clock_trigger = self.config.trigger == "clock"
         self._sub_trunk_error = self.create_subscription(
             Odometry, "/trunk_error", self._on_trunk_error, qos
@@ -658,6 +662,8 @@ class PlannerNode(NamedParametersNode):
         update_s = self._update.stop()
         if self._pub_cycle_time.get_subscription_count():
             self._pub_cycle_time.publish(Float64(data=update_s * 1e6))  # [s] -> [us]
+        if self._pub_cycle_cpu_time.get_subscription_count():
+            self._pub_cycle_cpu_time.publish(Float64(data=self._update.last_cpu * 1e6))
         reference = self._to_node_time(planned)
         if not messages.is_finite_reference(reference):
             self.counters.nonfinite_references_skipped += 1
@@ -712,6 +718,7 @@ class PlannerNode(NamedParametersNode):
     def _on_diagnostics(self) -> None:
         cycle = self._cycle.summary_us()
         update = self._update.summary_us()
+        update_cpu = self._update.cpu_summary_us()
         c = self.counters
         values: dict[str, Any] = {}
         if cycle["n"] > 0:
@@ -721,6 +728,9 @@ class PlannerNode(NamedParametersNode):
                 cycle_time_max_us=cycle["max"],
                 update_time_p50_us=update["p50"],
                 update_time_p99_us=update["p99"],
+                update_cpu_time_p50_us=update_cpu["p50"],
+                update_cpu_time_p99_us=update_cpu["p99"],
+                update_cpu_time_max_us=update_cpu["max"],
             )
         values |= {
             "control_rate_hz": self.config.control_rate,
