@@ -71,6 +71,7 @@ planner_node:
       soft_bound_weight: 1.0e+5             # [1/m^2] analysis solver (solve_footstep_qp): infeasible QP solved again with soft ZMP bounds, this weight on the squared violation (0: off)
       slack_weight: 1.0e+3                  # [1/m] per-tick elastic QP: linear weight on the slack widening a section's ZMP bounds
       elastic_eps_abs: 1.0e-7               # proxsuite absolute tolerance of the per-tick elastic footstep QP
+      screened_rows: 48                     # elastic rows a solve carries (nearest their bounds; violated ones brought in); 0: all
       q3: 20.0                              # [1/m^2] weight on shifting a single-support ZMP pass point inside its sole
       shift_pass_point: true                # let the single-support ZMP pass points (v_i, v_f of eqs. 25-26) move inside their sole
       footstep_cost: relative               # Q1 on each foothold's deviation (absolute) or on each step's displacement deviation from the previous foothold (relative)

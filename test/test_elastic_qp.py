@@ -87,6 +87,8 @@ def qp_ticks() -> list[tuple[int, FootstepStatus, float, object, object]]:
         if solver.mapped_starts != len(_MAPPED):
             _MAPPED.append(i)
         _ITERATIONS.append((i, solver.last_iterations))
+        _CARRIED.append((i, solver.last_rows_carried, solver.last_problem.layout.n_in,
+                         solver.screen_rounds, solver.full_solves))
         status = solver.last_status
         if solver.held_after_failure != len(_HELD_AFTER_FAILURE):
             _HELD_AFTER_FAILURE.append(i)
@@ -102,6 +104,8 @@ _STRUCTURES: list[int] = []
 _MAPPED: list[int] = []  # ticks whose solve started from the last solution mapped by keys
 _ITERATIONS: list[tuple[int, int]] = []  # (tick, proxsuite iterations)
 _HELD_AFTER_FAILURE: list[int] = []  # ticks whose failed solve kept the previous plan
+# (tick, rows carried, rows of the problem, screen rounds so far, full solves so far)
+_CARRIED: list[tuple[int, int, int, int, int]] = []
 
 
 def structures_created(_: object) -> int:
@@ -169,6 +173,50 @@ def test_warm_fixed_structure_solution_equals_a_fresh_problem(
         np.testing.assert_array_equal(again.C, pb.C)  # type: ignore[attr-defined]
         compared += 1
     assert compared >= 8
+
+
+def test_screened_solve_is_the_solve_on_every_row(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """A solve carrying the rows nearest to their bounds (footstep/screening.py) finds the
+    optimum of the whole problem: the same status and solution as a solve of every row,
+    and most solves carry fewer rows than the problem has."""
+    cfg = _config().footstep
+    every_row = dataclasses.replace(cfg, screened_rows=0)
+    compared = 0
+    for i, status, _, pb, _ in qp_ticks:
+        if status is FootstepStatus.FAILED:
+            continue
+        rows = pb.row_sections  # type: ignore[attr-defined]
+        screened, full = FootstepSolver(cfg), FootstepSolver(every_row)
+        a = screened.solve(pb.qp, rows)  # type: ignore[attr-defined]
+        b = full.solve(pb.qp, rows)  # type: ignore[attr-defined]
+        assert full.last_rows_carried == pb.layout.n_in  # type: ignore[attr-defined]
+        assert screened.last_status is full.last_status is status, (i, screened.last_status)
+        np.testing.assert_allclose(a.s, b.s, atol=1e-8, err_msg=f"tick {i}")
+        compared += 1
+    assert compared >= 8
+    fewer = [i for i, carried, n_in, *_ in _CARRIED if carried < n_in]
+    assert len(fewer) >= 0.5 * len(_CARRIED), (len(fewer), len(_CARRIED))
+
+
+def test_rows_found_violated_are_brought_in(
+    qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
+) -> None:
+    """The pushed walk has solves whose first solution violated a row not carried; they
+    continued with it (or on every row), and their final solution meets every row of the
+    problem (KKT residuals on the whole problem, with multiplier 0 on the rows not
+    carried)."""
+    rounds = [(i, r) for i, _, _, r, _ in _CARRIED]
+    rounds_at = [i for (_, before), (i, after) in itertools.pairwise([(-1, 0), *rounds])
+                 if after > before]
+    assert rounds_at, "no solve brought in a violated row: the test does not exercise it"
+    kkt = {i: k for i, status, _, _, k in qp_ticks if status is not FootstepStatus.FAILED}
+    checked = [i for i in rounds_at if i in kkt]
+    assert checked
+    for i in checked:
+        _, _, ineq = kkt[i]  # type: ignore[misc]
+        assert ineq <= 1e-8, (i, ineq)
 
 
 def test_templated_build_equals_a_build_from_scratch(

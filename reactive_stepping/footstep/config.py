@@ -135,6 +135,15 @@ class FootstepQPConfig:
         "elastic QP (above the bounds' multipliers the solution is the hard QP's whenever "
         "that one is feasible)",
     )
+    screened_rows: int = param(
+        48,
+        low=0,
+        high=100000,
+        description="elastic rows (sole, support hull, fluctuation) a solve of the per-tick "
+        "footstep QP carries besides the hard and slack-sign ones: those nearest to their "
+        "bounds; rows found violated after the solve are brought in and the solve goes on "
+        "(footstep/screening.py; the solution is the whole problem's). 0: every row",
+    )
     elastic_eps_abs: float = param(
         1e-7,
         low=1e-14,

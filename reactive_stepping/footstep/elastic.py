@@ -15,6 +15,11 @@ in proxsuite form:
   backend every row, even an inactive one, enters the KKT factorization (measured on
   a 50-variable problem: 106 rows 2.2 ms, the same with 52 zero rows 7.5 ms; the 50
   box constraints 7.9 ms), so the few bounds on single variables are rows too.
+* The rows a solve carries. For the same reason a solve carries only the hard rows,
+  sigma >= 0 and the ``screened_rows`` elastic rows nearest to their bounds, in a
+  proxsuite object of that fixed size; rows its solution violates are brought in and
+  the solve continues, and the result is the whole problem's optimum
+  (:mod:`reactive_stepping.footstep.screening`).
 * Built once per structure. The Hessian (eq. 36 plus the slack weights), the rows that
   do not depend on the tick (swing-box and sigma >= 0 rows, the fluctuation rows, the
   slack coefficients of the sole / hull rows) and the index arrays of the rest are a
@@ -31,7 +36,7 @@ in proxsuite form:
   no crossing and the swing-speed box (eq. 42) stay hard. The problem is feasible
   whenever the hard part is (the fluctuation is free once its bound is elastic), and
   with w above the bounds' multipliers the solution is the hard QP's whenever that
-  one is feasible (exact penalty). One solve, no retry.
+  one is feasible (exact penalty). One problem, no retry with other bounds.
 * Warm start. From the previous solve of the same structure when the horizon has the
   same sections (skeleton). When the horizon moves (a phase starts), from the last
   solution read through keys that name each variable and row independently of its
@@ -69,6 +74,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from proxsuite import proxqp
 
+from reactive_stepping.footstep import screening
 from reactive_stepping.footstep.qp import (  # FootstepStatus: re-exported
     N_PLANES,
     FootstepQP,
@@ -98,6 +104,8 @@ INFEASIBILITY_EPS = 1e-12  # [-] proxsuite's primal/dual infeasibility threshold
 # ticks, 1e-12: 1)
 MAX_INNER_ITER = 30  # [-] proxsuite inner iterations per outer one (default 1500)
 SLACK_REGULARIZATION = 1.0  # [1/m^2] quadratic weight on each slack (keeps H definite)
+SCREEN_SOLVES = 6  # [-] solves on the carried rows before one on every row
+SCREEN_TOL_FACTOR = 10.0  # [-] a row not carried may be violated by this x elastic_eps_abs [m]
 
 
 @dataclass(frozen=True)
@@ -207,6 +215,7 @@ class _Template:
     zu_src: np.ndarray
     zl_rows: np.ndarray  # lower sides
     zl_src: np.ndarray
+    pinned: np.ndarray  # (n_in,) the hard and sigma >= 0 rows: carried by every solve
     keys_memo: dict[object, ProblemKeys] = field(default_factory=dict, compare=False)
 
 
@@ -262,7 +271,11 @@ def _template(
     upper = sides % 2 == 0
     rows = r0 + np.arange(sides.size)
     C[rows, n_s + row_sections[e]] = np.where(upper, -1.0, 1.0)
-    arrays = (H, g, C, lo, hi)
+    pinned = np.zeros(n_in, dtype=bool)  # footstep/screening.py
+    pinned[:n_r] = True
+    pinned[box_rows] = True
+    pinned[sigma_rows] = True
+    arrays = (H, g, C, lo, hi, pinned)
     for a in arrays:
         a.setflags(write=False)
     tmpl = _Template(
@@ -287,6 +300,7 @@ def _template(
         zu_src=n_r + e[upper],
         zl_rows=rows[~upper],
         zl_src=n_r + e[~upper],
+        pinned=pinned,
     )
     if len(_TEMPLATES) >= _TEMPLATES_SIZE:
         _TEMPLATES.clear()
@@ -360,33 +374,62 @@ def build_elastic(
 
 @dataclass
 class _Slot:
-    """One proxsuite object (one structure) and its warm-start state."""
+    """The proxsuite objects of one structure and their warm-start state.
+
+    ``qp`` carries the rows ``rows`` of the problem (:mod:`~reactive_stepping.footstep.
+    screening`; all of them when the problem has no more); ``full`` every row, created the
+    first time screening does not settle a solve.
+    """
 
     qp: proxqp.dense.QP
+    rows: np.ndarray  # (n_w,) row of the problem carried at each position
     warm: bool = False
     skeleton: object = None
+    x: np.ndarray | None = None  # last solution of qp
+    z: np.ndarray | None = None  # (n_w,) its multipliers, per position
+    full: proxqp.dense.QP | None = None
+
+
+@dataclass
+class _Attempt:
+    """What a solve returned, in the whole problem's layout."""
+
+    ok: bool
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray  # (n_in,) multipliers of every row (0 for rows not carried)
+    status: object
+    iterations: int
 
 
 class FootstepSolver:
     """The footstep step of every tick: one proxsuite object per structure, counters, status.
 
     A proxsuite object is created once per :class:`ElasticLayout` (counted in
-    :attr:`structures`) and then only updated. WARM_START_WITH_PREVIOUS_RESULT is set
-    after its first solve (before it, proxsuite segfaults); after a failure, or for a
-    horizon with other sections, the solve starts cold.
+    :attr:`structures`) and then only updated; it carries the hard rows and the
+    ``screened_rows`` elastic rows nearest to their bounds (footstep/screening.py), and a
+    solve whose solution violates a row it does not carry continues with that row
+    (:attr:`screen_rounds`), up to ``SCREEN_SOLVES`` solves, then on every row
+    (:attr:`full_solves`). WARM_START_WITH_PREVIOUS_RESULT is set after an object's first
+    solve (before it, proxsuite segfaults); after a failure, or for a horizon with other
+    sections, the solve starts from the last solution mapped through the keys, or cold.
     """
 
     def __init__(self, config: FootstepQPConfig | None = None) -> None:
         self.config = config if config is not None else FootstepQPConfig()
         self._slots: dict[ElasticLayout, _Slot] = {}
         self._slot: _Slot | None = None  # of the last solve
-        self.structures = 0  # proxsuite objects created
+        self.structures = 0  # proxsuite objects created (screened; one per structure)
+        self.full_structures = 0  # proxsuite objects of every row (created when first needed)
         self.qp_solves = 0
         self.slack_solves = 0
         self.failures = 0
         self.closed_form_solves = 0
         self.held_solutions = 0
         self.held_after_failure = 0  # failed solves whose tick kept the previous plan
+        self.screen_rounds = 0  # solves continued with rows found violated
+        self.last_rows_carried = 0  # [-] inequality rows the last solve's proxsuite object has
+        self.full_solves = 0  # solves finished on every row
         self.last_status = FootstepStatus.NONE
         self.last_slack = 0.0  # [m] largest slack of the last solve
         self.last_iterations = 0
@@ -394,6 +437,7 @@ class FootstepSolver:
         self.last_problem: ElasticProblem | None = None
         self.mapped_starts = 0  # solves warm-started through the keys (a new horizon)
         self._last_solved: tuple[ElasticProblem, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last_attempt: _Attempt | None = None
         self._last_warning = -math.inf  # [s] monotonic
 
     def reset(self) -> None:
@@ -409,25 +453,9 @@ class FootstepSolver:
         self._slot = None
         self._last_solved = None
 
-    def _slot_for(self, problem: ElasticProblem) -> _Slot:
+    def _new_qp(self, problem: ElasticProblem, rows: np.ndarray) -> proxqp.dense.QP:
         L = problem.layout
-        slot = self._slots.get(L)
-        if slot is not None:
-            # Every matrix is passed: with H, A, C None (proxsuite keeps its copies) the
-            # update measured 14.6 us instead of 17.5 us (41 x 119, thread CPU); 3 us does
-            # not pay for tracking which matrix changed (A and C change every tick).
-            slot.qp.update(
-                H=problem.H,
-                g=problem.g,
-                A=problem.A,
-                b=problem.b,
-                C=problem.C,
-                l=problem.l,
-                u=problem.u,
-                update_preconditioner=False,  # computed at init; measured no better per tick
-            )
-            return slot
-        qp = proxqp.dense.QP(L.n, L.n_eq, L.n_in, False, proxqp.dense.HessianType.Dense)
+        qp = proxqp.dense.QP(L.n, L.n_eq, rows.size, False, proxqp.dense.HessianType.Dense)
         qp.settings.eps_abs = self.config.elastic_eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.eps_primal_inf = INFEASIBILITY_EPS
@@ -436,15 +464,35 @@ class FootstepSolver:
         qp.settings.max_iter_in = MAX_INNER_ITER  # bounded time per tick
         qp.settings.verbose = False
         qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
-        qp.init(problem.H, problem.g, problem.A, problem.b, problem.C, problem.l, problem.u)
-        slot = self._slots[L] = _Slot(qp)
-        self.structures += 1
-        return slot
+        pb = problem
+        qp.init(pb.H, pb.g, pb.A, pb.b, pb.C[rows], pb.l[rows], pb.u[rows])
+        return qp
+
+    def _carry(self, slot: _Slot, problem: ElasticProblem, rows: np.ndarray) -> None:
+        """Give ``slot.qp`` this tick's problem with the rows ``rows``."""
+        pb = problem
+        moved = not np.array_equal(rows, slot.rows)
+        slot.rows = rows
+        # Every matrix is passed: with H, A, C None (proxsuite keeps its copies) the update
+        # measured 14.6 us instead of 17.5 us (41 x 119, thread CPU); 3 us does not pay for
+        # tracking which matrix changed (A and C change every tick).
+        slot.qp.update(
+            H=pb.H,
+            g=pb.g,
+            A=pb.A,
+            b=pb.b,
+            C=pb.C[rows],
+            l=pb.l[rows],
+            u=pb.u[rows],
+            # The equilibration scales each position's row: computed again only when a
+            # position takes another row (measured no better per tick otherwise).
+            update_preconditioner=moved,
+        )
 
     def solve(
         self, qp: FootstepQP, row_sections: np.ndarray, skeleton: object = None
     ) -> FootstepSolution:
-        """One solve of the elastic problem of ``qp`` (never a retry).
+        """One solve of the elastic problem of ``qp`` (never a retry with other bounds).
 
         Warm-started from the previous solve of the same structure when ``skeleton``
         (e.g. the horizon's end phases) is that solve's; otherwise, when both this
@@ -458,33 +506,16 @@ class FootstepSolver:
         """
         problem = build_elastic(qp, row_sections, self.config)
         self.last_problem = problem
-        slot = self._slot_for(problem)
-        self._slot = slot
         problem.skeleton = skeleton
-        start = None
-        if skeleton != slot.skeleton:
-            _cold(slot)  # its previous solution belongs to other sections
-            start = self._mapped_start(problem)
-        slot.skeleton = skeleton
-        if start is None:
-            slot.qp.solve()
-        else:
-            self.mapped_starts += 1
-            slot.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
-            slot.qp.solve(*start)  # proxsuite's default mu (mu 1e-2..1e-5 measured no better)
-            slot.qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
-        info = slot.qp.results.info
+        attempt = self._solve_screened(problem, skeleton)
+        self._last_attempt = attempt
         self.qp_solves += 1
-        self.last_iterations = int(info.iter)
+        self.last_iterations = attempt.iterations
         self.max_iterations = max(self.max_iterations, self.last_iterations)
-        x = np.array(slot.qp.results.x)
+        x = attempt.x
         problem.x = x
-        if info.status == proxqp.QPSolverOutput.PROXQP_SOLVED and np.all(np.isfinite(x)):
-            if not slot.warm:
-                slot.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-                slot.warm = True
-            res = slot.qp.results
-            self._last_solved = (problem, x, np.array(res.y), np.array(res.z))
+        if attempt.ok:
+            self._last_solved = (problem, x, attempt.y, attempt.z)
             slack = problem.slack_of(x)
             self.last_slack = float(np.max(slack)) if slack.size else 0.0
             if self.last_slack > SLACK_TOL:
@@ -495,7 +526,6 @@ class FootstepSolver:
                 )
             self.last_status = FootstepStatus.SOLVED
             return solution_of(qp, problem.s_of(x), FootstepStatus.SOLVED, self.last_iterations)
-        _cold(slot)
         self._last_solved = None
         self.failures += 1
         self.last_status = FootstepStatus.FAILED
@@ -506,11 +536,145 @@ class FootstepSolver:
             log.warning(
                 "footstep QP failed (%s after %d iterations); clamped footsteps used "
                 "(%d failures so far)",
-                info.status,
+                attempt.status,
                 self.last_iterations,
                 self.failures,
             )
         return solve_fixed_footsteps(qp, clamp_footsteps(qp, qp.footsteps_of(qp.s_ref)))
+
+    def _solve_screened(self, problem: ElasticProblem, skeleton: object) -> _Attempt:
+        """The solve of ``problem`` on a working set of its rows (module footstep/
+        screening.py), continued with the rows it violates, then on every row."""
+        L = problem.layout
+        tmpl = problem.template
+        assert tmpl is not None
+        pinned = tmpl.pinned
+        size = L.n_in
+        if self.config.screened_rows > 0:
+            size = min(L.n_in, int(np.count_nonzero(pinned)) + self.config.screened_rows)
+        slot = self._slots.get(L)
+        same = slot is not None and slot.warm and skeleton == slot.skeleton
+        start = None
+        if not same:
+            if slot is not None:
+                _cold(slot)
+            start = self._mapped_start(problem)
+        if same:
+            assert slot is not None and slot.x is not None and slot.z is not None
+            distance = screening.row_distances(problem.C, problem.l, problem.u, slot.x)
+            rows = screening.refresh_rows(slot.rows, slot.z, pinned, distance)
+        else:
+            x_from = start[0] if start is not None else self._default_x(problem)
+            distance = screening.row_distances(problem.C, problem.l, problem.u, x_from)
+            if start is not None:  # the mapped active rows first
+                distance[np.abs(start[2]) > screening.ACTIVE_MULTIPLIER] = -math.inf
+            rows = screening.initial_rows(pinned, distance, size)
+        if slot is None:
+            slot = self._slots[L] = _Slot(self._new_qp(problem, rows), rows)
+            self.structures += 1
+        else:
+            self._carry(slot, problem, rows)
+        self._slot = slot
+        slot.skeleton = skeleton
+        self.last_rows_carried = rows.size
+        qp = slot.qp
+        if start is None:
+            qp.solve()
+        else:
+            self.mapped_starts += 1
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+            qp.solve(start[0], start[1], start[2][rows])  # proxsuite's default mu (measured)
+            qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+        iterations = int(qp.results.info.iter)
+        tol = SCREEN_TOL_FACTOR * self.config.elastic_eps_abs  # [m]
+        keep = pinned  # rows that may not leave the carried set
+        for n_solves in range(1, SCREEN_SOLVES + 1):
+            info = qp.results.info
+            x = np.array(qp.results.x)
+            z_w = np.array(qp.results.z)
+            if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
+                _cold(slot)
+                return _Attempt(
+                    False,
+                    x,
+                    np.array(qp.results.y),
+                    _scatter(z_w, rows, L.n_in),
+                    info.status,
+                    iterations,
+                )
+            if not slot.warm:
+                qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                slot.warm = True
+            slot.x, slot.z = x, z_w
+            violated = np.flatnonzero(
+                screening.violations(problem.C, problem.l, problem.u, x) > tol
+            )
+            if violated.size == 0:
+                return _Attempt(
+                    True,
+                    x,
+                    np.array(qp.results.y),
+                    _scatter(z_w, rows, L.n_in),
+                    info.status,
+                    iterations,
+                )
+            if n_solves == SCREEN_SOLVES:
+                break
+            distance = screening.row_distances(problem.C, problem.l, problem.u, x)
+            # Rows brought in during this solve stay (no row goes out and back in).
+            rows, complete = screening.admit_violated(rows, z_w, keep, distance, violated)
+            if not complete:
+                break
+            keep = keep.copy() if keep is pinned else keep
+            keep[violated] = True
+            self.screen_rounds += 1
+            self._carry(slot, problem, rows)
+            # From the solution, with the new rows' multipliers 0 (their positions' were) and
+            # proxsuite's default proximal parameters: from its previous result they are
+            # those it converged with (seen: mu_in 1e-8), and the new rows, violated by
+            # up to tenths of a metre, then took 10 000 iterations in a test at 1e-11.
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+            qp.solve(x, np.array(qp.results.y), z_w)
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            iterations += int(qp.results.info.iter)
+        return self._solve_full(slot, problem, iterations)
+
+    def _solve_full(self, slot: _Slot, problem: ElasticProblem, iterations: int) -> _Attempt:
+        """The solve on every row (``iterations``: those of the screened solves)."""
+        self.full_solves += 1
+        pb = problem
+        every = np.arange(pb.layout.n_in)
+        if slot.full is None:
+            slot.full = self._new_qp(pb, every)
+            self.full_structures += 1
+        else:
+            slot.full.update(
+                H=pb.H, g=pb.g, A=pb.A, b=pb.b, C=pb.C, l=pb.l, u=pb.u, update_preconditioner=False
+            )
+        full = slot.full
+        self.last_rows_carried = every.size
+        full.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+        full.solve()  # cold: from the screened solve's (x, y, z) it measured worse (a case of
+        # 1 000 iterations without converging where the cold solve takes 58)
+        res = full.results
+        # The screened object's previous result is not this one: its next solve maps.
+        _cold(slot)
+        x = np.array(res.x)
+        ok = res.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED and bool(np.all(np.isfinite(x)))
+        return _Attempt(
+            ok,
+            x,
+            np.array(res.y),
+            np.array(res.z),
+            res.info.status,
+            iterations + int(res.info.iter),
+        )
+
+    @staticmethod
+    def _default_x(problem: ElasticProblem) -> np.ndarray:
+        x = np.zeros(problem.layout.n)
+        x[: problem.qp.n] = problem.qp.s_ref  # eq. (33); slacks 0
+        return x
 
     def _mapped_start(
         self, problem: ElasticProblem
@@ -524,22 +688,26 @@ class FootstepSolver:
         new_keys = problem.keys()
         if old_keys is None or new_keys is None:
             return None
-        x_default = np.zeros(problem.layout.n)
-        x_default[: problem.qp.n] = problem.qp.s_ref  # eq. (33); slacks 0
-        return map_solution(old_keys, x, y, z, new_keys, x_default)
+        return map_solution(old_keys, x, y, z, new_keys, self._default_x(problem))
 
     def kkt_residual(self) -> tuple[float, float, float]:
         """(stationarity, equality, inequality) residuals of the last solve on the
         production problem (:attr:`last_problem`) with proxsuite's multipliers."""
-        if self._slot is None or self.last_problem is None:
+        if self._last_attempt is None or self.last_problem is None:
             raise ValueError("no solve yet")
         pb = self.last_problem
-        res = self._slot.qp.results
-        x, y, z = np.array(res.x), np.array(res.y), np.array(res.z)
+        a = self._last_attempt
+        x, y, z = a.x, a.y, a.z  # z: every row's (0 for the rows the solve did not carry)
         grad = pb.H @ x + pb.g + pb.A.T @ y + pb.C.T @ z
         cx = pb.C @ x
         ineq = max(float(np.max(pb.l - cx)), float(np.max(cx - pb.u)), 0.0)
         return float(np.max(np.abs(grad))), float(np.max(np.abs(pb.A @ x - pb.b))), ineq
+
+
+def _scatter(z_rows: np.ndarray, rows: np.ndarray, n_in: int) -> np.ndarray:
+    z = np.zeros(n_in)
+    z[rows] = z_rows
+    return z
 
 
 def _cold(slot: _Slot) -> None:
