@@ -31,14 +31,13 @@ RECOVERY_LIMIT = 5.0  # [s] after the first bob contact
 
 # Measured with the online step timing (timing.enabled, the default since the scenario
 # files lost their per-scenario recovery_single_support: 0.25, which the robustness grid
-# prefers: 62 vs 38 of its 96 reduced cases survive): these four no longer recover within
-# the 5 s (1 s steady window included). Strict: the test fails as soon as one recovers
-# again, so its mark must then go.
+# prefers: 62 vs 38 of its 96 reduced cases survive): left no longer recovers within the
+# 5 s (1 s steady window included). back_left, front_left and back_right did not either
+# until the footstep QP carried a screened working set (footstep/screening.py, the same
+# optimum; fewer failed solves): they now recover in 1.29, 1.84 and 2.47 s. Strict: the
+# test fails as soon as left recovers again, so its mark must then go.
 NOT_RECOVERED_WITH_ONLINE_TIMING = {
     "left": "stands, not steady within 5 s (keeps stepping)",
-    "back_left": "falls at 5.32 s",
-    "front_left": "stands, steady only after 4.65 s (+ the 1 s window)",
-    "back_right": "stands, steady only after 4.01 s (+ the 1 s window)",
 }
 ON_CASES = [
     pytest.param(
