@@ -401,6 +401,16 @@ class _Attempt:
     status: object
     iterations: int
 
+    @classmethod
+    def of(
+        cls, qp: proxqp.dense.QP, rows: np.ndarray, n_in: int, ok: bool, iterations: int
+    ) -> _Attempt:
+        """The results of ``qp``, which carries the rows ``rows`` of ``n_in``."""
+        res = qp.results
+        z = np.zeros(n_in)
+        z[rows] = res.z
+        return cls(ok, np.array(res.x), np.array(res.y), z, res.info.status, iterations)
+
 
 class FootstepSolver:
     """The footstep step of every tick: one proxsuite object per structure, counters, status.
@@ -594,14 +604,7 @@ class FootstepSolver:
             z_w = np.array(qp.results.z)
             if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
                 _cold(slot)
-                return _Attempt(
-                    False,
-                    x,
-                    np.array(qp.results.y),
-                    _scatter(z_w, rows, L.n_in),
-                    info.status,
-                    iterations,
-                )
+                return _Attempt.of(qp, rows, L.n_in, False, iterations)
             if not slot.warm:
                 qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
                 slot.warm = True
@@ -610,14 +613,7 @@ class FootstepSolver:
                 screening.violations(problem.C, problem.l, problem.u, x) > tol
             )
             if violated.size == 0:
-                return _Attempt(
-                    True,
-                    x,
-                    np.array(qp.results.y),
-                    _scatter(z_w, rows, L.n_in),
-                    info.status,
-                    iterations,
-                )
+                return _Attempt.of(qp, rows, L.n_in, True, iterations)
             if n_solves == SCREEN_SOLVES:
                 break
             distance = screening.row_distances(problem.C, problem.l, problem.u, x)
@@ -702,12 +698,6 @@ class FootstepSolver:
         cx = pb.C @ x
         ineq = max(float(np.max(pb.l - cx)), float(np.max(cx - pb.u)), 0.0)
         return float(np.max(np.abs(grad))), float(np.max(np.abs(pb.A @ x - pb.b))), ineq
-
-
-def _scatter(z_rows: np.ndarray, rows: np.ndarray, n_in: int) -> np.ndarray:
-    z = np.zeros(n_in)
-    z[rows] = z_rows
-    return z
 
 
 def _cold(slot: _Slot) -> None:
