@@ -34,11 +34,11 @@ RECOVERY_LIMIT = 5.0  # [s] after the first bob contact
 # prefers: 62 vs 38 of its 96 reduced cases survive): left no longer recovers within the
 # 5 s (1 s steady window included). back_left, front_left and back_right did not either
 # until the footstep QP carried a screened working set (footstep/screening.py, the same
-# optimum; fewer failed solves): they now recover in 1.29, 1.84 and 2.47 s. Strict: the
-# test fails as soon as left recovers again, so its mark must then go.
-NOT_RECOVERED_WITH_ONLINE_TIMING = {
-    "left": "stands, not steady within 5 s (keeps stepping)",
-}
+# optimum; fewer failed solves): they now recover in 1.29, 1.84 and 2.47 s. Left recovers
+# in 3.78 s since a swing retimed while rising keeps its clearance (SwingTrajectory.retime:
+# before, the shortened swing stayed a few mm above the floor and dragged). Strict: a
+# direction listed here fails the test as soon as it recovers, so its mark must then go.
+NOT_RECOVERED_WITH_ONLINE_TIMING: dict[str, str] = {}
 ON_CASES = [
     pytest.param(
         d,

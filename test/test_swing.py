@@ -443,3 +443,30 @@ def test_bad_profile_inputs_and_config() -> None:
     p = solve_profile_414(0.0, 1.0, AxisState(0.0), AxisState(1.0), 0.5, 0.5)  # no cruise period
     assert cfg.accel_fraction == 0.5 and p.t2 == p.t3
     assert p.evaluate(0.5)[0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("t_mod", [0.01, 0.03, 0.1, 0.17, 0.3])
+def test_retime_while_rising_keeps_the_clearance(t_mod: float) -> None:
+    """A swing shortened soon after lift-off (a push detected early in the swing, or the
+    following support shortened by T10 just after it started) still rises to apex_height
+    above the floor before it comes down, continuous at the change; with the old rule
+    (stop where the rise could coast to) the foot stayed 1-15 mm high and dragged on the
+    floor on Talos. A descent that could not be made within v_max lowers the apex to what
+    it can: the down profile's cruise speed is then v_max."""
+    cfg = SwingConfig(apex_time_fraction=0.8, touchdown_margin=0.0)  # the push scenarios'
+    traj = _plan_fig6(cfg)
+    for t_land in (0.25, t_mod + 0.1):
+        new = traj.retime(t_mod, max(t_land, t_mod + 0.07))
+        assert new is not traj
+        _check_continuous_across(traj, new, t_mod)
+        t = np.linspace(t_mod, new.t_end, 400)
+        z = np.array([new.evaluate(float(ti)).position[2] for ti in t])
+        assert z.min() >= -TOL
+        down = new.z_down
+        v_down = abs(down.cruise_velocity)
+        assert v_down <= cfg.v_max + 1e-9
+        if v_down < cfg.v_max - 1e-9:  # the descent did not bind: the full clearance
+            assert z.max() == pytest.approx(cfg.apex_height, abs=1e-6)
+        else:
+            assert z.max() < cfg.apex_height
+        assert z.max() >= traj.evaluate(t_mod).position[2] - TOL

@@ -737,8 +737,10 @@ class SwingTrajectory:
         kept; :meth:`retarget` moves the target). From ``t_now`` each axis gets a new
         4-1-4 profile from its current position, velocity and acceleration (continuous
         at ``t_now``) to rest at its target at the end of the new horizontal window; a
-        foot still rising decelerates to rest (at most at the old apex) over the first
-        half of the remaining time, then descends to the landing height at ``t_end``.
+        foot still rising goes on to rest at the old apex (the clearance ``apex_height``;
+        lower only if descending from it in the second half of the remaining time would
+        take a cruise speed above ``v_max``) over the first half of the remaining time,
+        then descends to the landing height at ``t_end``.
 
         ``t_end`` is raised to :meth:`earliest_landing` if needed; a time not before the
         current landing (or a swing already over) returns ``self``.
@@ -772,9 +774,14 @@ class SwingTrajectory:
             horizontal.append(solve_profile_414(t1, h4, state, AxisState(targets[axis]), fa, fd))
         zf = self.target_position[2]
         z, vz, az = (self.z_up if t < self.z_up.t4 else self.z_down).evaluate(t)
-        if t < self.z_up.t4:  # rising: stop at rest first (no higher than the old apex)
+        if t < self.z_up.t4:  # rising: up to the clearance, then down (see the docstring)
             t_apex = t + 0.5 * (new_end - t)
-            z_apex = min(self.z_up.end.position, z + max(vz, 0.0) * (t_apex - t) / 2.0)
+            # The old apex (apex_height above lift-off and landing) unless the descent over
+            # the second half would need a cruise speed above v_max (eq. 42 on z); never
+            # below the foot. (Stopping where the rise could coast to left a swing retimed
+            # soon after lift-off 1-2 mm above the floor: the foot dragged and caught.)
+            descent = (1.0 - 0.5 * (fa + fd)) * (new_end - t_apex) * cfg.v_max  # [m]
+            z_apex = max(z, min(self.z_up.end.position, zf + descent))
             z_up = solve_profile_414(t, t_apex, AxisState(z, vz, az), AxisState(z_apex), fa, fd)
             z_down = solve_profile_414(t_apex, new_end, AxisState(z_apex), AxisState(zf), fa, fd)
         else:
