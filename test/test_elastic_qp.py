@@ -17,6 +17,7 @@ from reactive_stepping.footstep import elastic
 from reactive_stepping.footstep.elastic import (
     FootstepSolver,
     FootstepStatus,
+    KKTResidual,
     build_elastic,
     fluctuation_mask,
 )
@@ -142,37 +143,57 @@ def test_structure_is_constant_over_phases_and_pushes(
     assert structures_created(qp_ticks) == len(layouts)
 
 
+def _is_optimal(pb: object, kkt: KKTResidual) -> bool:
+    """The KKT certificate of the production solve: stationarity relative to the cost's
+    gradient scale, feasibility and complementarity (multipliers [1/m^2 · m] on bounds in
+    m) to the tests' tolerance."""
+    scale = 1.0 + float(np.max(np.abs(pb.g)))  # type: ignore[attr-defined]
+    return (
+        kkt.stationarity <= 1e-6 * scale
+        and kkt.equality <= 1e-8
+        and kkt.inequality <= 1e-8
+        and kkt.complementarity <= 1e-6 * scale
+    )
+
+
 def test_kkt_residuals_on_the_production_layout(
     qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
 ) -> None:
     for i, status, _, pb, kkt in qp_ticks:
         if status is FootstepStatus.FAILED:
             continue
-        stationarity, eq, ineq = kkt  # type: ignore[misc]
-        scale = 1.0 + float(np.max(np.abs(pb.g)))  # type: ignore[attr-defined]
-        assert stationarity <= 1e-6 * scale, (i, stationarity)
-        assert eq <= 1e-8 and ineq <= 1e-8, (i, eq, ineq)
+        assert _is_optimal(pb, kkt), (i, kkt)
 
 
 def test_warm_fixed_structure_solution_equals_a_fresh_problem(
     qp_ticks: list[tuple[int, FootstepStatus, float, object, object]],
 ) -> None:
+    """Each production (warm, fixed-structure) solve equals a cold solve of the freshly
+    built problem to 1e-8. Where the cold solve does not converge (measured: 5 ticks
+    right after the 0.3 m error, stalled 0.23 m from the optimum even at 20 000
+    iterations, where the warm solve took 3) the production solution carries the KKT
+    certificate of that fresh problem instead; such ticks stay rare."""
     cfg = _config().footstep
-    compared = 0
-    for i, status, _, pb, _ in qp_ticks:
+    compared, cold_stalled = 0, []
+    for i, status, _, pb, kkt in qp_ticks:
         if status is FootstepStatus.FAILED:
             continue
         fresh = FootstepSolver(cfg)
         rows = pb.row_sections  # type: ignore[attr-defined]
-        sol = fresh.solve(pb.qp, rows)  # type: ignore[attr-defined]
-        assert fresh.last_status is status, (i, fresh.last_status)
-        warm_s = pb.s_of(pb.x)  # type: ignore[attr-defined]
-        np.testing.assert_allclose(sol.s, warm_s, atol=1e-8, err_msg=f"tick {i}")
         # a freshly built embedding of the same posed problem is the same matrix
         again = build_elastic(pb.qp, rows, cfg)  # type: ignore[attr-defined]
         np.testing.assert_array_equal(again.C, pb.C)  # type: ignore[attr-defined]
+        sol = fresh.solve(pb.qp, rows)  # type: ignore[attr-defined]
+        if fresh.last_status is FootstepStatus.FAILED:
+            assert _is_optimal(pb, kkt), (i, kkt)  # type: ignore[arg-type]
+            cold_stalled.append(i)
+            continue
+        assert fresh.last_status is status, (i, fresh.last_status)
+        warm_s = pb.s_of(pb.x)  # type: ignore[attr-defined]
+        np.testing.assert_allclose(sol.s, warm_s, atol=1e-8, err_msg=f"tick {i}")
         compared += 1
     assert compared >= 8
+    assert len(cold_stalled) <= 0.05 * compared, cold_stalled
 
 
 def test_screened_solve_is_the_solve_on_every_row(
@@ -183,7 +204,7 @@ def test_screened_solve_is_the_solve_on_every_row(
     and most solves carry fewer rows than the problem has."""
     cfg = _config().footstep
     every_row = dataclasses.replace(cfg, screened_rows=0)
-    compared = 0
+    compared, cold_stalled = 0, []
     for i, status, _, pb, _ in qp_ticks:
         if status is FootstepStatus.FAILED:
             continue
@@ -192,10 +213,20 @@ def test_screened_solve_is_the_solve_on_every_row(
         a = screened.solve(pb.qp, rows)  # type: ignore[attr-defined]
         b = full.solve(pb.qp, rows)  # type: ignore[attr-defined]
         assert full.last_rows_carried == pb.layout.n_in  # type: ignore[attr-defined]
+        if FootstepStatus.FAILED in (screened.last_status, full.last_status):
+            # a cold solve from scratch stalled (as in the test above): the one that
+            # converged, if any, found the production optimum
+            for solver, sol in ((screened, a), (full, b)):
+                if solver.last_status is not FootstepStatus.FAILED:
+                    warm_s = pb.s_of(pb.x)  # type: ignore[attr-defined]
+                    np.testing.assert_allclose(sol.s, warm_s, atol=1e-8, err_msg=f"tick {i}")
+            cold_stalled.append(i)
+            continue
         assert screened.last_status is full.last_status is status, (i, screened.last_status)
         np.testing.assert_allclose(a.s, b.s, atol=1e-8, err_msg=f"tick {i}")
         compared += 1
     assert compared >= 8
+    assert len(cold_stalled) <= 0.05 * compared, cold_stalled
     fewer = [i for i, carried, n_in, *_ in _CARRIED if carried < n_in]
     assert len(fewer) >= 0.5 * len(_CARRIED), (len(fewer), len(_CARRIED))
 
@@ -215,8 +246,7 @@ def test_rows_found_violated_are_brought_in(
     checked = [i for i in rounds_at if i in kkt]
     assert checked
     for i in checked:
-        _, _, ineq = kkt[i]  # type: ignore[misc]
-        assert ineq <= 1e-8, (i, ineq)
+        assert kkt[i].inequality <= 1e-8, (i, kkt[i])  # type: ignore[attr-defined]
 
 
 def test_templated_build_equals_a_build_from_scratch(

@@ -18,6 +18,7 @@ from reactive_stepping.cli.envelope import lipm_config, zmp_supported
 from reactive_stepping.reference import Reference
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
 from reactive_stepping.stepping.stepper import ReactiveStepper
+from reactive_stepping.types import Support
 
 PUSH_ELAPSED = 0.35  # [s] into the second single support (left stance, right foot swings)
 HALF_SOLE = (0.105, 0.065)  # [m]
@@ -87,9 +88,14 @@ def test_a_push_mid_swing_lands_earlier_and_the_references_stay_continuous(
     assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
     zmp = np.array([r.zmp[:2] for r in refs_on])
     zmp_off = np.array([r.zmp[:2] for r in refs_off])
-    jump_on = np.max(np.linalg.norm(np.diff(zmp, axis=0), axis=1))
+    step_on = np.linalg.norm(np.diff(zmp, axis=0), axis=1)
     jump_off = np.max(np.linalg.norm(np.diff(zmp_off, axis=0), axis=1))
-    assert jump_on <= max(jump_off, 0.03)  # [m/tick] no larger than the paper's own re-plan
+    # At the push tick (retimed swing, rebuilt schedule): no larger than the paper's own
+    # re-plan. After it the ZMP crosses between the feet in the shortened double supports
+    # (T11), proportionally faster than in the gait's.
+    assert step_on[k] <= max(jump_off, 0.03)  # [m/tick]
+    faster = base.gait.double_support_duration / on.config.timing.min_double_support
+    assert np.max(step_on) <= max(jump_off, 0.03) * max(faster, 1.0)  # [m/tick]
     assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs_on)
     assert all(r.is_finite() for r in refs_on)
 
@@ -141,12 +147,25 @@ def test_while_recovering_decides_for_the_on_demand_first_swing() -> None:
     assert results["while recovering"] >= 1
 
 
-def _durations(stepper: ReactiveStepper) -> list[float]:
-    """Single-support durations of the executed steps [s] (lift-off to landing)."""
-    g = stepper.config.gait
-    lands = [f.t_land for f in stepper.executed_footsteps if f.index > 0]
-    lifts = [g.initial_double_support_duration] + [t + g.double_support_duration for t in lands]
-    return [land - lift for land, lift in zip(lands, lifts, strict=False)]
+def _durations(refs: list[Reference]) -> list[float]:
+    """Single-support durations [s] as executed (lift-off to landing), to the tick."""
+    return [n * DT for n in _support_runs(refs, single=True)]
+
+
+def _support_runs(refs: list[Reference], *, single: bool) -> list[int]:
+    """Lengths [ticks] of the complete runs of single (or double) support, in order; a
+    double support counts only between two single supports."""
+    runs: list[int] = []
+    length, seen_single = 0, False
+    for r in refs:
+        if (r.support is not Support.DOUBLE) == single:
+            length += 1
+            continue
+        if length and (single or seen_single):
+            runs.append(length)
+        seen_single = seen_single or not single
+        length = 0
+    return runs
 
 
 def test_following_supports_are_chosen_online_and_return_to_nominal() -> None:
@@ -180,7 +199,7 @@ def test_following_supports_are_chosen_online_and_return_to_nominal() -> None:
             com_vel = np.array([r.com_velocity[:2] for r in refs])
             steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
             assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
-            runs[name] = (stepper, _durations(stepper))
+            runs[name] = (stepper, _durations(refs))
         (with_next, d_on), (without, d_off) = runs["next"], runs["one step"]
         assert with_next.stats.timing_next_changes >= 1
         assert without.stats.timing_next_changes == 0
@@ -214,7 +233,7 @@ def test_a_stance_side_push_in_double_support_gets_a_fast_step() -> None:
         if name == "on":  # (fixed footsteps do not recover it: the paper's Fig. 7)
             assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
             assert not stepper.walking
-        durations[name] = _durations(stepper)
+        durations[name] = _durations(refs)
     assert durations["on"][2] == pytest.approx(on.timing.min_single_support, abs=1e-9)
     assert durations["fixed"] == pytest.approx([g.single_support_duration] * 6, abs=1e-9)
     assert durations["on"][-1] == pytest.approx(g.single_support_duration, abs=1e-9)
@@ -240,3 +259,65 @@ def test_the_on_demand_first_step_from_standing_is_chosen_in_its_double_support(
             first_landing[(name, dv)] = landing
     for dv in ((0.3, 0.0), (-0.3, 0.0), (0.0, 0.3)):
         assert first_landing[("next", dv)] < first_landing[("one step", dv)] - 0.1
+
+
+def _double_supports(refs: list[Reference]) -> list[float]:
+    """Durations [s] of the double supports between two single supports, as executed."""
+    return [n * DT for n in _support_runs(refs, single=False)]
+
+
+def test_double_supports_are_shortened_while_recovering() -> None:
+    """T11 in the stepper: after a push mid-swing the double supports from the one after
+    the current landing on last timing.min_double_support, until a landing after which
+    the decision keeps the next single support nominal (then the gait's again); those
+    before it the gait's; the ZMP stays in the support and the COG reference continuous
+    through the rebuilt schedule, and the recovery converges (back to standing). Fixed
+    footsteps (the paper's mode) and min_double_support 0 keep every double support
+    nominal."""
+    base = lipm_config()
+    on = dataclasses.replace(
+        base, timing=dataclasses.replace(base.timing, enabled=True, while_recovering=True)
+    )
+    unchanged = dataclasses.replace(
+        on, timing=dataclasses.replace(on.timing, min_double_support=0.0)
+    )
+    g = base.gait
+    d_min = on.timing.min_double_support
+    assert 0.0 < d_min < g.double_support_duration
+    k = round(
+        (g.initial_double_support_duration + g.single_support_duration + g.double_support_duration
+         + PUSH_ELAPSED) / DT
+    )  # in the single support of step 2
+    runs = {}
+    for name, cfg in (("on", on), ("zero", unchanged), ("fixed", _on(lipm_config(fixed=True)))):
+        stepper = start(cfg, WalkCommand(6, 0.0))
+        refs = run(stepper, 0.0, 10.0, {k: push_error((0.0, -0.3), k * DT)})
+        runs[name] = (stepper, refs, _double_supports(refs), _durations(refs))
+    stepper, refs, ds, ss = runs["on"]
+    assert not stepper.walking
+    assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+    com = np.array([r.com_position[:2] for r in refs])
+    com_vel = np.array([r.com_velocity[:2] for r in refs])
+    steps = np.linalg.norm(np.diff(com, axis=0), axis=1)
+    assert np.all(steps <= (np.linalg.norm(com_vel[:-1], axis=1) + 0.2) * DT)
+    assert ds[0] == pytest.approx(g.double_support_duration, abs=DT / 2)  # before the push
+    # Short from the one after the pushed step's landing on, then the gait's again.
+    short = [i for i, d in enumerate(ds) if d == pytest.approx(d_min, abs=DT / 2)]
+    assert short and short == list(range(1, 1 + len(short))), ds
+    assert ds[1 + len(short) :] == pytest.approx(
+        [g.double_support_duration] * (len(ds) - 1 - len(short)), abs=DT / 2
+    )
+    assert len(ds) > 1 + len(short)  # nominal again before the walk ends
+    # ds[i] lies between the single supports ss[i] and ss[i + 1]: short while the
+    # decision shortens single supports, the gait's from a landing with the next one
+    # planned nominal.
+    last = short[-1]
+    assert min(ss[1 : last + 1]) < g.single_support_duration - DT / 2, (ss, ds)
+    assert ss[last] == pytest.approx(g.single_support_duration, abs=DT / 2), (ss, ds)
+    assert ss[last + 1 :] == pytest.approx(
+        [g.single_support_duration] * (len(ss) - last - 1), abs=DT / 2
+    ), (ss, ds)
+    for name in ("zero", "fixed"):
+        assert runs[name][2] == pytest.approx(
+            [g.double_support_duration] * len(runs[name][2]), abs=DT / 2
+        ), name

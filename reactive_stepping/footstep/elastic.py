@@ -70,6 +70,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from proxsuite import proxqp
@@ -686,9 +687,10 @@ class FootstepSolver:
             return None
         return map_solution(old_keys, x, y, z, new_keys, self._default_x(problem))
 
-    def kkt_residual(self) -> tuple[float, float, float]:
-        """(stationarity, equality, inequality) residuals of the last solve on the
-        production problem (:attr:`last_problem`) with proxsuite's multipliers."""
+    def kkt_residual(self) -> KKTResidual:
+        """KKT residuals of the last solve on the production problem (:attr:`last_problem`)
+        with proxsuite's multipliers: small on every one is a certificate that the solution
+        is the problem's optimum (the problem is convex)."""
         if self._last_attempt is None or self.last_problem is None:
             raise ValueError("no solve yet")
         pb = self.last_problem
@@ -697,7 +699,23 @@ class FootstepSolver:
         grad = pb.H @ x + pb.g + pb.A.T @ y + pb.C.T @ z
         cx = pb.C @ x
         ineq = max(float(np.max(pb.l - cx)), float(np.max(cx - pb.u)), 0.0)
-        return float(np.max(np.abs(grad))), float(np.max(np.abs(pb.A @ x - pb.b))), ineq
+        # proxsuite's sign convention: z > 0 on an active upper bound, z < 0 on a lower one;
+        # |z| times the distance to that bound, |z| itself on an infinite one.
+        gap = np.where(z > 0.0, pb.u - cx, cx - pb.l)
+        gap = np.where(np.isfinite(gap), np.abs(gap), 1.0)
+        comp = float(np.max(np.abs(z) * gap, initial=0.0))
+        return KKTResidual(
+            float(np.max(np.abs(grad))), float(np.max(np.abs(pb.A @ x - pb.b))), ineq, comp
+        )
+
+
+class KKTResidual(NamedTuple):
+    """KKT residuals of a footstep QP solution (max norms, in the problem's units)."""
+
+    stationarity: float  # |H x + g + A^T y + C^T z|
+    equality: float  # |A x - b|
+    inequality: float  # violation of l <= C x <= u
+    complementarity: float  # |z_i| times the distance to the bound its sign makes active
 
 
 def _cold(slot: _Slot) -> None:

@@ -307,11 +307,14 @@ class Retiming:
             >= k last d [s].
         singles: step -> duration [s] of its single support (applied last: an early
             landing of the step being executed).
+        doubles: step -> duration [s] of the double support after its single support
+            (applied last: those already executed when ``doubles_from`` ends).
     """
 
     singles_from: tuple[int, float] | None = None
     doubles_from: tuple[int, float] | None = None
     singles: Mapping[int, float] = field(default_factory=dict)
+    doubles: Mapping[int, float] = field(default_factory=dict)
 
     def durations(self, k: int, single: float, double: float) -> tuple[float, float]:
         """(single, double) support durations [s] of step ``k`` given the nominal ones."""
@@ -320,6 +323,7 @@ class Retiming:
         if self.doubles_from is not None and k >= self.doubles_from[0]:
             double = self.doubles_from[1]
         single = self.singles.get(k, single)
+        double = self.doubles.get(k, double)
         for name, d in (("single", single), ("double", double)):
             if not (math.isfinite(d) and d > 0.0):
                 raise InvalidInputError(f"retiming.{name}[{k}]", d, "must be finite and > 0 [s]")
