@@ -105,5 +105,5 @@ planner_node:
       weight_zmp: 1.0                       # [1/m^2] w_zmp: weight on holding the ZMP away from the stance point until landing (T4)
       next_supports: true                   # also choose the following single supports online (T10): the longest up to the nominal from which the next step catches the DCM predicted at the current landing
       reach_fraction: 0.3                   # part of the reach box around the nominal step the next step may use when the following single supports are chosen (T10)
-      min_double_support: 0.05              # [s] double supports after a push, until the decision keeps the next single support nominal (T11; 0: unchanged)
+      min_double_support: 0.05              # [s] double supports before the single supports the online decision shortens (T11; 0: unchanged)
       retime_tolerance: 0.01                # [s] a chosen landing earlier than the planned one by less than this keeps the current swing

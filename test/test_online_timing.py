@@ -267,10 +267,9 @@ def _double_supports(refs: list[Reference]) -> list[float]:
 
 
 def test_double_supports_are_shortened_while_recovering() -> None:
-    """T11 in the stepper: after a push mid-swing the double supports from the one after
-    the current landing on last timing.min_double_support, until a landing after which
-    the decision keeps the next single support nominal (then the gait's again); those
-    before it the gait's; the ZMP stays in the support and the COG reference continuous
+    """T11 in the stepper: after a push mid-swing the double supports before the single
+    supports the decision shortens (T10) last timing.min_double_support, the others the
+    gait's; the ZMP stays in the support and the COG reference continuous
     through the rebuilt schedule, and the recovery converges (back to standing). Fixed
     footsteps (the paper's mode) and min_double_support 0 keep every double support
     nominal."""
@@ -308,15 +307,13 @@ def test_double_supports_are_shortened_while_recovering() -> None:
         [g.double_support_duration] * (len(ds) - 1 - len(short)), abs=DT / 2
     )
     assert len(ds) > 1 + len(short)  # nominal again before the walk ends
-    # ds[i] lies between the single supports ss[i] and ss[i + 1]: short while the
-    # decision shortens single supports, the gait's from a landing with the next one
-    # planned nominal.
-    last = short[-1]
-    assert min(ss[1 : last + 1]) < g.single_support_duration - DT / 2, (ss, ds)
-    assert ss[last] == pytest.approx(g.single_support_duration, abs=DT / 2), (ss, ds)
-    assert ss[last + 1 :] == pytest.approx(
-        [g.single_support_duration] * (len(ss) - last - 1), abs=DT / 2
-    ), (ss, ds)
+    # ds[i] lies between the single supports ss[i] and ss[i + 1]: short before every
+    # single support the decision shortened; at most one more (the one that started at
+    # the quiet landing, which keeps its length).
+    shortened = [i for i in range(1, len(ds)) if ss[i + 1] < g.single_support_duration - DT / 2]
+    assert shortened, (ss, ds)
+    assert set(shortened) <= set(short), (ss, ds)
+    assert short[-1] <= shortened[-1] + 1, (ss, ds)
     for name in ("zero", "fixed"):
         assert runs[name][2] == pytest.approx(
             [g.double_support_duration] * len(runs[name][2]), abs=DT / 2

@@ -160,11 +160,10 @@ class StepTimingConfig:
         unit="s",
         low=0.0,
         high=1.0,
-        description="double supports from the coming one on after a push, until a landing "
-        "after which the decision keeps the next single support nominal (or the quiet "
-        "landings) (T11: the decision's model (T2) has none; the nominal one lets the DCM "
-        "error grow by e^(omega T_ds) between a landing and the next lift-off); 0 or not "
-        "below the gait's: unchanged",
+        description="double supports before the single supports the online decision "
+        "shortens (T10) (T11: the decision's model (T2) has none; the nominal one lets the "
+        "DCM error grow by e^(omega T_ds) between a landing and the next lift-off); 0 or "
+        "not below the gait's: unchanged",
     )
     retime_tolerance: float = param(
         0.01,

@@ -212,27 +212,7 @@ class WalkBookkeeping:
         self._apply_recovery_durations(t, comp)
         if self._cfg.timing.enabled and not self._cfg.stepping.fixed_footsteps:
             self._timing_active = True  # until quiet_steps landings without compensation
-            self._shorten_double_supports(t)
             self._adapt_landing_time(t, comp)
-
-    def _shorten_double_supports(self, t: float) -> None:
-        """(T11) Double supports from the coming one on last ``timing.min_double_support``.
-
-        The one in progress keeps its length; a later push while they are short finds it
-        done; nominal again from the first landing after which the decision keeps the next
-        single support nominal, or after the quiet landings (``_restore_double_supports``).
-        """
-        d = self._cfg.timing.min_double_support
-        walk = self._walk
-        if walk is None or d <= 0.0 or d >= self._cfg.gait.double_support_duration:
-            return
-        phase = walk.phases[walk.phase_index_at(t)]
-        k = phase.step if phase.kind is PhaseKind.SINGLE else phase.step + 1
-        old = self._retiming if self._retiming is not None else Retiming()
-        if old.doubles_from is not None and old.doubles_from[0] <= k:
-            return
-        self._retiming = dataclasses.replace(old, doubles_from=(k, d))
-        self._rebuild_walk()
 
     def _keep_adapting_landing_time(self, t: float) -> None:
         """Ticks without compensation while recovering: the decision on the re-planned state.
@@ -319,8 +299,27 @@ class WalkBookkeeping:
                 self._stats.timing_next_changes += 1
                 changed = True
         if changed:
-            self._retiming = dataclasses.replace(old, singles=singles, singles_from=singles_from)
+            new = dataclasses.replace(old, singles=singles, singles_from=singles_from)
+            if singles_from is not None and singles_from[0] == k + 1:
+                new = self._doubles_following(new, walk, k, singles_from[1])
+            self._retiming = new
             self._rebuild_walk()
+
+    def _doubles_following(self, r: Retiming, walk: Walk, k: int, single: float) -> Retiming:
+        """(T11) In the single support of step ``k``, with the following single supports
+        chosen to last ``single`` [s] (T10): the double supports from the coming one
+        (after landing ``k``) on last ``timing.min_double_support`` while that is shorter
+        than the gait's single support, the gait's otherwise; those executed keep their
+        length."""
+        d = self._cfg.timing.min_double_support
+        g = self._cfg.gait
+        if d <= 0.0 or d >= g.double_support_duration:
+            return r
+        if single < g.single_support_duration - self._cfg.timing.retime_tolerance:
+            if r.doubles_from is not None and r.doubles_from[0] <= k:
+                return r
+            return dataclasses.replace(r, doubles_from=(k, d))
+        return self._nominal_doubles_after(r, walk, k - 1)
 
     def _adapt_next_support_in_double(self, t: float, comp: Compensation, phase: Phase) -> None:
         """In a double support (or the initial one of an on-demand walk), the duration of
@@ -401,17 +400,6 @@ class WalkBookkeeping:
             self._retiming = new
             self._rebuild_walk()
 
-    def _restore_double_supports(self, k: int) -> None:
-        """(T11) The double supports after landing ``k`` are the gait's again."""
-        old = self._retiming
-        walk = self._walk
-        if old is None or walk is None:
-            return
-        new = self._nominal_doubles_after(old, walk, k)
-        if new is not old:
-            self._retiming = new
-            self._rebuild_walk()
-
     @staticmethod
     def _nominal_doubles_after(old: Retiming, walk: Walk, k: int) -> Retiming:
         """``old`` with the gait's double supports after landing ``k``; those up to ``k``
@@ -423,14 +411,6 @@ class WalkBookkeeping:
             if walk.phases[2 * j].kind is PhaseKind.DOUBLE:  # not the walk's last
                 doubles.setdefault(j, walk.phases[2 * j].duration)
         return dataclasses.replace(old, doubles=doubles, doubles_from=None)
-
-    def _decision_is_nominal_after(self, k: int) -> bool:
-        """(T11) The single support after landing ``k`` is the gait's: the online decision
-        (T10) no longer shortens it, so the push is caught within the nominal timing."""
-        g = self._cfg.gait
-        retiming = self._retiming if self._retiming is not None else Retiming()
-        single = retiming.durations(k + 1, g.single_support_duration, g.double_support_duration)[0]
-        return single >= g.single_support_duration - self._cfg.timing.retime_tolerance
 
     def _next_single_support(self, k: int, stance: Side, decision: TimingDecision) -> float:
         """Single supports after landing ``k`` from the decision's DCM offset (T10)."""
@@ -591,8 +571,6 @@ class WalkBookkeeping:
         self._swing = None
         self._quiet = 0 if self._disturbed else self._quiet + 1
         self._disturbed = False
-        if self._timing_active and self._decision_is_nominal_after(k):
-            self._restore_double_supports(k)
         if self._quiet >= self._cfg.stepping.quiet_steps:
             if self._timing_active:
                 self._restore_nominal_supports(k)
