@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,6 +87,21 @@ def _pushed_outward(comp: Compensation, omega: float, stance: Side, stance_yaw: 
         return False
     outward = stance.lateral_sign * _rot(stance_yaw, (0.0, 1.0))
     return float(dxi @ outward) > OUTWARD_PUSH_COS * norm
+
+
+def _pinned(
+    durations: Mapping[int, float], walk: Walk, first: int, k: int, kind: PhaseKind
+) -> dict[int, float]:
+    """``durations`` (step -> single or double support [s], ``kind``) of the steps up to
+    ``k``, with what ``walk`` executed for the steps ``first..k`` they lack; a step whose
+    phase is not of that kind (the walk's last has no double support) stays out."""
+    offset = -1 if kind is PhaseKind.SINGLE else 0  # phases: 2j - 1 single, 2j double
+    out = {j: d for j, d in durations.items() if j <= k}
+    for j in range(first, k + 1):
+        phase = walk.phases[2 * j + offset]
+        if phase.kind is kind:
+            out.setdefault(j, phase.duration)
+    return out
 
 
 def _rot(yaw: float, v: tuple[float, float]) -> np.ndarray:
@@ -291,11 +306,8 @@ class WalkBookkeeping:
             current = old.durations(k + 1, gait.single_support_duration, 1.0)[0]
             if abs(nxt - current) > timing.retime_tolerance:
                 # Pin every step up to the current one: only the future ones change.
-                for j in range(1, k + 1):
-                    singles.setdefault(j, walk.phases[2 * j - 1].duration)
+                singles = _pinned(singles, walk, 1, k, PhaseKind.SINGLE)
                 singles_from = (k + 1, nxt)
-                for j in [j for j in singles if j > k]:
-                    del singles[j]
                 self._stats.timing_next_changes += 1
                 changed = True
         if changed:
@@ -374,9 +386,7 @@ class WalkBookkeeping:
         current = old.durations(k + 1, gait.single_support_duration, 1.0)[0]
         if abs(duration - current) <= timing.retime_tolerance:
             return
-        singles = {j: d for j, d in old.singles.items() if j <= k}
-        for j in range(1, k + 1):
-            singles.setdefault(j, walk.phases[2 * j - 1].duration)
+        singles = _pinned(old.singles, walk, 1, k, PhaseKind.SINGLE)
         self._retiming = dataclasses.replace(old, singles=singles, singles_from=(k + 1, duration))
         self._stats.timing_next_changes += 1
         self._rebuild_walk()
@@ -392,9 +402,7 @@ class WalkBookkeeping:
             return
         new = self._nominal_doubles_after(old, walk, k)
         if old.singles_from is not None and self._cfg.timing.next_supports:
-            singles = {j: d for j, d in old.singles.items() if j <= k}
-            for j in range(1, k + 1):
-                singles.setdefault(j, walk.phases[2 * j - 1].duration)
+            singles = _pinned(old.singles, walk, 1, k, PhaseKind.SINGLE)
             new = dataclasses.replace(new, singles=singles, singles_from=None)
         if new is not old:
             self._retiming = new
@@ -406,10 +414,7 @@ class WalkBookkeeping:
         (the one that starts at this landing included) keep what they executed."""
         if old.doubles_from is None:
             return old
-        doubles = {j: d for j, d in old.doubles.items() if j <= k}
-        for j in range(old.doubles_from[0], k + 1):
-            if walk.phases[2 * j].kind is PhaseKind.DOUBLE:  # not the walk's last
-                doubles.setdefault(j, walk.phases[2 * j].duration)
+        doubles = _pinned(old.doubles, walk, old.doubles_from[0], k, PhaseKind.DOUBLE)
         return dataclasses.replace(old, doubles=doubles, doubles_from=None)
 
     def _next_single_support(self, k: int, stance: Side, decision: TimingDecision) -> float:
