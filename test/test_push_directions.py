@@ -13,38 +13,13 @@ tick for tick. For each of the eight directions of the paper's push (7.5 kg at
 
 from __future__ import annotations
 
-import json
-import platform
-import shutil
-import subprocess
-import sys
-from pathlib import Path
-from typing import Any
-
 import pytest
 
+from sim_bridge.full_controller import with_reactive
+from sim_bridge.robot.config import load_scenario
+from sim_bridge.runner import simulate
+
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
-
-
-def _run(tmp_path: Path, direction: str, reactive: bool, duration: float) -> dict[str, Any]:
-    """``reactive-stepping run`` of the scenario in a process of its own, with address-space
-    randomization off when ``setarch`` can: numpy's SIMD sums round with the memory
-    alignment (1e-16), which the contact dynamics and the recovery's stepping amplify, so
-    a marginal case (paper_push_right with the online timing: steady after 2.08 s, or a
-    fall at 6.96 s) would otherwise change outcome from one process to the next. Without
-    randomization the outcome is the one of the grids (`setarch -R`, README)."""
-    out = tmp_path / f"{direction}_{'on' if reactive else 'off'}"
-    cmd = [
-        sys.executable, "-m", "reactive_stepping.cli.main", "run",
-        "--scenario", f"paper_push_{direction}", "--controller", "full",
-        "--reactive", "on" if reactive else "off", "--transport", "inproc",
-        "--duration", str(duration), "--out", str(out),
-    ]
-    if shutil.which("setarch") and platform.system() == "Linux":
-        cmd = ["setarch", platform.machine(), "-R", *cmd]
-    subprocess.run(cmd, check=True, capture_output=True, timeout=600)
-    summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
-    return summary
 
 DIRECTIONS = (
     "front", "back", "left", "right", "front_left", "front_right", "back_left", "back_right"
@@ -90,8 +65,11 @@ ON_CASES = [
 
 
 @pytest.mark.parametrize("direction", ON_CASES)
-def test_reactive_on_recovers_within_5_s(tmp_path: Path, direction: str) -> None:
-    summary = _run(tmp_path, direction, True, ON_DURATION)
+def test_reactive_on_recovers_within_5_s(direction: str) -> None:
+    scenario = with_reactive(load_scenario(f"paper_push_{direction}"), True)
+    result = simulate(scenario.with_duration(ON_DURATION))
+    summary = result.summary
+    result.sim.close()
     assert summary["push"]["contact_time"] is not None, summary["push"]
     assert summary["fell"] is False, summary
     assert summary["footsteps_modified"]["count"] >= 1
@@ -100,8 +78,11 @@ def test_reactive_on_recovers_within_5_s(tmp_path: Path, direction: str) -> None
 
 
 @pytest.mark.parametrize("direction", DIRECTIONS)
-def test_reactive_off_falls(tmp_path: Path, direction: str) -> None:
-    summary = _run(tmp_path, direction, False, OFF_DURATION)
+def test_reactive_off_falls(direction: str) -> None:
+    scenario = with_reactive(load_scenario(f"paper_push_{direction}"), False)
+    result = simulate(scenario.with_duration(OFF_DURATION), stop_after_fall=0.0)
+    summary = result.summary
+    result.sim.close()
     assert summary["footsteps_modified"] == {"count": 0, "largest_change": 0.0}
     assert summary["fell"] is True, summary
     assert summary["fall_time"] > summary["push"]["contact_time"]
