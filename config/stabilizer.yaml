@@ -18,6 +18,9 @@ stabilizer_node:
     torso_correction_max: 0.15  # largest trunk attitude correction [rad]
     landed_feet: reference  # where a landed foot is for the ZMP clamp, foot damping and IK: reference | measured (estimated sole xy latched at touchdown)
     trunk_error_cutoff: 0.0  # low-pass cutoff of the trunk error sent to the planner (0: unfiltered) [Hz]
+    liftoff_hold_max: 0.03  # a foot the reference lifts stays on the ground, for at most this long, while the other foot carries less than liftoff_load_fraction of the weight (a late landing; 0: off) [s]
+    liftoff_load_fraction: 0.25  # part of the robot's weight the other foot must carry before a lift-off
+    liftoff_release_time: 0.02  # a held foot joins its swing reference over this time (no IK target jump) [s]
     estimator:
       contact_force_on: 80.0  # vertical force above which a foot becomes a contact [N]
       contact_force_off: 40.0  # vertical force below which a contact is released [N]

@@ -134,3 +134,45 @@ def test_invalid_inputs_are_refused_and_change_nothing(robot: RobotModel) -> Non
             est.update(0.005, *args)
     assert est.last is first
     assert first.contact[foot_index(Side.LEFT)] and first.contact[foot_index(Side.RIGHT)]
+
+
+def test_flight_follows_the_ballistic_com_and_resumes_continuously(robot: RobotModel) -> None:
+    """No foot in contact (a hop, a bounce at touchdown): leg odometry has nothing on the
+    ground, so the COM follows the flight (horizontal velocity held, vertical under
+    gravity) whatever the legs do; when the feet touch down again the estimate goes on
+    from there without a jump."""
+    dt = 0.005  # [s]
+    est = StateEstimator(robot)
+    est.reset(initial_feet(robot))
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
+    half = WrenchSample(np.array([0.0, 0.0, robot.mass * GRAVITY / 2]), np.zeros(3))
+    none = WrenchSample(np.zeros(3), np.zeros(3))
+    t = 0.0
+    for _ in range(20):  # standing still: the velocity filter settles at zero
+        before = est.update(t, q, imu, half, half)
+        t += dt
+    hips = [robot.joint_index(f"leg_{s}_2_joint") for s in ("left", "right")]  # hip roll
+    n_flight = 10
+    for k in range(1, n_flight + 1):  # in the air, both legs swing sideways by 0.1 rad
+        q_k = q.copy()
+        q_k[hips] += 0.1 * k / n_flight  # [rad]
+        flight = est.update(t, q_k, imu, none, none)
+        t += dt
+        assert not flight.contact.any()
+    elapsed = n_flight * dt  # [s]
+    np.testing.assert_allclose(flight.com_velocity[:2], before.com_velocity[:2], atol=1e-9)
+    assert flight.com_velocity[2] == pytest.approx(before.com_velocity[2] - GRAVITY * elapsed)
+    np.testing.assert_allclose(flight.com[:2], before.com[:2], atol=1e-3)  # [m] (v ~ 0)
+    # Leg odometry from the last anchored feet would have moved the COM with the legs.
+    odometry = StateEstimator(robot)
+    odometry.reset(initial_feet(robot))
+    odometry.update(0.0, q, imu, half, half)
+    q_end = q.copy()
+    q_end[hips] += 0.1
+    moved = odometry.update(dt, q_end, imu, half, half)
+    assert abs(moved.com[1] - before.com[1]) > 0.02  # [m] what the flight must not see
+    landed = est.update(t, q_k, imu, half, half)  # touchdown in the swung posture
+    assert landed.contact.all()
+    step = float(np.linalg.norm(flight.com_velocity)) * dt  # [m] one tick of the flight
+    assert float(np.linalg.norm(landed.com - flight.com)) <= step + 1e-9

@@ -39,26 +39,20 @@ RECOVERY_LIMIT = 5.0  # [s] after the first bob contact
 # before, the shortened swing stayed a few mm above the floor and dragged). Strict: a
 # direction listed here fails the test as soon as it recovers, so its mark must then go.
 NOT_RECOVERED_WITH_ONLINE_TIMING: dict[str, str] = {}
-# Not strict: the outcome depends on the process's memory layout (numpy's SIMD sums round
-# with the alignment, 1e-16, and the recovery's stepping amplifies it). Measured with the
-# short double supports (T11, timing.min_double_support 0.05 s): right steady after
-# 2.08 s in some layouts, a fall at 6.96 s after 14 steps in others (4 of 4 plain CLI
-# runs; 2 of 5 clean-clone `make test` runs); it recovered in every run before T11
-# (3.25 s). A regression of T11 on this case, reported in the README, not met.
-MARGINAL_WITH_ONLINE_TIMING: dict[str, str] = {
-    "right": "recovery depends on the memory layout since T11 (fall at 6.96 s or steady "
-    "after 2.08 s)",
-}
+# right: since T11 (timing.min_double_support 0.05 s) it was marginal, steady after 2.08 s
+# in some memory layouts and a fall at 6.96 s after 14 steps in others (numpy's SIMD sums
+# round with the alignment, 1e-16, and 14 steps of stepping sideways amplified it). With
+# stepping.quiet_steps 1 (the walk returns to standing after the first quiet landing), the
+# estimator's ballistic flight and the stabilizer's lift-off gate it is steady after
+# 1.105 s in every layout measured (8 of 8 CLI runs with different argument lengths,
+# plain and setarch -R, identical), and needs no mark.
+
 ON_CASES = [
     pytest.param(
         d,
         marks=pytest.mark.xfail(strict=True, reason=NOT_RECOVERED_WITH_ONLINE_TIMING[d]),
     )
     if d in NOT_RECOVERED_WITH_ONLINE_TIMING
-    else pytest.param(
-        d, marks=pytest.mark.xfail(strict=False, reason=MARGINAL_WITH_ONLINE_TIMING[d])
-    )
-    if d in MARGINAL_WITH_ONLINE_TIMING
     else d
     for d in DIRECTIONS
 ]

@@ -15,6 +15,12 @@ Never simulator ground truth. Per control tick:
 3. **COM and its velocity.** COM from pinocchio at the estimated configuration;
    its velocity is the finite difference, low-pass filtered (first order,
    cutoff from config).
+   **Flight** (no foot in contact: a hop, a bounce at touchdown): leg odometry has
+   no foot on the ground to start from (the anchored foot moves with the leg), and
+   its finite difference measured up to 1.8 m/s of COM velocity that the robot did
+   not have. The COM then follows the ballistic flight instead: horizontal velocity
+   held, vertical under gravity; the base follows the COM and the anchors follow the
+   soles, so the odometry resumes continuously from the first foot that touches down.
 4. **Measured ZMP from the ankle wrenches.** Each wrench is rotated to the
    world with the estimated sensor attitude and moved to the world origin; the
    ZMP is the point of the ground plane where the horizontal moment of the
@@ -230,6 +236,10 @@ class StateEstimator:
         self._t_prev: float | None = None
         self._last: EstimatedState | None = None
 
+    def _ballistic_ready(self, t: float) -> bool:
+        """A previous COM estimate to propagate from, ``t`` [s] after it."""
+        return self._com_prev is not None and self._t_prev is not None and t > self._t_prev
+
     @property
     def last(self) -> EstimatedState | None:
         """The latest estimate."""
@@ -336,11 +346,20 @@ class StateEstimator:
             bz += weight * (az - oz)
             weight_sum += weight
         base_position = np.array([bx / weight_sum, by / weight_sum, bz / weight_sum])
+        com_offset = rot_world_base @ com_in_base  # [m] base -> COM, world axes
+        flight = not any(self._contact) and self._ballistic_ready(t)
+        if flight:
+            assert self._com_prev is not None and self._t_prev is not None
+            dt = t - self._t_prev
+            self._com_velocity = self._com_velocity + np.array([0.0, 0.0, -GRAVITY * dt])
+            base_position = self._com_prev + self._com_velocity * dt - com_offset
         soles_world = sole_offset + base_position
         # Latch anchors of feet that touched down; free those that lifted off
         # (the last anchored foot is kept through a flight phase).
         for i in range(2):
-            if self._contact[i] and self._anchor[i] is None:
+            if flight and self._anchor[i] is not None:
+                self._anchor[i] = soles_world[i].copy()  # the sole moves with the body
+            elif self._contact[i] and self._anchor[i] is None:
                 self._anchor[i] = soles_world[i].copy()
             elif (
                 not self._contact[i]
@@ -350,8 +369,10 @@ class StateEstimator:
                 self._anchor[i] = None
 
         # 3. COM (same kinematics pass, base frame) and its filtered velocity.
-        com = base_position + rot_world_base @ com_in_base
-        if self._com_prev is not None and self._t_prev is not None and t > self._t_prev:
+        com = base_position + com_offset
+        if flight:
+            pass  # velocity propagated above (ballistic)
+        elif self._com_prev is not None and self._t_prev is not None and t > self._t_prev:
             dt = t - self._t_prev
             raw = (com - self._com_prev) / dt
             alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.com_velocity_cutoff * dt)

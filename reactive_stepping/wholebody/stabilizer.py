@@ -74,6 +74,7 @@ from reactive_stepping.wholebody.estimator import (
     WrenchSample,
 )
 from reactive_stepping.wholebody.ik import IkConfig, IkTargets, WholeBodyIk
+from reactive_stepping.wholebody.liftoff import LiftoffGate
 from reactive_stepping.wholebody.robot_model import BASE_NQ, SOLE_LENGTH, SOLE_WIDTH, RobotModel
 
 LOG = logging.getLogger(__name__)
@@ -165,6 +166,28 @@ class StabilizerConfig:
         "sole position latched when the reference puts it in contact (support polygon, ZMP "
         "clamp, foot damping and IK target then use where the foot actually landed; the "
         "stepper still plans from its own landings, so keep 'reference' for long walks)",
+    )
+    liftoff_hold_max: float = param(
+        0.03,
+        unit="s",
+        description="a foot the reference lifts stays on the ground, for at most this long, "
+        "while the other foot carries less than liftoff_load_fraction of the weight (a late "
+        "landing; 0: off)",
+        low=0.0,
+        high=0.5,
+    )
+    liftoff_load_fraction: float = param(
+        0.25,
+        description="part of the robot's weight the other foot must carry before a lift-off",
+        low=0.0,
+        high=1.0,
+    )
+    liftoff_release_time: float = param(
+        0.02,
+        unit="s",
+        description="a held foot joins its swing reference over this time (no IK target jump)",
+        low=0.0,
+        high=0.5,
     )
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     ik: IkConfig = field(default_factory=IkConfig)
@@ -325,6 +348,14 @@ class Stabilizer:
         self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
         self._trunk_v: np.ndarray | None = None  # [m/s]
         self._landed: list[np.ndarray | None] = [None, None]  # latched sole xy [m] per foot
+        self._liftoff = self._new_liftoff_gate()
+        self._weight = robot.mass * GRAVITY  # [N]
+
+    def _new_liftoff_gate(self) -> LiftoffGate:
+        cfg = self.config
+        return LiftoffGate(
+            cfg.liftoff_hold_max, cfg.liftoff_load_fraction, cfg.liftoff_release_time
+        )
 
     @property
     def last_command(self) -> np.ndarray:
@@ -338,6 +369,10 @@ class Stabilizer:
         q = self.ik.q.copy()
         self.ik = WholeBodyIk(self.robot, config.ik)
         self.ik.q = q
+        gate = self._liftoff
+        gate.hold_max = config.liftoff_hold_max
+        gate.load_fraction = config.liftoff_load_fraction
+        gate.release_time = config.liftoff_release_time
 
     @property
     def initialized(self) -> bool:
@@ -373,6 +408,7 @@ class Stabilizer:
         self._foot_rotation[:] = 0.0
         self._trunk_p = self._trunk_v = None
         self._landed = [None, None]
+        self._liftoff.reset()
         self._initialized = True
 
     def _hold(
@@ -474,7 +510,14 @@ class Stabilizer:
         feet_ref = feet_from_reference(ref)
         if cfg.landed_feet == "measured":
             self._use_landed_feet(ref, est, feet_ref)
-        contacts = [i for i, f in enumerate((ref.left_foot, ref.right_foot)) if f.in_contact]
+        in_contact = self._liftoff.apply(
+            t,
+            (ref.left_foot.in_contact, ref.right_foot.in_contact),
+            feet_ref,
+            est.normal_force,
+            self._weight,
+        )
+        contacts = [i for i in (0, 1) if in_contact[i]]
         if not contacts:
             contacts = [0, 1]
         dcm_factor = 1.0 + cfg.dcm_gain / omega
@@ -555,6 +598,7 @@ class Stabilizer:
             "right_foot_roll": rr,
             "right_foot_pitch": rp,
             "ik_iterations": float(result.iterations),
+            "liftoff_holds": float(self._liftoff.holds),
             "cycle_s": time.perf_counter() - start,
             "estimation_s": t_est,
             "ik_s": t_ik,
