@@ -83,7 +83,7 @@ planner_node:
     stepping:
       fixed_footsteps: false                # keep foot placements, use only eq. (24) fluctuation (paper Fig. 7)
       on_demand: true                       # while standing, a compensation beyond the dead zone starts stepping
-      quiet_steps: 1                        # landings without compensation before returning to standing
+      quiet_steps: 2                        # landings without compensation before returning to standing
       min_section_duration: 0.001           # [s] a remainder of the current phase shorter than this merges into the next
       foot_length: 0.21                     # [m] sole length (ZMP support region)
       foot_width: 0.13                      # [m] sole width (ZMP support region)

@@ -168,19 +168,11 @@ def _support_runs(refs: list[Reference], *, single: bool) -> list[int]:
     return runs
 
 
-def _two_quiet_landings(cfg: StepperConfig) -> StepperConfig:
-    """``cfg`` returning to standing after two quiet landings instead of the default one:
-    the step after the first quiet landing is then still executed with the timing the
-    decision gave it (with one, the walk ends at the restore and the tests below could
-    not see the supports after the pushed step come back to nominal)."""
-    return dataclasses.replace(cfg, stepping=dataclasses.replace(cfg.stepping, quiet_steps=2))
-
-
 def test_following_supports_are_chosen_online_and_return_to_nominal() -> None:
     """T10 in the stepper: after a push mid-swing a following single support is chosen
     shorter than the one-step decision alone makes it, and once the push is absorbed
     (quiet landings) the supports are nominal again and the stepping stops."""
-    base = _two_quiet_landings(lipm_config())
+    base = lipm_config()
     on = dataclasses.replace(
         base, timing=dataclasses.replace(base.timing, enabled=True, while_recovering=True)
     )
@@ -223,7 +215,7 @@ def test_a_stance_side_push_in_double_support_gets_a_fast_step() -> None:
     (right foot, the left one swings next), which no step of the swing foot can catch
     without crossing, makes the coming single support the shortest (a fast step, then
     the freed stance foot steps out); fixed footsteps keep the paper's timing."""
-    base = _two_quiet_landings(lipm_config())
+    base = lipm_config()
     on = dataclasses.replace(
         base, timing=dataclasses.replace(base.timing, enabled=True, while_recovering=True)
     )
@@ -235,7 +227,7 @@ def test_a_stance_side_push_in_double_support_gets_a_fast_step() -> None:
     )  # [s] the right foot (step 2) has just landed
     k = round((t_ds + 0.5 * g.double_support_duration) / DT)
     durations = {}
-    for name, cfg in (("on", on), ("fixed", _on(_two_quiet_landings(lipm_config(fixed=True))))):
+    for name, cfg in (("on", on), ("fixed", _on(lipm_config(fixed=True)))):
         stepper = start(cfg, WalkCommand(6, 0.0))
         refs = run(stepper, 0.0, 10.0, {k: push_error((0.0, -0.2), k * DT)})
         if name == "on":  # (fixed footsteps do not recover it: the paper's Fig. 7)

@@ -42,10 +42,9 @@ NOT_RECOVERED_WITH_ONLINE_TIMING: dict[str, str] = {}
 # right: since T11 (timing.min_double_support 0.05 s) it was marginal, steady after 2.08 s
 # in some memory layouts and a fall at 6.96 s after 14 steps in others (numpy's SIMD sums
 # round with the alignment, 1e-16, and 14 steps of stepping sideways amplified it). With
-# stepping.quiet_steps 1 (the walk returns to standing after the first quiet landing), the
-# estimator's ballistic flight and the stabilizer's lift-off gate it is steady after
-# 1.105 s in every layout measured (8 of 8 CLI runs with different argument lengths,
-# plain and setarch -R, identical), and needs no mark.
+# the estimator's ballistic flight and the stabilizer's lift-off gate (session 9) it is
+# steady after 1.105 s in every layout measured (8 of 8 CLI runs with different argument
+# lengths, plain and setarch -R, identical, 8 steps), and needs no mark.
 
 ON_CASES = [
     pytest.param(

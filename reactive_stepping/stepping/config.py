@@ -28,7 +28,7 @@ class SteppingConfig:
         True, description="while standing, a compensation beyond the dead zone starts stepping"
     )
     quiet_steps: int = param(
-        1,
+        2,
         low=0,
         high=50,
         description="landings without compensation before returning to standing",
