@@ -236,9 +236,11 @@ class StateEstimator:
         self._t_prev: float | None = None
         self._last: EstimatedState | None = None
 
-    def _ballistic_ready(self, t: float) -> bool:
-        """A previous COM estimate to propagate from, ``t`` [s] after it."""
-        return self._com_prev is not None and self._t_prev is not None and t > self._t_prev
+    def _time_since_previous(self, t: float) -> float | None:
+        """[s] from the previous estimate to ``t``; None without one (or not after it)."""
+        if self._com_prev is None or self._t_prev is None or t <= self._t_prev:
+            return None
+        return t - self._t_prev
 
     @property
     def last(self) -> EstimatedState | None:
@@ -347,10 +349,10 @@ class StateEstimator:
             weight_sum += weight
         base_position = np.array([bx / weight_sum, by / weight_sum, bz / weight_sum])
         com_offset = rot_world_base @ com_in_base  # [m] base -> COM, world axes
-        flight = not any(self._contact) and self._ballistic_ready(t)
-        if flight:
-            assert self._com_prev is not None and self._t_prev is not None
-            dt = t - self._t_prev
+        dt = self._time_since_previous(t)
+        flight = dt is not None and not any(self._contact)
+        if flight:  # ballistic: horizontal COM velocity held, vertical under gravity
+            assert dt is not None and self._com_prev is not None
             self._com_velocity = self._com_velocity + np.array([0.0, 0.0, -GRAVITY * dt])
             base_position = self._com_prev + self._com_velocity * dt - com_offset
         soles_world = sole_offset + base_position
@@ -370,10 +372,8 @@ class StateEstimator:
 
         # 3. COM (same kinematics pass, base frame) and its filtered velocity.
         com = base_position + com_offset
-        if flight:
-            pass  # velocity propagated above (ballistic)
-        elif self._com_prev is not None and self._t_prev is not None and t > self._t_prev:
-            dt = t - self._t_prev
+        if dt is not None and not flight:  # (in flight: propagated above)
+            assert self._com_prev is not None
             raw = (com - self._com_prev) / dt
             alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.com_velocity_cutoff * dt)
             self._com_velocity = self._com_velocity + alpha * (raw - self._com_velocity)

@@ -6,7 +6,7 @@ trailing foot whether or not the leading one has touched down. A swing foot that
 late (short of the floor, or a retimed swing) then leaves the robot on a foot that is
 not loaded yet, and with the short double supports of a recovery (``timing.
 min_double_support``, 0.05 s) the robot hops: in the MuJoCo grid both feet were off the
-ground for 20-80 ms in every in-place case that fell, 0.4-1.9 s before the fall.
+ground for 20-80 ms in every in-place case that fell, 0.36-1.9 s before the fall.
 
 The gate keeps the lifting foot at its last ground pose (a contact for the ZMP clamp,
 the foot damping and the IK) while the other foot carries less than
@@ -37,14 +37,18 @@ class LiftoffGate:
     """
 
     def __init__(self, hold_max: float, load_fraction: float, release_time: float) -> None:
-        self.hold_max = hold_max
-        self.load_fraction = load_fraction
-        self.release_time = release_time
+        self.configure(hold_max, load_fraction, release_time)
         self.holds = 0  # lift-offs held at least one tick
         self._ground: list[pin.SE3 | None] = [None, None]  # last pose on the ground per foot
         self._held_since: list[float | None] = [None, None]  # [s] hold start per foot
         self._release: list[tuple[float, np.ndarray] | None] = [None, None]  # (t [s], offset [m])
         self._was_contact = [True, True]
+
+    def configure(self, hold_max: float, load_fraction: float, release_time: float) -> None:
+        """New limits (see the class); the feet's history is kept."""
+        self.hold_max = hold_max  # [s]
+        self.load_fraction = load_fraction  # [-]
+        self.release_time = release_time  # [s]
 
     def reset(self) -> None:
         """Forget the feet's history (both on the ground)."""

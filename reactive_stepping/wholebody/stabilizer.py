@@ -212,6 +212,11 @@ class StabilizerOutput:
     diagnostics: dict[str, float | str]
 
 
+def _liftoff_limits(config: StabilizerConfig) -> tuple[float, float, float]:
+    """(hold_max [s], load_fraction [-], release_time [s]) of :class:`LiftoffGate`."""
+    return config.liftoff_hold_max, config.liftoff_load_fraction, config.liftoff_release_time
+
+
 def sole_corners(foot_to_world: pin.SE3, margin: float) -> np.ndarray:
     """Horizontal corners (4, 2) of a sole rectangle shrunk by ``margin`` [m]."""
     hx = max(SOLE_LENGTH / 2 - margin, 1e-3)
@@ -348,14 +353,8 @@ class Stabilizer:
         self._trunk_p: np.ndarray | None = None  # filtered trunk error [m]
         self._trunk_v: np.ndarray | None = None  # [m/s]
         self._landed: list[np.ndarray | None] = [None, None]  # latched sole xy [m] per foot
-        self._liftoff = self._new_liftoff_gate()
+        self._liftoff = LiftoffGate(*_liftoff_limits(self.config))
         self._weight = robot.mass * GRAVITY  # [N]
-
-    def _new_liftoff_gate(self) -> LiftoffGate:
-        cfg = self.config
-        return LiftoffGate(
-            cfg.liftoff_hold_max, cfg.liftoff_load_fraction, cfg.liftoff_release_time
-        )
 
     @property
     def last_command(self) -> np.ndarray:
@@ -369,10 +368,7 @@ class Stabilizer:
         q = self.ik.q.copy()
         self.ik = WholeBodyIk(self.robot, config.ik)
         self.ik.q = q
-        gate = self._liftoff
-        gate.hold_max = config.liftoff_hold_max
-        gate.load_fraction = config.liftoff_load_fraction
-        gate.release_time = config.liftoff_release_time
+        self._liftoff.configure(*_liftoff_limits(config))
 
     @property
     def initialized(self) -> bool:
