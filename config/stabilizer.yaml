@@ -28,6 +28,11 @@ stabilizer_node:
       imu_frame: base_link  # frame whose attitude the IMU reports
       wrench_frame: sole  # frame of the foot F/T wrenches (sole or ankle link)
       zmp_min_force: 20.0  # total vertical force below which the ZMP is undefined [N]
+      rolling_contact: true  # a tilting contact foot rolls about its centre of pressure (odometry)
+      odometry_min_load_fraction: 0.2  # a contact carrying less than this part of the total normal force is not an odometry anchor (it may slip)
+      odometry_gate: 0.5  # an odometry COM velocity this far from the force-based prediction is not used (0: off) [m/s]
+      odometry_gate_time: 0.02  # after this long of gated odometry it is used again [s]
+      odometry_settle_time: 0.03  # after a touchdown the foot is not an odometry anchor for this long; the COM follows the measured ground forces meanwhile [s]
     ik:
       com_weight: 100.0  # weight of the COM task [1/m^2]
       foot_position_weight: 1000.0  # weight of each sole's position task [1/m^2]

@@ -175,4 +175,145 @@ def test_flight_follows_the_ballistic_com_and_resumes_continuously(robot: RobotM
     landed = est.update(t, q_k, imu, half, half)  # touchdown in the swung posture
     assert landed.contact.all()
     step = float(np.linalg.norm(flight.com_velocity)) * dt  # [m] one tick of the flight
-    assert float(np.linalg.norm(landed.com - flight.com)) <= step + 1e-9
+    # (+ 0.1 mm: the tilted soles' wrenches accelerate the COM sideways in that tick)
+    assert float(np.linalg.norm(landed.com - flight.com)) <= step + 1e-4
+
+
+DT = 0.005  # [s] control period of the synthetic sequences below
+
+
+def _weight(robot: RobotModel, fraction: float) -> WrenchSample:
+    """A vertical wrench carrying ``fraction`` of the robot's weight (sole frame, flat)."""
+    return WrenchSample(np.array([0.0, 0.0, fraction * robot.mass * GRAVITY]), np.zeros(3))
+
+
+def test_a_sole_rolling_on_its_heel_keeps_the_heel_on_the_ground(robot: RobotModel) -> None:
+    """Single support on a sole that pitches toe-up about its heel edge, the centre of
+    pressure on that edge (a heel strike, a foot tipping at the end of a push): the whole
+    robot turns rigidly about the heel line. The estimate follows the true COM; an anchor
+    held at the sole origin (``rolling_contact`` off) carries the origin's motion."""
+    from dataclasses import replace
+
+    from reactive_stepping.wholebody.estimator import EstimatorConfig
+
+    model, data = robot.model, robot.model.createData()
+    pin.framesForwardKinematics(model, data, robot.q_half_sitting)
+    sole0 = data.oMf[robot.sole_frame_id[Side.LEFT]].copy()
+    base0 = data.oMi[1].copy()  # the free flyer
+    com0 = pin.centerOfMass(model, data, robot.q_half_sitting)
+    heel_in_sole = np.array([-0.1, 0.0, 0.0])  # [m] the centre of pressure
+    heel = sole0.act(heel_in_sole)
+    q = robot.half_sitting_joints()
+    errors = {}
+    for rolling in (True, False):
+        est = StateEstimator(robot, replace(EstimatorConfig(), rolling_contact=rolling))
+        est.reset(initial_feet(robot))
+        worst = 0.0
+        for k in range(21):
+            pitch = -0.1 * min(k, 10) / 10  # [rad] toe up, then held
+            turn = pin.utils.rotate("y", pitch)
+            rot_world_base = turn @ base0.rotation
+            rot_sole = turn @ sole0.rotation
+            force_in_sole = rot_sole.T @ np.array([0.0, 0.0, robot.mass * GRAVITY])
+            loaded = WrenchSample(force_in_sole, np.cross(heel_in_sole, force_in_sole))
+            quat = pin.Quaternion(rot_world_base).coeffs()  # x, y, z, w
+            state = est.update(k * DT, q, ImuSample(quat), loaded, _weight(robot, 0.0))
+            true_com = heel + turn @ (com0 - heel)
+            worst = max(worst, float(np.linalg.norm(state.com - true_com)))
+        errors[rolling] = worst
+    assert errors[True] < 1e-6  # [m]
+    assert errors[False] > 0.008  # [m] 0.1 rad x 0.1 m of heel: what the roll fixes
+
+
+def test_settling_and_unloaded_feet_are_not_odometry_anchors(robot: RobotModel) -> None:
+    """The robot stands still on its left foot. The right foot touches down carrying half
+    the weight while its leg still moves (a sole that bounces or slides for a few ms):
+    until it has settled (``odometry_settle_time``) it does not move the base. Later a
+    lightly loaded foot (below ``odometry_min_load_fraction``) that slips is ignored the
+    same way. The default and an estimator without these rules see the same inputs."""
+    from dataclasses import replace
+
+    from reactive_stepping.wholebody.estimator import EstimatorConfig
+
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
+    hips = {s: robot.joint_index(f"leg_{s}_2_joint") for s in ("left", "right")}  # hip roll
+    naive = replace(EstimatorConfig(), odometry_settle_time=0.0, odometry_min_load_fraction=0.0)
+    drift = {}
+    for name, cfg in (("default", EstimatorConfig()), ("naive", naive)):
+        est = StateEstimator(robot, cfg)
+        est.reset(initial_feet(robot))
+        t = 0.0
+        start = est.update(t, q, imu, _weight(robot, 1.0), _weight(robot, 0.0)).base_position
+        worst = 0.0
+        for k in range(1, 6):  # 25 ms < settle time: right down, its leg still moving
+            q_k = q.copy()
+            q_k[hips["right"]] += 0.004 * k  # [rad]
+            t += DT
+            state = est.update(t, q_k, imu, _weight(robot, 0.5), _weight(robot, 0.5))
+            worst = max(worst, float(np.linalg.norm(state.base_position - start)))
+        assert state.contact.all()
+        for _ in range(10):  # settled: both feet still
+            t += DT
+            settled = est.update(t, q_k, imu, _weight(robot, 0.5), _weight(robot, 0.5))
+        for k in range(1, 6):  # the left foot unloads to 5 % and slips
+            q_s = q_k.copy()
+            q_s[hips["left"]] += 0.004 * k  # [rad]
+            t += DT
+            state = est.update(t, q_s, imu, _weight(robot, 0.05), _weight(robot, 0.95))
+            worst = max(worst, float(np.linalg.norm(state.base_position - settled.base_position)))
+        drift[name] = worst
+    assert drift["default"] < 1e-4  # [m]
+    assert drift["naive"] > 2e-3  # [m] what the rules keep out
+
+
+def test_an_implausible_odometry_step_is_gated(robot: RobotModel) -> None:
+    """One tick of the stance leg's encoders off by 0.05 rad (a glitch) implies a COM
+    jump of several m/s. Beyond ``odometry_gate`` from the force-based prediction it is
+    not used (for at most ``odometry_gate_time``); with the gate off it enters the
+    filter."""
+    from dataclasses import replace
+
+    from reactive_stepping.wholebody.estimator import EstimatorConfig
+
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
+    knee = robot.joint_index("leg_left_4_joint")
+    peak = {}
+    for gate in (EstimatorConfig().odometry_gate, 0.0):
+        est = StateEstimator(robot, replace(EstimatorConfig(), odometry_gate=gate))
+        est.reset(initial_feet(robot))
+        worst = 0.0
+        for k in range(12):
+            q_k = q.copy()
+            if k == 6:
+                q_k[knee] += 0.05  # [rad]
+            state = est.update(k * DT, q_k, imu, _weight(robot, 1.0), _weight(robot, 0.0))
+            worst = max(worst, float(np.linalg.norm(state.com_velocity[:2])))
+        peak[gate] = worst
+        assert est.last_innovation < EstimatorConfig().odometry_gate  # back to normal
+    assert peak[EstimatorConfig().odometry_gate] < 0.01  # [m/s] (the tilted sole's force)
+    assert peak[0.0] > 0.5  # [m/s]
+
+
+def test_without_a_trusted_foot_the_com_follows_the_measured_ground_force(
+    robot: RobotModel,
+) -> None:
+    """Both feet touch down from a flight and settle: no foot is an odometry anchor yet,
+    so the COM velocity integrates Newton's law with the measured ground forces,
+    dv = (f_left + f_right) / m dt + g dt."""
+    est = StateEstimator(robot)
+    est.reset(initial_feet(robot), {Side.LEFT: False, Side.RIGHT: False})
+    q = robot.half_sitting_joints()
+    imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
+    est.update(0.0, q, imu, _weight(robot, 0.0), _weight(robot, 0.0))  # in the air
+    push = np.array([60.0, -30.0, 0.6 * robot.mass * GRAVITY])  # [N] per foot
+    wrench = WrenchSample(push, np.zeros(3))
+    n = 4  # ticks (20 ms < odometry_settle_time)
+    for k in range(1, n + 1):
+        state = est.update(k * DT, q, imu, wrench, wrench)
+        assert state.contact.all()
+    force_in_world = state.foot_force.sum(axis=0)  # [N] (the half-sitting soles' attitude)
+    assert force_in_world == pytest.approx(2 * push, abs=0.05 * np.linalg.norm(push))
+    expected = (force_in_world / robot.mass - np.array([0.0, 0.0, GRAVITY])) * n * DT
+    np.testing.assert_allclose(state.com_velocity, expected, atol=1e-9)

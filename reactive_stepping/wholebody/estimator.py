@@ -6,21 +6,27 @@ Never simulator ground truth. Per control tick:
    frame (``imu_frame``: ``base_link`` in the MuJoCo bridge, ``imu_link`` on
    the real Talos, fixed to ``torso_2_link``); the joint angles give the
    IMU's attitude in the base frame, so R_world_base = R_world_imu R_base_imu^T.
-2. **Base position by leg kinematics from the stance foot(s).** Every foot in
+2. **Base position by leg kinematics from the trusted feet.** Every foot in
    contact (vertical force above a threshold, with hysteresis) holds a world
-   anchor for its sole origin, latched at touchdown from the current estimate
-   (or given at reset: the feet's known initial poses). The base position is
-   the force-weighted mean over the contact feet of
+   anchor for its sole origin (or is given one at reset: the feet's known initial
+   poses). A contact is *trusted* once its touchdown is ``odometry_settle_time``
+   old and while it carries ``odometry_min_load_fraction`` of the normal force;
+   the anchor of a contact not yet trusted follows its sole and is latched where
+   the sole is when it becomes trusted. A trusted sole that tilts rolls about its
+   centre of pressure (``rolling_contact``). The base position is the
+   force-weighted mean over the trusted feet of
    p_base = p_anchor - R_world_base p_sole_in_base(q) (leg odometry).
-3. **COM and its velocity.** COM from pinocchio at the estimated configuration;
-   its velocity is the finite difference, low-pass filtered (first order,
-   cutoff from config).
-   **Flight** (no foot in contact: a hop, a bounce at touchdown): leg odometry has
-   no foot on the ground to start from (the anchored foot moves with the leg), and
-   its finite difference measured up to 1.8 m/s of COM velocity that the robot did
-   not have. The COM then follows the ballistic flight instead: horizontal velocity
-   held, vertical under gravity; the base follows the COM and the anchors follow the
-   soles, so the odometry resumes continuously from the first foot that touches down.
+3. **COM and its velocity.** COM from pinocchio at the estimated configuration.
+   Its velocity is a complementary filter: Newton with the measured ground forces
+   predicts it (the push itself is not measured), the trusted feet's odometry
+   corrects it at ``com_velocity_cutoff``; an odometry step farther than
+   ``odometry_gate`` from the prediction is not used (for at most
+   ``odometry_gate_time``). With no trusted foot (flight, only feet that have just
+   touched down) the COM moves with the predicted velocity (in flight: ballistic;
+   leg odometry measured up to 1.8 m/s of COM velocity there that the robot did
+   not have), the base follows it and the anchors follow the soles, so the
+   odometry resumes continuously. docs/equations.md "State estimate at contact
+   changes".
 4. **Measured ZMP from the ankle wrenches.** Each wrench is rotated to the
    world with the estimated sensor attitude and moved to the world origin; the
    ZMP is the point of the ground plane where the horizontal moment of the
@@ -53,6 +59,7 @@ from reactive_stepping.types import Side
 from reactive_stepping.wholebody.robot_model import BASE_NQ, RobotModel
 
 GRAVITY = 9.81  # [m/s^2]
+MAX_COP_OFFSET = 0.15  # [m] bound on a foot's centre of pressure from its sole origin (per axis)
 
 
 @dataclass(frozen=True)
@@ -109,6 +116,37 @@ class EstimatorConfig:
     )
     zmp_min_force: float = param(
         20.0, unit="N", description="total vertical force below which the ZMP is undefined", low=0.0
+    )
+    rolling_contact: bool = param(
+        True, description="a tilting contact foot rolls about its centre of pressure (odometry)"
+    )
+    odometry_min_load_fraction: float = param(
+        0.2,
+        description="a contact carrying less than this part of the total normal force is "
+        "not an odometry anchor (it may slip)",
+        low=0.0,
+        high=0.5,
+    )
+    odometry_gate: float = param(
+        0.5,
+        unit="m/s",
+        description="an odometry COM velocity this far from the force-based prediction is "
+        "not used (0: off)",
+        low=0.0,
+    )
+    odometry_gate_time: float = param(
+        0.02,
+        unit="s",
+        description="after this long of gated odometry it is used again",
+        low=0.0,
+    )
+    odometry_settle_time: float = param(
+        0.03,
+        unit="s",
+        description="after a touchdown the foot is not an odometry anchor for this long; "
+        "the COM follows the measured ground forces meanwhile",
+        low=0.0,
+        high=0.2,
     )
 
     def check(self) -> None:
@@ -230,11 +268,47 @@ class StateEstimator:
         )
         self._q = np.zeros(robot.nq)
         self._anchor: list[np.ndarray | None] = [None, None]  # world sole origin per foot
+        self._anchor_rotation = [np.eye(3), np.eye(3)]  # world sole attitude at its anchor
         self._contact = [False, False]
+        self._touchdown_t: list[float | None] = [None, None]  # [s] of each foot's contact
+        self._odometry_com_prev: list[np.ndarray | None] = [None, None]  # [m] per foot
+        self._gated_time = 0.0  # [s] odometry not used in a row
+        self.last_innovation = 0.0  # [m/s] odometry minus predicted COM velocity (xy)
         self._com_prev: np.ndarray | None = None
         self._com_velocity = np.zeros(3)
         self._t_prev: float | None = None
         self._last: EstimatedState | None = None
+
+    def _roll_anchor(
+        self,
+        i: int,
+        force: np.ndarray,
+        torque: np.ndarray,
+        sensor_from_sole: np.ndarray,
+        sole_rotation: np.ndarray,
+    ) -> None:
+        """Move foot i's anchor as the sole rotates about its centre of pressure.
+
+        ``force`` [N] and ``torque`` [N m] in world axes about the sensor point,
+        ``sensor_from_sole`` [m] the sensor point from the sole origin (world axes),
+        ``sole_rotation`` the sole's world attitude now. The centre of pressure c (sole
+        frame, on the sole plane) is the point that stays on the ground while the sole
+        turns from the anchored attitude R_a to R: p_a <- p_a + (R_a - R) c.
+        """
+        anchor = self._anchor[i]
+        rotation_at_anchor = self._anchor_rotation[i]
+        self._anchor_rotation[i] = sole_rotation
+        if anchor is None:
+            return
+        force_in_sole = sole_rotation.T @ force
+        if force_in_sole[2] < self.config.contact_force_off:
+            return
+        torque_in_sole = sole_rotation.T @ (torque + np.cross(sensor_from_sole, force))
+        cop_in_sole = np.array(
+            [-torque_in_sole[1] / force_in_sole[2], torque_in_sole[0] / force_in_sole[2], 0.0]
+        )
+        np.clip(cop_in_sole, -MAX_COP_OFFSET, MAX_COP_OFFSET, out=cop_in_sole)
+        anchor += (rotation_at_anchor - sole_rotation) @ cop_in_sole
 
     def _time_since_previous(self, t: float) -> float | None:
         """[s] from the previous estimate to ``t``; None without one (or not after it)."""
@@ -252,7 +326,11 @@ class StateEstimator:
     ) -> None:
         """Start from known sole poses (world), e.g. the initial stance of the reference."""
         self._anchor = [np.array(foot_to_world[s].translation, dtype=float) for s in SIDES]
+        self._anchor_rotation = [np.array(foot_to_world[s].rotation, dtype=float) for s in SIDES]
         self._contact = [True, True] if in_contact is None else [in_contact[s] for s in SIDES]
+        self._touchdown_t = [None, None]  # settled (known poses)
+        self._odometry_com_prev = [None, None]
+        self._gated_time = 0.0
         self._com_prev = None
         self._com_velocity = np.zeros(3)
         self._t_prev = None
@@ -326,57 +404,101 @@ class StateEstimator:
         normal = forces[:, 2].copy()
         fz_feet = normal.tolist()  # [N] as floats for the scalar logic below
 
-        # 2. Contacts with hysteresis; base position from the anchored feet (leg odometry).
+        # 2. Contacts with hysteresis, and the feet the odometry trusts: in contact,
+        #    settled after their touchdown and loaded (a lightly loaded foot slips).
         for i in range(2):
             if self._contact[i] and fz_feet[i] < cfg.contact_force_off:
                 self._contact[i] = False
             elif not self._contact[i] and fz_feet[i] > cfg.contact_force_on:
                 self._contact[i] = True
-        stance = [i for i in range(2) if self._contact[i] and self._anchor[i] is not None]
-        if not stance:  # flight or unloaded: keep the feet that were anchored last
-            stance = [i for i in range(2) if self._anchor[i] is not None]
-        weight_sum = 0.0
-        bx = by = bz = 0.0  # [m] weighted sum of the per-foot base positions (floats)
-        offsets = sole_offset.tolist()
-        for i in stance:
-            anchor = self._anchor[i]
-            assert anchor is not None
-            weight = max(fz_feet[i], 1.0)  # [N]
-            (ax, ay, az), (ox, oy, oz) = anchor.tolist(), offsets[i]
-            bx += weight * (ax - ox)
-            by += weight * (ay - oy)
-            bz += weight * (az - oz)
-            weight_sum += weight
-        base_position = np.array([bx / weight_sum, by / weight_sum, bz / weight_sum])
+                self._touchdown_t[i] = t
+        total_force = max(fz_feet[0], 0.0) + max(fz_feet[1], 0.0)  # [N]
+        trusted = [
+            i
+            for i in range(2)
+            if self._contact[i]
+            and self._anchor[i] is not None
+            and fz_feet[i] >= cfg.odometry_min_load_fraction * total_force
+            and (
+                (touchdown := self._touchdown_t[i]) is None
+                or t - touchdown >= cfg.odometry_settle_time
+            )
+        ]
+        if cfg.rolling_contact:
+            for i in trusted:  # a foot that tilts rolls about its centre of pressure
+                self._roll_anchor(
+                    i, forces[i], torques[i], points[i] - sole_offset[i], sole_rotation[i]
+                )
         com_offset = rot_world_base @ com_in_base  # [m] base -> COM, world axes
+        offsets = sole_offset.tolist()
+        odometry_com: list[np.ndarray | None] = [  # [m] the COM by each anchored foot
+            None if anchor is None else anchor - sole_offset[i] + com_offset
+            for i, anchor in enumerate(self._anchor)
+        ]
+
+        # 3. COM velocity: Newton with the measured ground forces (the push is not
+        #    measured), corrected by the trusted feet's odometry (a complementary filter).
         dt = self._time_since_previous(t)
-        flight = dt is not None and not any(self._contact)
-        if flight:  # ballistic: horizontal COM velocity held, vertical under gravity
-            assert dt is not None and self._com_prev is not None
-            self._com_velocity = self._com_velocity + np.array([0.0, 0.0, -GRAVITY * dt])
+        if dt is not None:
+            accel = forces.sum(axis=0) / robot.mass
+            accel[2] -= GRAVITY
+            predicted = self._com_velocity + accel * dt
+            rate, weight_sum = np.zeros(3), 0.0
+            for i in trusted:
+                now, before = odometry_com[i], self._odometry_com_prev[i]
+                if now is not None and before is not None:
+                    rate += fz_feet[i] * (now - before) / dt
+                    weight_sum += fz_feet[i]
+            self._com_velocity = predicted
+            self.last_innovation = 0.0
+            if weight_sum > 0.0:
+                innovation = rate / weight_sum - predicted
+                self.last_innovation = float(np.linalg.norm(innovation[:2]))
+                if (
+                    self.last_innovation > cfg.odometry_gate > 0.0
+                    and self._gated_time < cfg.odometry_gate_time
+                ):
+                    self._gated_time += dt  # an implausible odometry step: not used
+                else:
+                    self._gated_time = 0.0
+                    alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.com_velocity_cutoff * dt)
+                    self._com_velocity = predicted + alpha * innovation
+
+        # Base position: force-weighted leg odometry over the trusted feet; without one
+        # (flight, or only feet still settling) the COM moves with its velocity.
+        stance = trusted or [i for i in range(2) if self._anchor[i] is not None]
+        if trusted or dt is None:
+            weight_sum = 0.0
+            bx = by = bz = 0.0  # [m] weighted sum of the per-foot base positions (floats)
+            for i in stance:
+                anchor = self._anchor[i]
+                assert anchor is not None
+                weight = max(fz_feet[i], 1.0)  # [N]
+                (ax, ay, az), (ox, oy, oz) = anchor.tolist(), offsets[i]
+                bx += weight * (ax - ox)
+                by += weight * (ay - oy)
+                bz += weight * (az - oz)
+                weight_sum += weight
+            base_position = np.array([bx / weight_sum, by / weight_sum, bz / weight_sum])
+        else:
+            assert self._com_prev is not None and dt is not None
             base_position = self._com_prev + self._com_velocity * dt - com_offset
         soles_world = sole_offset + base_position
-        # Latch anchors of feet that touched down; free those that lifted off
-        # (the last anchored foot is kept through a flight phase).
+        # Anchors: a trusted foot keeps its anchor; a contact not trusted (settling,
+        # unloaded), and every foot while none is trusted, follows its sole; a lifted
+        # foot is freed (the last anchored foot is kept through a flight phase).
         for i in range(2):
-            if flight and self._anchor[i] is not None:
-                self._anchor[i] = soles_world[i].copy()  # the sole moves with the body
-            elif self._contact[i] and self._anchor[i] is None:
+            anchored = self._anchor[i] is not None
+            if i not in trusted and (self._contact[i] or (not trusted and anchored)):
                 self._anchor[i] = soles_world[i].copy()
-            elif (
-                not self._contact[i]
-                and self._anchor[i] is not None
-                and self._anchor[1 - i] is not None
-            ):
+                self._anchor_rotation[i] = sole_rotation[i]
+            elif not self._contact[i] and anchored and self._anchor[1 - i] is not None:
                 self._anchor[i] = None
-
-        # 3. COM (same kinematics pass, base frame) and its filtered velocity.
+            anchor = self._anchor[i]
+            self._odometry_com_prev[i] = (
+                None if anchor is None else anchor - sole_offset[i] + com_offset
+            )
         com = base_position + com_offset
-        if dt is not None and not flight:  # (in flight: propagated above)
-            assert self._com_prev is not None
-            raw = (com - self._com_prev) / dt
-            alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.com_velocity_cutoff * dt)
-            self._com_velocity = self._com_velocity + alpha * (raw - self._com_velocity)
         self._com_prev = com
         self._t_prev = t
 
