@@ -268,10 +268,10 @@ class StateEstimator:
         )
         self._q = np.zeros(robot.nq)
         self._anchor: list[np.ndarray | None] = [None, None]  # world sole origin per foot
-        self._anchor_rotation = [np.eye(3), np.eye(3)]  # world sole attitude at its anchor
+        self._anchor_rotation = [np.eye(3).tolist(), np.eye(3).tolist()]  # world sole attitudes
         self._contact = [False, False]
         self._touchdown_t: list[float | None] = [None, None]  # [s] of each foot's contact
-        self._odometry_com_prev: list[np.ndarray | None] = [None, None]  # [m] per foot
+        self._odometry_com_prev: list[list[float] | None] = [None, None]  # [m] per foot
         self._gated_time = 0.0  # [s] odometry not used in a row
         self.last_innovation = 0.0  # [m/s] odometry minus predicted COM velocity (xy)
         self._com_prev: np.ndarray | None = None
@@ -279,36 +279,55 @@ class StateEstimator:
         self._t_prev: float | None = None
         self._last: EstimatedState | None = None
 
+    def _odometry_com(
+        self, i: int, offsets: list[list[float]], com_offset: list[float]
+    ) -> list[float] | None:
+        """[m] The COM by foot i's odometry (its anchor, the base-to-sole ``offsets`` and
+        the base-to-COM ``com_offset``, world axes), or None if it has no anchor."""
+        anchor = self._anchor[i]
+        if anchor is None:
+            return None
+        return [a - o + c for a, o, c in zip(anchor.tolist(), offsets[i], com_offset, strict=True)]
+
     def _roll_anchor(
         self,
         i: int,
-        force: np.ndarray,
-        torque: np.ndarray,
-        sensor_from_sole: np.ndarray,
-        sole_rotation: np.ndarray,
+        force: list[float],
+        torque: list[float],
+        sensor_from_sole: list[float],
+        sole_rotation: list[list[float]],
     ) -> None:
         """Move foot i's anchor as the sole rotates about its centre of pressure.
 
         ``force`` [N] and ``torque`` [N m] in world axes about the sensor point,
         ``sensor_from_sole`` [m] the sensor point from the sole origin (world axes),
-        ``sole_rotation`` the sole's world attitude now. The centre of pressure c (sole
-        frame, on the sole plane) is the point that stays on the ground while the sole
-        turns from the anchored attitude R_a to R: p_a <- p_a + (R_a - R) c.
+        ``sole_rotation`` the sole's world attitude now (rows). The centre of pressure c
+        (sole frame, on the sole plane) is the point that stays on the ground while the
+        sole turns from the anchored attitude R_a to R: p_a <- p_a + (R_a - R) c.
         """
         anchor = self._anchor[i]
         rotation_at_anchor = self._anchor_rotation[i]
         self._anchor_rotation[i] = sole_rotation
         if anchor is None:
             return
-        force_in_sole = sole_rotation.T @ force
-        if force_in_sole[2] < self.config.contact_force_off:
+        (fx, fy, fz), (rx, ry, rz) = force, sensor_from_sole
+        # Torque about the sole origin, world axes: tau + r x f.
+        tx = torque[0] + ry * fz - rz * fy
+        ty = torque[1] + rz * fx - rx * fz
+        tz = torque[2] + rx * fy - ry * fx
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = sole_rotation
+        normal = r02 * fx + r12 * fy + r22 * fz  # [N] R^T f, z
+        if normal < self.config.contact_force_off:
             return
-        torque_in_sole = sole_rotation.T @ (torque + np.cross(sensor_from_sole, force))
-        cop_in_sole = np.array(
-            [-torque_in_sole[1] / force_in_sole[2], torque_in_sole[0] / force_in_sole[2], 0.0]
-        )
-        np.clip(cop_in_sole, -MAX_COP_OFFSET, MAX_COP_OFFSET, out=cop_in_sole)
-        anchor += (rotation_at_anchor - sole_rotation) @ cop_in_sole
+        cop_x = -(r01 * tx + r11 * ty + r21 * tz) / normal  # -(R^T tau)_y / f_z
+        cop_y = (r00 * tx + r10 * ty + r20 * tz) / normal  # (R^T tau)_x / f_z
+        cop_x = min(max(cop_x, -MAX_COP_OFFSET), MAX_COP_OFFSET)
+        cop_y = min(max(cop_y, -MAX_COP_OFFSET), MAX_COP_OFFSET)
+        anchor += [
+            (rotation_at_anchor[j][0] - sole_rotation[j][0]) * cop_x
+            + (rotation_at_anchor[j][1] - sole_rotation[j][1]) * cop_y
+            for j in range(3)
+        ]
 
     def _time_since_previous(self, t: float) -> float | None:
         """[s] from the previous estimate to ``t``; None without one (or not after it)."""
@@ -326,7 +345,7 @@ class StateEstimator:
     ) -> None:
         """Start from known sole poses (world), e.g. the initial stance of the reference."""
         self._anchor = [np.array(foot_to_world[s].translation, dtype=float) for s in SIDES]
-        self._anchor_rotation = [np.array(foot_to_world[s].rotation, dtype=float) for s in SIDES]
+        self._anchor_rotation = [np.asarray(foot_to_world[s].rotation).tolist() for s in SIDES]
         self._contact = [True, True] if in_contact is None else [in_contact[s] for s in SIDES]
         self._touchdown_t = [None, None]  # settled (known poses)
         self._odometry_com_prev = [None, None]
@@ -424,36 +443,43 @@ class StateEstimator:
                 or t - touchdown >= cfg.odometry_settle_time
             )
         ]
+        offsets = sole_offset.tolist()
+        forces_list = forces.tolist()
         if cfg.rolling_contact:
+            sensors = points.tolist()
+            torques_list = torques.tolist()
             for i in trusted:  # a foot that tilts rolls about its centre of pressure
                 self._roll_anchor(
-                    i, forces[i], torques[i], points[i] - sole_offset[i], sole_rotation[i]
+                    i,
+                    forces_list[i],
+                    torques_list[i],
+                    [p - o for p, o in zip(sensors[i], offsets[i], strict=True)],
+                    sole_rotation[i].tolist(),
                 )
         com_offset = rot_world_base @ com_in_base  # [m] base -> COM, world axes
-        offsets = sole_offset.tolist()
-        odometry_com: list[np.ndarray | None] = [  # [m] the COM by each anchored foot
-            None if anchor is None else anchor - sole_offset[i] + com_offset
-            for i, anchor in enumerate(self._anchor)
-        ]
+        com_off = com_offset.tolist()
+        odometry_com = [self._odometry_com(i, offsets, com_off) for i in range(2)]
 
         # 3. COM velocity: Newton with the measured ground forces (the push is not
         #    measured), corrected by the trusted feet's odometry (a complementary filter).
         dt = self._time_since_previous(t)
         if dt is not None:
-            accel = forces.sum(axis=0) / robot.mass
-            accel[2] -= GRAVITY
-            predicted = self._com_velocity + accel * dt
-            rate, weight_sum = np.zeros(3), 0.0
+            (fl, fr), m = forces_list, robot.mass
+            accel = ((fl[0] + fr[0]) / m, (fl[1] + fr[1]) / m, (fl[2] + fr[2]) / m - GRAVITY)
+            v = self._com_velocity.tolist()
+            predicted = [v[j] + accel[j] * dt for j in range(3)]  # [m/s]
+            rate, weight_sum = [0.0, 0.0, 0.0], 0.0
             for i in trusted:
                 now, before = odometry_com[i], self._odometry_com_prev[i]
                 if now is not None and before is not None:
-                    rate += fz_feet[i] * (now - before) / dt
+                    for j in range(3):
+                        rate[j] += fz_feet[i] * (now[j] - before[j]) / dt
                     weight_sum += fz_feet[i]
-            self._com_velocity = predicted
+            velocity = predicted
             self.last_innovation = 0.0
             if weight_sum > 0.0:
-                innovation = rate / weight_sum - predicted
-                self.last_innovation = float(np.linalg.norm(innovation[:2]))
+                innovation = [rate[j] / weight_sum - predicted[j] for j in range(3)]
+                self.last_innovation = math.hypot(innovation[0], innovation[1])
                 if (
                     self.last_innovation > cfg.odometry_gate > 0.0
                     and self._gated_time < cfg.odometry_gate_time
@@ -462,7 +488,8 @@ class StateEstimator:
                 else:
                     self._gated_time = 0.0
                     alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.com_velocity_cutoff * dt)
-                    self._com_velocity = predicted + alpha * innovation
+                    velocity = [predicted[j] + alpha * innovation[j] for j in range(3)]
+            self._com_velocity = np.array(velocity)
 
         # Base position: force-weighted leg odometry over the trusted feet; without one
         # (flight, or only feet still settling) the COM moves with its velocity.
@@ -491,13 +518,10 @@ class StateEstimator:
             anchored = self._anchor[i] is not None
             if i not in trusted and (self._contact[i] or (not trusted and anchored)):
                 self._anchor[i] = soles_world[i].copy()
-                self._anchor_rotation[i] = sole_rotation[i]
+                self._anchor_rotation[i] = sole_rotation[i].tolist()
             elif not self._contact[i] and anchored and self._anchor[1 - i] is not None:
                 self._anchor[i] = None
-            anchor = self._anchor[i]
-            self._odometry_com_prev[i] = (
-                None if anchor is None else anchor - sole_offset[i] + com_offset
-            )
+            self._odometry_com_prev[i] = self._odometry_com(i, offsets, com_off)
         com = base_position + com_offset
         self._com_prev = com
         self._t_prev = t
