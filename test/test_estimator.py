@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -13,6 +14,7 @@ from walking_fixture import WalkingReference
 from reactive_stepping.errors import InvalidInputError
 from reactive_stepping.types import Side
 from reactive_stepping.wholebody.estimator import (
+    EstimatorConfig,
     ImuSample,
     StateEstimator,
     WrenchSample,
@@ -192,10 +194,6 @@ def test_a_sole_rolling_on_its_heel_keeps_the_heel_on_the_ground(robot: RobotMod
     pressure on that edge (a heel strike, a foot tipping at the end of a push): the whole
     robot turns rigidly about the heel line. The estimate follows the true COM; an anchor
     held at the sole origin (``rolling_contact`` off) carries the origin's motion."""
-    from dataclasses import replace
-
-    from reactive_stepping.wholebody.estimator import EstimatorConfig
-
     model, data = robot.model, robot.model.createData()
     pin.framesForwardKinematics(model, data, robot.q_half_sitting)
     sole0 = data.oMf[robot.sole_frame_id[Side.LEFT]].copy()
@@ -231,10 +229,6 @@ def test_settling_and_unloaded_feet_are_not_odometry_anchors(robot: RobotModel) 
     until it has settled (``odometry_settle_time``) it does not move the base. Later a
     lightly loaded foot (below ``odometry_min_load_fraction``) that slips is ignored the
     same way. The default and an estimator without these rules see the same inputs."""
-    from dataclasses import replace
-
-    from reactive_stepping.wholebody.estimator import EstimatorConfig
-
     q = robot.half_sitting_joints()
     imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
     hips = {s: robot.joint_index(f"leg_{s}_2_joint") for s in ("left", "right")}  # hip roll
@@ -272,10 +266,6 @@ def test_an_implausible_odometry_step_is_gated(robot: RobotModel) -> None:
     jump of several m/s. Beyond ``odometry_gate`` from the force-based prediction it is
     not used (for at most ``odometry_gate_time``); with the gate off it enters the
     filter."""
-    from dataclasses import replace
-
-    from reactive_stepping.wholebody.estimator import EstimatorConfig
-
     q = robot.half_sitting_joints()
     imu = ImuSample(np.array([0.0, 0.0, 0.0, 1.0]))
     knee = robot.joint_index("leg_left_4_joint")
