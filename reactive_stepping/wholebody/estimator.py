@@ -306,10 +306,9 @@ class StateEstimator:
         sole turns from the anchored attitude R_a to R: p_a <- p_a + (R_a - R) c.
         """
         anchor = self._anchor[i]
+        assert anchor is not None  # a trusted foot is anchored
         rotation_at_anchor = self._anchor_rotation[i]
         self._anchor_rotation[i] = sole_rotation
-        if anchor is None:
-            return
         (fx, fy, fz), (rx, ry, rz) = force, sensor_from_sole
         # Torque about the sole origin, world axes: tau + r x f.
         tx = torque[0] + ry * fz - rz * fy
@@ -458,7 +457,6 @@ class StateEstimator:
                 )
         com_offset = rot_world_base @ com_in_base  # [m] base -> COM, world axes
         com_off = com_offset.tolist()
-        odometry_com = [self._odometry_com(i, offsets, com_off) for i in range(2)]
 
         # 3. COM velocity: Newton with the measured ground forces (the push is not
         #    measured), corrected by the trusted feet's odometry (a complementary filter).
@@ -469,8 +467,8 @@ class StateEstimator:
             v = self._com_velocity.tolist()
             predicted = [v[j] + accel[j] * dt for j in range(3)]  # [m/s]
             rate, weight_sum = [0.0, 0.0, 0.0], 0.0
-            for i in trusted:
-                now, before = odometry_com[i], self._odometry_com_prev[i]
+            for i in trusted:  # (anchored: the COM by its odometry is defined)
+                now, before = self._odometry_com(i, offsets, com_off), self._odometry_com_prev[i]
                 if now is not None and before is not None:
                     for j in range(3):
                         rate[j] += fz_feet[i] * (now[j] - before[j]) / dt
