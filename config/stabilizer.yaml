@@ -14,6 +14,9 @@ stabilizer_node:
     foot_damping_gain: 0.001  # A_f: sole rotation rate per N m of ankle torque error [rad/(N*m*s)]
     foot_damping_time_constant: 0.3  # T_f: return time of the sole rotation [s]
     foot_rotation_max: 0.1  # largest sole roll/pitch correction [rad]
+    force_difference_gain: 1.0e-4  # A_z: feet height-difference rate per N of vertical-force-difference error (Kajita 2010; 0: off; without it the walk's lateral sway grew step by step to the 3 cm dead zone) [m/(N*s)]
+    force_difference_time_constant: 0.1  # T_z: return time of the height difference [s]
+    force_difference_max: 0.02  # largest height difference of the feet [m]
     torso_gain: 0.3  # k_t: trunk attitude correction per rad of measured tilt
     torso_correction_max: 0.15  # largest trunk attitude correction [rad]
     landed_feet: reference  # where a landed foot is for the ZMP clamp, foot damping and IK: reference | measured (estimated sole xy latched at touchdown)

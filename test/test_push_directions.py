@@ -22,7 +22,14 @@ from sim_bridge.runner import simulate
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
 DIRECTIONS = (
-    "front", "back", "left", "right", "front_left", "front_right", "back_left", "back_right"
+    "front",
+    "back",
+    "left",
+    "right",
+    "front_left",
+    "front_right",
+    "back_left",
+    "back_right",
 )
 ON_DURATION = 7.0  # [s] impact at 2.0 s, 5 s to recover (the 1 s steady window included)
 OFF_DURATION = 4.0  # [s] the off arm falls by 3.4 s in every direction (measured)
@@ -38,16 +45,13 @@ RECOVERY_LIMIT = 5.0  # [s] after the first bob contact
 # in 3.78 s since a swing retimed while rising keeps its clearance (SwingTrajectory.retime:
 # before, the shortened swing stayed a few mm above the floor and dragged). Strict: a
 # direction listed here fails the test as soon as it recovers, so its mark must then go.
-NOT_RECOVERED_WITH_ONLINE_TIMING: dict[str, str] = {
-    # Session 10: with the estimator's contact rules (trusted feet, rolling contact,
-    # complementary velocity filter) front stands but keeps stepping, its lateral
-    # velocity error at the 0.15 m/s dead zone (step after step, so never quiet), and
-    # is steady only after 4.43 s (8 s CLI run), past this test's window; without any
-    # one of the three rules it is steady after 1.5-1.8 s. The grid, which judges the
-    # estimator, is better with all three (docs/equations.md "State estimate at contact
-    # changes"); the other seven directions recover faster than before.
-    "front": "steady after 4.43 s: the 1 s window ends after the 7 s run",
-}
+NOT_RECOVERED_WITH_ONLINE_TIMING: dict[str, str] = {}
+# front: in session 10 (the estimator's contact rules) it stood but kept stepping, its
+# lateral velocity error at the 0.15 m/s dead zone step after step, and was steady only
+# after 4.43 s. That error was the stabilizer's: the trailing foot still carried weight
+# 25 ms into each single support (docs/equations.md "Foot force difference control").
+# With the force difference control (session 11) front is steady after 1.24 s and needs
+# no mark.
 # right: since T11 (timing.min_double_support 0.05 s) it was marginal, steady after 2.08 s
 # in some memory layouts and a fall at 6.96 s after 14 steps in others (numpy's SIMD sums
 # round with the alignment, 1e-16, and 14 steps of stepping sideways amplified it). With

@@ -13,6 +13,7 @@ from walking_fixture import WalkingReference, steps_landed
 
 from reactive_stepping.params import load_config, replace_config
 from reactive_stepping.resources import config_path
+from reactive_stepping.stepping.config import StepperConfig
 from reactive_stepping.types import Side
 from reactive_stepping.wholebody.estimator import ImuSample, WrenchSample
 from reactive_stepping.wholebody.robot_model import SOLE_LENGTH, RobotModel, load_talos
@@ -27,7 +28,7 @@ from reactive_stepping.wholebody.stabilizer import (
     clamp_to_polygon,
     convex_hull,
 )
-from sim_bridge.robot.config import Scenario
+from sim_bridge.robot.config import Scenario, load_scenario
 from sim_bridge.robot.sim import TalosSim
 from sim_bridge.runner import simulate
 
@@ -104,6 +105,42 @@ def test_feedback_keeps_up_a_walk_that_open_loop_ik_falls_from(robot: RobotModel
     assert not log.fell
     assert log.rms_com_error() < COM_RMS_LIMIT
     assert sim.data.qpos[0] > 1.9  # [m]
+
+
+def _nominal_walk_error(force_difference_gain: float) -> tuple[float, float, bool]:
+    """The grid's walk (0.2 m steps, 0.7 s / 0.1 s supports), no push: the largest
+    horizontal trunk error after the first second [m, m/s], and whether it fell."""
+    walk = load_scenario("robustness_walk")
+    gait = dict(walk.gait or {})
+    gait["stabilizer"] = {
+        **gait.get("stabilizer", {}),
+        "force_difference_gain": force_difference_gain,
+    }
+    scenario = dataclasses.replace(walk, push=None, gait=gait).with_duration(6.0)
+    result = simulate(scenario, "full")
+    evaluation = result.controller.evaluation  # type: ignore[union-attr]
+    result.sim.close()
+    t = np.array(evaluation.t)
+    later = t > 1.0  # [s]
+    position = np.array(evaluation.trunk_error_position)[later, :2]
+    velocity = np.array(evaluation.trunk_error_velocity)[later, :2]
+    return float(np.abs(position).max()), float(np.abs(velocity).max()), result.summary["fell"]
+
+
+def test_force_difference_control_keeps_the_walk_inside_the_dead_zone() -> None:
+    """Without the control the trailing foot still carries weight into each single
+    support, the robot tips on the stance sole's outer edge and the lateral sway grows
+    step by step until the trunk error reaches the dead zone of eq. (38) with no push
+    (the planner then compensates a nominal walk); with it the error stays well inside."""
+    dead_zone = StepperConfig().compensation
+    position, velocity, fell = _nominal_walk_error(StabilizerConfig().force_difference_gain)
+    assert not fell
+    assert position < 0.8 * dead_zone.position_threshold, position
+    assert velocity < 0.8 * dead_zone.velocity_threshold, velocity
+    position, velocity, fell = _nominal_walk_error(0.0)
+    assert not fell
+    beyond_position = position > dead_zone.position_threshold - 1e-3
+    assert beyond_position or velocity > dead_zone.velocity_threshold, (position, velocity)
 
 
 def test_trunk_error_is_desired_minus_measured(robot: RobotModel) -> None:

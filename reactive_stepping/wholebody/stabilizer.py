@@ -35,9 +35,17 @@ Method (per control tick, all quantities in the world frame):
    land (latched at the reference's touchdown), not where it was planned: a swing
    foot that touched down short of a modified target is neither dragged by the
    IK nor given a support polygon it does not have.
-5. **Torso attitude**: the trunk's target attitude is the reference (yaw of
+5. **Foot force difference control** (Kajita 2010, sec. III-C;
+   :mod:`reactive_stepping.wholebody.force_difference`): while both soles touch the
+   ground, the difference of their heights Δz follows the error in the difference of
+   their vertical forces from the split p_d asks for,
+
+       dz_dot = A_z ((f_L - f_R) - (f_L - f_R)_d) - dz / T_z,
+
+   so the weight leaves a foot the reference lifts before the single support starts.
+6. **Torso attitude**: the trunk's target attitude is the reference (yaw of
    the feet, upright) rotated by k_t times the measured roll/pitch error.
-6. **Whole-body IK** (:mod:`reactive_stepping.wholebody.ik`) on the corrected COM, sole
+7. **Whole-body IK** (:mod:`reactive_stepping.wholebody.ik`) on the corrected COM, sole
    and torso targets gives the joint commands.
 
 Trunk error for the planner (eqs. 37–38): ``TrunkError`` = reference COM minus
@@ -72,6 +80,10 @@ from reactive_stepping.wholebody.estimator import (
     ImuSample,
     StateEstimator,
     WrenchSample,
+)
+from reactive_stepping.wholebody.force_difference import (
+    ForceDifferenceControl,
+    double_support_share,
 )
 from reactive_stepping.wholebody.ik import IkConfig, IkTargets, WholeBodyIk
 from reactive_stepping.wholebody.liftoff import LiftoffGate
@@ -143,6 +155,26 @@ class StabilizerConfig:
     foot_rotation_max: float = param(
         0.1, unit="rad", description="largest sole roll/pitch correction", low=0.0, high=0.5
     )
+    force_difference_gain: float = param(
+        1.0e-4,
+        unit="m/(N*s)",
+        description="A_z: rate of the feet's height difference per N of error in the "
+        "difference of their vertical forces (Kajita 2010 foot force difference control: the "
+        "weight moves to the foot the commanded ZMP loads; 0: off, and the walk's lateral "
+        "sway grew step by step to the 3 cm dead zone)",
+        low=0.0,
+        high=0.01,
+    )
+    force_difference_time_constant: float = param(
+        0.1,
+        unit="s",
+        description="T_z: return time of the feet's height difference",
+        low=0.01,
+        high=10.0,
+    )
+    force_difference_max: float = param(
+        0.02, unit="m", description="largest height difference of the feet", low=0.0, high=0.1
+    )
     torso_gain: float = param(
         0.3,
         description="k_t: trunk attitude correction per rad of measured tilt",
@@ -210,6 +242,15 @@ class StabilizerOutput:
     com_measured: np.ndarray
     zmp_measured: np.ndarray
     diagnostics: dict[str, float | str]
+
+
+def _force_difference_limits(config: StabilizerConfig) -> tuple[float, float, float]:
+    """(A_z [m/(N s)], T_z [s], largest height difference [m]) of ForceDifferenceControl."""
+    return (
+        config.force_difference_gain,
+        config.force_difference_time_constant,
+        config.force_difference_max,
+    )
 
 
 def _liftoff_limits(config: StabilizerConfig) -> tuple[float, float, float]:
@@ -310,11 +351,15 @@ def yaw_rotation(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def sole_target(foot_to_world: pin.SE3, roll: float, pitch: float) -> pin.SE3:
+def sole_target(foot_to_world: pin.SE3, roll: float, pitch: float, raise_z: float = 0.0) -> pin.SE3:
     """Sole pose target: the reference pose rotated by the damping's roll and pitch [rad]
-    about the world x and y axes (exp3 of the world-frame rotation vector)."""
+    about the world x and y axes (exp3 of the world-frame rotation vector), raised by
+    ``raise_z`` [m] (force difference control)."""
     rot = pin.exp3(np.array([roll, pitch, 0.0]))
-    return pin.SE3(rot @ foot_to_world.rotation, foot_to_world.translation)
+    position = foot_to_world.translation
+    if raise_z != 0.0:
+        position = position + np.array([0.0, 0.0, raise_z])
+    return pin.SE3(rot @ foot_to_world.rotation, position)
 
 
 def mean_yaw(a: float, b: float) -> float:
@@ -338,6 +383,7 @@ class Stabilizer:
         self._com_offset = np.zeros(2)  # [m] dc (horizontal)
         self._com_offset_rate = np.zeros(2)  # [m/s]
         self._foot_rotation = np.zeros((2, 2))  # [rad] per foot: roll, pitch (world x, y)
+        self._force_difference = ForceDifferenceControl(*_force_difference_limits(self.config))
         self._last_log = -math.inf
         self.counters: dict[str, int] = {
             "ticks": 0,
@@ -369,6 +415,7 @@ class Stabilizer:
         self.ik = WholeBodyIk(self.robot, config.ik)
         self.ik.q = q
         self._liftoff.configure(*_liftoff_limits(config))
+        self._force_difference.configure(*_force_difference_limits(config))
 
     @property
     def initialized(self) -> bool:
@@ -402,6 +449,7 @@ class Stabilizer:
         self._com_offset[:] = 0.0
         self._com_offset_rate[:] = 0.0
         self._foot_rotation[:] = 0.0
+        self._force_difference.reset()
         self._trunk_p = self._trunk_v = None
         self._landed = [None, None]
         self._liftoff.reset()
@@ -548,6 +596,16 @@ class Stabilizer:
 
         # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
         self._foot_damping(est, feet_ref, contacts, zx, zy, dt)
+        # Force difference control (Kajita 2010): the vertical split the commanded ZMP asks.
+        if len(contacts) == 2:
+            left_share = double_support_share(zx, zy, feet_ref[0], feet_ref[1])
+        else:
+            left_share = 1.0 if contacts[0] == 0 else 0.0
+        normal = est.normal_force.tolist()
+        contact = est.contact.tolist()
+        dz = self._force_difference.update(
+            dt, left_share, (normal[0], normal[1]), bool(contact[0] and contact[1])
+        )
 
         # Torso attitude: upright at the feet's mean yaw, corrected by the measured tilt.
         torso_ref = yaw_rotation(mean_yaw(ref.left_foot.yaw, ref.right_foot.yaw))
@@ -562,8 +620,8 @@ class Stabilizer:
         com_target = np.array([rcx + ox, rcy + oy, rcz])
         (lr, lp), (rr, rp) = self._foot_rotation.tolist()
         foot_targets = {
-            Side.LEFT: sole_target(feet_ref[0], lr, lp),
-            Side.RIGHT: sole_target(feet_ref[1], rr, rp),
+            Side.LEFT: sole_target(feet_ref[0], lr, lp, 0.5 * dz),
+            Side.RIGHT: sole_target(feet_ref[1], rr, rp, -0.5 * dz),
         }
         targets = IkTargets(com_target, foot_targets, torso_target)
         failures_before = self.ik.solver.failures
@@ -690,12 +748,7 @@ class Stabilizer:
         # (no edge loading when the ZMP lies between the feet).
         share = {i: 1.0 for i in loaded}
         if len(loaded) == 2:
-            clx, cly = feet_ref[0].translation[:2].tolist()
-            crx, cry = feet_ref[1].translation[:2].tolist()
-            ax, ay = clx - crx, cly - cry
-            norm2 = ax * ax + ay * ay
-            alpha = ((zx - crx) * ax + (zy - cry) * ay) / norm2 if norm2 > 1e-12 else 0.5
-            alpha = min(max(alpha, 0.0), 1.0)
+            alpha = double_support_share(zx, zy, feet_ref[0], feet_ref[1])
             share = {0: alpha, 1: 1.0 - alpha}
             cops = {i: sole_centre_line_point(zx, zy, feet_ref[i]) for i in loaded}
         else:
