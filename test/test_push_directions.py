@@ -15,22 +15,13 @@ from __future__ import annotations
 
 import pytest
 
+from reactive_stepping.cli.sweep import DIRECTIONS  # the eight paper_push_<direction> files
 from sim_bridge.full_controller import with_reactive
 from sim_bridge.robot.config import load_scenario
 from sim_bridge.runner import simulate
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
-DIRECTIONS = (
-    "front",
-    "back",
-    "left",
-    "right",
-    "front_left",
-    "front_right",
-    "back_left",
-    "back_right",
-)
 ON_DURATION = 7.0  # [s] impact at 2.0 s, 5 s to recover (the 1 s steady window included)
 OFF_DURATION = 4.0  # [s] the off arm falls by 3.4 s in every direction (measured)
 RECOVERY_LIMIT = 5.0  # [s] after the first bob contact
