@@ -18,11 +18,13 @@ from sim_bridge.grid.store import CaseStatus, ResultStore
 DIRECTIONS = 4  # [-] front, left, back, right
 MOMENTS = 2  # [-] SS 0.50 and DS 0.50 (standing: the same impact times)
 # Floors [cases of 8] on the reactive arm, steady (time_to_recover within the run):
-# measured at 656daf6: 7 / 6 / 2 (three runs alike); one below each for the run-to-run
-# rounding (ASLR) of the contact dynamics, which flips about 4 % of the cases, and 13 of
-# 24 in all (measured 15). 81c34c1 (before T11) measured 4 / 5 / 1 and fails it.
-STEADY_FLOOR = {Gait.STANDING: 6, Gait.IN_PLACE: 5, Gait.WALKING: 1}
-STEADY_FLOOR_ALL = 13
+# measured at d095de2 (session 11, foot force difference control): 8 / 6 / 6, in a plain
+# and a setarch -R run alike (`reactive-stepping robustness --directions 4 --moments 2`);
+# one below each for the run-to-run rounding (ASLR) of the contact dynamics, which flips
+# about 4 % of the cases, and 18 of 24 in all (measured 20). 656daf6 (session 8) measured
+# 7 / 6 / 2 and fails it; 81c34c1 (before T11) 4 / 5 / 1.
+STEADY_FLOOR = {Gait.STANDING: 7, Gait.IN_PLACE: 5, Gait.WALKING: 5}
+STEADY_FLOOR_ALL = 18
 
 
 def _gait(case: Case) -> Gait:
