@@ -594,13 +594,14 @@ class Stabilizer:
         self._com_offset[0], self._com_offset[1] = ox, oy
         self._com_offset_rate[0], self._com_offset_rate[1] = vx, vy
 
-        # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
-        self._foot_damping(est, feet_ref, contacts, zx, zy, dt)
-        # Force difference control (Kajita 2010): the vertical split the commanded ZMP asks.
+        # The part of the weight the commanded ZMP puts on the left sole (Kajita 2010).
         if len(contacts) == 2:
             left_share = double_support_share(zx, zy, feet_ref[0], feet_ref[1])
         else:
             left_share = 1.0 if contacts[0] == 0 else 0.0
+        # Foot damping (Kajita 2010): distribute the commanded ZMP, yield to the torque error.
+        self._foot_damping(est, feet_ref, contacts, zx, zy, left_share, dt)
+        # Force difference control (Kajita 2010): the vertical split the commanded ZMP asks.
         normal = est.normal_force.tolist()
         contact = est.contact.tolist()
         dz = self._force_difference.update(
@@ -722,11 +723,14 @@ class Stabilizer:
         contacts: list[int],
         zx: float,
         zy: float,
+        left_share: float,
         dt: float,
     ) -> None:
         """Sole roll/pitch admittance on the ankle-torque error (Kajita 2010).
 
-        (zx, zy): the commanded ZMP [m]. Scalar float arithmetic (two feet, two axes).
+        (zx, zy): the commanded ZMP [m]; ``left_share``: the part of the vertical force it
+        puts on the left sole in a double support (:func:`double_support_share`). Scalar
+        float arithmetic (two feet, two axes).
         """
         cfg = self.config
         contact = est.contact.tolist()
@@ -748,8 +752,7 @@ class Stabilizer:
         # (no edge loading when the ZMP lies between the feet).
         share = {i: 1.0 for i in loaded}
         if len(loaded) == 2:
-            alpha = double_support_share(zx, zy, feet_ref[0], feet_ref[1])
-            share = {0: alpha, 1: 1.0 - alpha}
+            share = {0: left_share, 1: 1.0 - left_share}
             cops = {i: sole_centre_line_point(zx, zy, feet_ref[i]) for i in loaded}
         else:
             cops = {i: clamp_to_sole_xy(zx, zy, feet_ref[i], 0.0) for i in loaded}
