@@ -14,7 +14,10 @@ Keys (controllers add theirs through ``extra``)::
   robot| over the strike (first contact to separation: one swing is one strike,
   see :mod:`sim_bridge.robot.sim`), ``com_velocity_change`` {``x``, ``y``,
   ``norm``} [m/s] the true COM velocity change over the strike (null if the
-  bob never separated within the run); plus ``impulse_vector`` [N*s] (x, y, z,
+  bob never separated within the run), ``push_velocity_change`` {``x``, ``y``,
+  ``norm``} [m/s] the strike's own velocity change, the bob's impulse over the
+  robot's mass (horizontal: the push's size, whatever the controller does during
+  the strike; the COM change adds the floor's impulse); plus ``impulse_vector`` [N*s] (x, y, z,
   world), ``speed_requested``, ``contact_time`` and ``separation_time`` [s];
 * ``real_time_factor``: simulated time / wall-clock time of the loop.
 
@@ -68,6 +71,7 @@ def push_summary(rec: PushRecord | None) -> dict[str, Any] | None:
         "contact_time": None if rec.contact_time is None else float(rec.contact_time),
         "separation_time": None if rec.separation_time is None else float(rec.separation_time),
         "com_velocity_change": velocity_change_summary(rec.com_velocity_change),
+        "push_velocity_change": velocity_change_summary(rec.push_velocity_change),
     }
 
 

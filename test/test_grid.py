@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -157,6 +158,7 @@ def test_envelope_bisection_brackets_the_threshold(tmp_path: Path) -> None:
                     "fell": fell,
                     "command": case.command(),
                     "com_velocity_change": None,
+                    "push_velocity_change": None,
                 }
             )
         store.close()
@@ -168,6 +170,40 @@ def test_envelope_bisection_brackets_the_threshold(tmp_path: Path) -> None:
         t = threshold[cell.base.reactive]
         assert cell.lo < t <= cell.hi
         assert cell.hi - cell.lo <= (8.0 - 0.5) / 2**iterations + SPEED_STEP
+
+
+def test_envelope_pairs_the_arms_of_each_cell() -> None:
+    """arm_ratios: on / off of dv per (gait, moment, direction); None when unmeasured."""
+    from sim_bridge.grid.envelope import arm_ratios
+
+    def cell(az: float, reactive: bool, dv: float | None, top: bool = False) -> dict[str, Any]:
+        return {
+            "gait": "in_place",
+            "phase": "SS 0.50",
+            "azimuth_deg": az,
+            "reactive": reactive,
+            "dv": dv,
+            "speed": None if dv is None else 10.0 * dv,  # [m/s]
+            "survived_top": top,
+        }
+
+    rows = arm_ratios(
+        [
+            cell(0.0, False, 0.2),
+            cell(0.0, True, 0.5),
+            cell(90.0, True, 0.8, top=True),
+            cell(90.0, False, 0.1),
+            cell(180.0, False, None),
+            cell(180.0, True, 0.3),
+            cell(270.0, True, 0.3),  # no off arm: not compared
+        ]
+    )
+    by_az = {r["azimuth_deg"]: r for r in rows}
+    assert sorted(by_az) == [0.0, 90.0, 180.0]
+    assert by_az[0.0]["ratio"] == pytest.approx(2.5) and not by_az[0.0]["lower_bound"]
+    assert by_az[0.0]["speed_ratio"] == pytest.approx(2.5)
+    assert by_az[90.0]["ratio"] == pytest.approx(8.0) and by_az[90.0]["lower_bound"]
+    assert by_az[180.0]["ratio"] is None and by_az[180.0]["speed_ratio"] is None
 
 
 @pytest.mark.sim

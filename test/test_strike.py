@@ -54,6 +54,10 @@ def test_strike_ends_at_separation_and_balances_momentum(name: str) -> None:
     block = summary["push"]
     assert block["impulse"] == pytest.approx(float(np.linalg.norm(rec.impulse)))
     assert block["com_velocity_change"]["norm"] == pytest.approx(float(np.hypot(dv[0], dv[1])))
+    # The strike's own velocity change: the bob's horizontal impulse over the robot's mass.
+    own = block["push_velocity_change"]
+    assert own["norm"] == pytest.approx(float(np.linalg.norm(rec.impulse[:2])) / mass)
+    assert np.array([own["x"], own["y"]]) @ swing > 0.0
     assert block["separation_time"] == pytest.approx(rec.separation_time)
 
 

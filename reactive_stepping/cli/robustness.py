@@ -21,7 +21,7 @@ Outputs in DIR:
   (``SS f`` / ``DS f``: fraction f of the single / double support elapsed;
   ``stand f`` for standing), ``support``, ``phase_fraction``, ``reactive``,
   ``status`` (``ok`` | ``error``), ``fell``, ``fall_time``, ``time_to_recover``,
-  ``com_velocity_change`` {x, y, norm} [m/s], ``impulse`` [N*s],
+  ``com_velocity_change`` and ``push_velocity_change`` {x, y, norm} [m/s], ``impulse`` [N*s],
   ``footsteps_modified`` {count, largest_change [m]}, ``max_tilt_deg``,
   ``contact_time``, ``separation_time``, ``sim_time`` and ``command`` (the
   ``run`` command that reproduces the case);

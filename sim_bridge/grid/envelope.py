@@ -7,8 +7,16 @@ is done at the bracket's top), then each round halves the bracket of every
 open cell, all cells of a round running together on the grid engine (each
 try is one case; speeds are rounded to :data:`SPEED_STEP` so a try is a
 reproducible ``run`` command and ``--resume`` reuses the finished ones). The
-figure reported is ``dv``: the true COM velocity change (norm) of the strike
-of the largest survived push (and ``failed_dv`` of the smallest failed one).
+figure reported is ``dv``: the strike's own velocity change, the bob's
+horizontal impulse over the robot's mass (norm, ``push_velocity_change`` of the
+run), of the largest survived push (and ``failed_dv`` of the smallest failed
+one). ``com_dv`` / ``failed_com_dv`` are the true COM velocity changes over the
+same strikes: they add the floor's impulse during the strike, which is each
+arm's answer to it, so the same push gives the two arms different COM changes
+(off / on 0.5–2.4 for the same speed in session 11's default envelope, against
+0.94–1.41 for the impulse) and the A/B compares ``dv``.
+:func:`arm_ratios` pairs the arms of each (gait, moment, direction): on / off of
+``dv``, the issue's "≥ 2× in every direction at every moment".
 
 Beside each single-support cell: the ideal-LIPM figures of ``envelope --model
 lipm`` (:func:`reactive_stepping.cli.envelope.largest_push`, ``capture_bound``)
@@ -146,10 +154,11 @@ def _step_length(gait: Gait) -> float:
     return float((scenario.gait or {}).get("step_length", 0.0))
 
 
-def _dv(row: dict[str, Any] | None) -> float | None:
-    if row is None or row.get("com_velocity_change") is None:
+def _norm_of(row: dict[str, Any] | None, key: str) -> float | None:
+    """``row[key]["norm"]`` [m/s] (None: no row, or the run did not measure it)."""
+    if row is None or row.get(key) is None:
         return None
-    return float(row["com_velocity_change"]["norm"])
+    return float(row[key]["norm"])
 
 
 def envelope_cells(
@@ -191,11 +200,51 @@ def cell_result(cell: Cell, lipm_iterations: int | None) -> dict[str, Any]:
         "reactive": cell.base.reactive,
         "mass": cell.base.mass,
         "speed": None if survived is None else cell.lo,  # [m/s] largest survived
-        "dv": _dv(survived),  # [m/s]
+        "dv": _norm_of(survived, "push_velocity_change"),  # [m/s]
+        "com_dv": _norm_of(survived, "com_velocity_change"),  # [m/s]
         "failed_speed": None if cell.hi_row is None else cell.hi,  # [m/s] smallest failed
-        "failed_dv": _dv(cell.hi_row),
+        "failed_dv": _norm_of(cell.hi_row, "push_velocity_change"),
+        "failed_com_dv": _norm_of(cell.hi_row, "com_velocity_change"),
         "survived_top": cell.tried_top and cell.hi_row is None and cell.error is None,
         "error": cell.error,
         "command": None if survived is None else survived["command"],
         "lipm": lipm,
     }
+
+
+def arm_ratios(cells: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """On / off of the largest survived ``dv`` per (gait, moment, direction).
+
+    ``ratio`` (and ``speed_ratio``, the same of the bob speed) is None when an arm
+    survived no measured try (its ``dv`` is None: it fell
+    from the first speed above :data:`SPEED_MIN`); ``lower_bound`` is true when the on
+    arm survived the bracket's top (the true ratio is at least ``ratio``)."""
+    arms: dict[tuple[Any, ...], dict[bool, dict[str, Any]]] = {}
+    for c in cells:
+        key = (c["gait"], c["phase"], c["azimuth_deg"])
+        arms.setdefault(key, {})[bool(c["reactive"])] = c
+    out = []
+    for (gait, phase, azimuth), pair in arms.items():
+        on, off = pair.get(True), pair.get(False)
+        if on is None or off is None:
+            continue
+        measured = on["dv"] is not None and off["dv"] is not None and off["dv"] > 0.0
+        out.append(
+            {
+                "gait": gait,
+                "phase": phase,
+                "azimuth_deg": azimuth,
+                "on_dv": on["dv"],  # [m/s]
+                "off_dv": off["dv"],  # [m/s]
+                "ratio": float(on["dv"]) / float(off["dv"]) if measured else None,
+                # the same on / off of the bisected input, the bob speed (its impulse also
+                # depends a little on how the robot moves during the strike)
+                "speed_ratio": (
+                    float(on["speed"]) / float(off["speed"])
+                    if on["speed"] is not None and off["speed"]
+                    else None
+                ),
+                "lower_bound": bool(on["survived_top"]),
+            }
+        )
+    return out

@@ -59,6 +59,7 @@ def row_of(case: Case, summary: Mapping[str, Any]) -> dict[str, Any]:
         "contact_time": push.get("contact_time"),
         "separation_time": push.get("separation_time"),
         "com_velocity_change": push.get("com_velocity_change"),
+        "push_velocity_change": push.get("push_velocity_change"),
         "impulse": push.get("impulse"),
         "footsteps_modified": footsteps_modified_of(modified),
         "max_tilt_deg": float(summary["max_tilt_deg"]),

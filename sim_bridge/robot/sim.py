@@ -109,6 +109,7 @@ class PushRecord:
     height: float  # [m] aimed impact height above the floor
     release_time: float  # [s]
     predicted_impact_time: float  # [s]
+    robot_mass: float  # [kg] the robot's (the strike's velocity change is impulse / robot_mass)
     contact_time: float | None = None  # [s] first bob/robot contact
     contact_speed: float | None = None  # [m/s] bob speed just before contact
     impulse: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [N*s] on the robot, world
@@ -123,6 +124,15 @@ class PushRecord:
     def impulse_norm(self) -> float:
         """|integrated contact force| [N*s]."""
         return float(np.linalg.norm(self.impulse))
+
+    @property
+    def push_velocity_change(self) -> np.ndarray:
+        """(3,) [m/s] the strike's own velocity change: the bob's impulse / the robot's mass.
+
+        The measure of how hard the push was: a property of the strike alone. The true
+        COM velocity change (:attr:`com_velocity_change`) also holds the floor's impulse
+        over the strike, which is the controller's answer to it and differs by arm."""
+        return np.asarray(self.impulse / self.robot_mass)
 
     @property
     def com_velocity_change(self) -> np.ndarray | None:
@@ -407,6 +417,7 @@ class TalosSim:
             height=p.height,
             release_time=t,
             predicted_impact_time=t + self._t_swing,
+            robot_mass=self.talos.robot_mass,
         )
         self.log.pushes.append(rec)
         self._active_push = rec
