@@ -323,3 +323,57 @@ def test_recover_rewrites_a_cut_file_that_rosbags_and_mcap_open(tmp_path: Path) 
     assert [m.sequence for m in iter_messages(report.output)] == list(range(len(kept)))
     with pytest.raises(Exception, match="differ"):
         recover(cut, cut)
+
+
+def test_take_loop_records_every_message_at_the_recorded_sim_time(
+    probe: RosProbe, tmp_path: Path
+) -> None:
+    """Recorder.start_take_loop (the runner's): its own thread, no executor; log times
+    from the recorded /clock; refused on a node an executor spins; close() joins."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from reactive_stepping.ros.recorder_node import Recorder
+
+    node = probe.node
+    pub_clock = node.create_publisher(Clock, "/clock", 50)
+    pub_js = node.create_publisher(JointState, "/joint_states", 50)
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        rec_node = Node("take_loop_recorder", context=context)
+        out = tmp_path / "take.mcap"
+        recorder = Recorder(rec_node, Ros2McapWriter(out), topics=["/clock", "/joint_states"])
+        spun = Recorder(probe.node, Ros2McapWriter(tmp_path / "spun.mcap"), topics=["/clock"])
+        with pytest.raises(ValueError, match="executor"):
+            spun.start_take_loop(sim_time=True)
+        spun.close()
+        recorder.start_take_loop(sim_time=True)
+        assert _wait(
+            lambda: all(recorder.matched_publishers(t) for t in ("/clock", "/joint_states")),
+            DISCOVERY_TIMEOUT,
+        )
+        n = 100
+        for i in range(n):
+            sec, nsec = divmod(1_000_000_000 + 5_000_000 * i, 1_000_000_000)
+            clock = Clock()
+            clock.clock.sec, clock.clock.nanosec = sec, nsec
+            pub_clock.publish(clock)
+            time.sleep(0.002)  # the tick's /clock is taken before its message
+            pub_js.publish(JointState(name=["j"], position=[float(i)]))
+            time.sleep(0.002)
+        assert _wait(lambda: recorder.counts().get("/joint_states", 0) == n, DISCOVERY_TIMEOUT)
+        recorder.close()
+        assert recorder._take_thread is not None and not recorder._take_thread.is_alive()
+    finally:
+        rclpy.try_shutdown(context=context)
+    with out.open("rb") as f:
+        logged = [
+            (m.log_time, d.position[0])
+            for _, c, m, d in make_reader(f, decoder_factories=[DecoderFactory()])
+            .iter_decoded_messages(topics=["/joint_states"])
+        ]
+    assert [p for _, p in logged] == [float(i) for i in range(n)]
+    assert [t for t, _ in logged] == [1_000_000_000 + 5_000_000 * i for i in range(n)]

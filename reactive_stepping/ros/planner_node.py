@@ -660,10 +660,6 @@ class PlannerNode(NamedParametersNode):
             self._cycle.stop()
             return
         update_s = self._update.stop()
-        if self._pub_cycle_time.get_subscription_count():
-            self._pub_cycle_time.publish(Float64(data=update_s * 1e6))  # [s] -> [us]
-        if self._pub_cycle_cpu_time.get_subscription_count():
-            self._pub_cycle_cpu_time.publish(Float64(data=self._update.last_cpu * 1e6))
         reference = self._to_node_time(planned)
         if not messages.is_finite_reference(reference):
             self.counters.nonfinite_references_skipped += 1
@@ -671,16 +667,27 @@ class PlannerNode(NamedParametersNode):
                 f"non-finite reference at t = {t:.3f} s not published",
                 throttle_duration_sec=self.config.log_throttle,
             )
+            self._publish_update_time(update_s)
             self._cycle.stop()
             return
         self._publish(reference)
         self._last_reference = reference
+        # After the reference: the stabilizer (and a lockstep bridge) wait for it, not these.
+        self._publish_update_time(update_s)
         self._cycle.stop()
+
+    def _publish_update_time(self, update_s: float) -> None:
+        """/planner/cycle_time and /planner/cycle_cpu_time of this tick's update [us]."""
+        if self._pub_cycle_time.get_subscription_count():
+            self._pub_cycle_time.publish(Float64(data=update_s * 1e6))  # [s] -> [us]
+        if self._pub_cycle_cpu_time.get_subscription_count():
+            self._pub_cycle_cpu_time.publish(Float64(data=self._update.last_cpu * 1e6))
 
     def _publish(self, reference: Reference) -> None:
         t = reference.t
         self._pub_reference.publish(self._encoder.encode(reference))
-        # The other topics are for people and tools: built only when someone listens.
+        # The other topics are for people and tools: built only when someone listens
+        # (/reference/com first: a lockstep bridge publishes the sensors once it is out).
         if self._pub_com.get_subscription_count():
             self._pub_com.publish(messages.point_stamped(reference.com_position, t))
         if self._pub_zmp.get_subscription_count():
