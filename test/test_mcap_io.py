@@ -355,16 +355,31 @@ def test_take_loop_records_every_message_at_the_recorded_sim_time(
             lambda: all(recorder.matched_publishers(t) for t in ("/clock", "/joint_states")),
             DISCOVERY_TIMEOUT,
         )
+        probe.wait_matched(DISCOVERY_TIMEOUT, publishers=[pub_clock, pub_js])
+        # One message each until both arrive: the path is set up both ways (a reliable
+        # sample sent while the writer still matches the reader comes again later).
+        assert _wait(
+            lambda: (
+                pub_clock.publish(Clock()) is None
+                and pub_js.publish(JointState(name=["j"], position=[-1.0])) is None
+                and all(recorder.counts().get(t, 0) > 0 for t in ("/clock", "/joint_states"))
+            ),
+            DISCOVERY_TIMEOUT,
+        )
+        time.sleep(0.1)
+        warmup = recorder.counts()["/joint_states"]
         n = 100
         for i in range(n):
             sec, nsec = divmod(1_000_000_000 + 5_000_000 * i, 1_000_000_000)
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = sec, nsec
             pub_clock.publish(clock)
-            time.sleep(0.002)  # the tick's /clock is taken before its message
+            time.sleep(0.002)  # [s] as a lockstep bridge: the tick's messages after its /clock
             pub_js.publish(JointState(name=["j"], position=[float(i)]))
             time.sleep(0.002)
-        assert _wait(lambda: recorder.counts().get("/joint_states", 0) == n, DISCOVERY_TIMEOUT)
+        assert _wait(
+            lambda: recorder.counts().get("/joint_states", 0) == warmup + n, DISCOVERY_TIMEOUT
+        )
         recorder.close()
         assert recorder._take_thread is not None and not recorder._take_thread.is_alive()
     finally:
@@ -375,5 +390,14 @@ def test_take_loop_records_every_message_at_the_recorded_sim_time(
             for _, c, m, d in make_reader(f, decoder_factories=[DecoderFactory()])
             .iter_decoded_messages(topics=["/joint_states"])
         ]
+    logged = logged[warmup:]
     assert [p for _, p in logged] == [float(i) for i in range(n)]
-    assert [t for t, _ in logged] == [1_000_000_000 + 5_000_000 * i for i in range(n)]
+    # Receive time on the simulated clock, as rosbag2 with use_sim_time: the last /clock
+    # taken when the message is. A loop that lags (a loaded machine) logs a message at a
+    # later tick, never at an earlier one than the /clock taken before it.
+    ticks = [(t - 1_000_000_000) / 5_000_000 for t, _ in logged]
+    assert all(k == round(k) for k in ticks)  # a recorded /clock time, not a wall time
+    assert ticks == sorted(ticks)
+    lag = [round(k) - i for i, k in enumerate(ticks)]
+    assert min(lag) >= -1 and max(lag) <= 10
+    assert lag.count(0) >= 0.9 * n

@@ -257,7 +257,9 @@ class Recorder:
     def start_take_loop(self, sim_time: bool) -> None:
         """Record on a thread of its own (see the module docstring); ``node`` must not be
         spun by an executor. ``sim_time``: log times from the recorded ``/clock`` (the
-        node's clock otherwise)."""
+        node's clock otherwise): a message is logged at the last ``/clock`` taken before it
+        (the messages one wait returns in the order DDS received them), receive time on the
+        simulated clock as rosbag2 records with ``use_sim_time``."""
         if self._node.executor is not None:
             raise ValueError("the take loop needs a node no executor spins")
         if self._take_thread is not None:
@@ -279,12 +281,19 @@ class Recorder:
                     self.discover()
                     next_scan = now + self._discovery_period
                 with self._lock:
-                    # /clock first: the messages of a tick are logged at its time
-                    subs = sorted(self._subscriptions.items(), key=lambda kv: kv[0] != CLOCK_TOPIC)
+                    subs = list(self._subscriptions.items())
                 ready = self._wait(subs, min(next_scan - now, SPIN_TIMEOUT))
-                for topic, sub in subs:
-                    if sub.handle.pointer in ready:
-                        self._take_all(topic, sub)
+                batch = [
+                    m
+                    for topic, sub in subs
+                    if sub.handle.pointer in ready
+                    for m in self._take_all(topic, sub)
+                ]
+                # In the order DDS received them (a batch may span ticks when the loop lags):
+                # each message is logged at the last /clock received before it.
+                batch.sort(key=lambda m: m[0])
+                for _, topic, sub, data, info in batch:
+                    self._record(topic, sub, data, info)
         except Exception as exc:  # e.g. the context shut down during a wait
             if not self._closed and context.ok():
                 self._node.get_logger().error(f"recorder take loop stopped: {exc}")
@@ -306,17 +315,24 @@ class Recorder:
             wait_set.wait(max(int(timeout * 1e9), 0))
             return set(wait_set.get_ready_entities("subscription"))
 
-    def _take_all(self, topic: str, sub: Any) -> None:
+    def _take_all(self, topic: str, sub: Any) -> list[tuple[int, str, Any, bytes, Any]]:
+        """Every message ``sub`` holds: (received time [ns], topic, sub, data, info)."""
+        out = []
         with sub.handle:
             while not self._closed:
                 taken = sub.handle.take_message(sub.msg_type, True)
                 if taken is None:
-                    return
+                    break
                 data, info = taken
-                if topic == CLOCK_TOPIC and self._sim_now_ns is not None:
-                    clock = deserialize_message(data, sub.msg_type).clock
-                    self._sim_now_ns = int(clock.sec) * 1_000_000_000 + int(clock.nanosec)
-                self._on_message(topic, data, info)
+                received = info.get("received_timestamp") if isinstance(info, dict) else None
+                out.append((int(received or 0), topic, sub, data, info))
+        return out
+
+    def _record(self, topic: str, sub: Any, data: bytes, info: Any) -> None:
+        if topic == CLOCK_TOPIC and self._sim_now_ns is not None:
+            clock = deserialize_message(data, sub.msg_type).clock
+            self._sim_now_ns = int(clock.sec) * 1_000_000_000 + int(clock.nanosec)
+        self._on_message(topic, data, info)
 
     def _log_time_ns(self) -> int:
         if self._sim_now_ns is not None:
