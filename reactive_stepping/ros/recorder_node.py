@@ -19,23 +19,15 @@ The subscription QoS adapts to the publishers' offers as rosbag2 does: reliable
 if every publisher is reliable, transient_local if every one is.
 
 :class:`Recorder` is the same recorder for use inside another process (the
-``run --transport ros`` runner), where :meth:`Recorder.start_take_loop` records on a
-thread of its own instead of through an executor: it waits on the recorder's
-subscriptions alone and takes every message of each ready one, with the simulated
-time from the ``/clock`` messages it records. rclpy's executor rebuilds its wait set
-from every entity of its nodes (each subscription with its QoS-event handlers) and
-runs each message through a task; in the three-process run the runner's recorder
-thread was the machine's largest CPU user (py-spy, session 12).
+``run --transport ros`` runner).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
 import sys
 import threading
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, cast
@@ -43,11 +35,8 @@ from typing import Any, cast
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.guard_condition import GuardCondition
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.utilities import remove_ros_args
 
@@ -62,7 +51,6 @@ NODE_NAME = "recorder_node"
 DEFAULT_DEPTH = 1000  # subscription queue: a lockstep burst must not be dropped
 DEFAULT_DISCOVERY_PERIOD = 0.1  # [s]
 SPIN_TIMEOUT = 0.05  # [s] longest executor wait: a stop request is seen this fast
-CLOCK_TOPIC = "/clock"
 
 
 def _policy_name(policy: Any) -> str:
@@ -166,10 +154,6 @@ class Recorder:
         self._counts: dict[str, int] = {}
         self._closed = False
         self._warned_types: set[str] = set()
-        self._discovery_period = discovery_period
-        self._take_thread: threading.Thread | None = None
-        self._wake: GuardCondition | None = None
-        self._sim_now_ns: int | None = None  # take loop with sim time: the last /clock [ns]
         self.discover()
         # Discovery runs on wall time: with use_sim_time the node's clock stands still until /clock.
         self._timer = node.create_timer(
@@ -254,93 +238,8 @@ class Recorder:
             self._subscriptions[topic] = sub
         self._node.get_logger().debug(f"recording {topic} [{type_name}]")
 
-    def start_take_loop(self, sim_time: bool) -> None:
-        """Record on a thread of its own (see the module docstring); ``node`` must not be
-        spun by an executor. ``sim_time``: log times from the recorded ``/clock`` (the
-        node's clock otherwise): a message is logged at the last ``/clock`` taken before it
-        (the messages one wait returns in the order DDS received them), receive time on the
-        simulated clock as rosbag2 records with ``use_sim_time``."""
-        if self._node.executor is not None:
-            raise ValueError("the take loop needs a node no executor spins")
-        if self._take_thread is not None:
-            return
-        self._timer.cancel()  # the loop scans the graph itself
-        if sim_time:
-            self._sim_now_ns = 0
-        self._wake = GuardCondition(None, None, context=self._node.context)
-        self._take_thread = threading.Thread(target=self._take_loop, name="recorder", daemon=True)
-        self._take_thread.start()
-
-    def _take_loop(self) -> None:
-        context = self._node.context
-        next_scan = time.monotonic() + self._discovery_period
-        try:
-            while not self._closed and context.ok():
-                now = time.monotonic()
-                if now >= next_scan:
-                    self.discover()
-                    next_scan = now + self._discovery_period
-                with self._lock:
-                    subs = list(self._subscriptions.items())
-                ready = self._wait(subs, min(next_scan - now, SPIN_TIMEOUT))
-                batch = [
-                    m
-                    for topic, sub in subs
-                    if sub.handle.pointer in ready
-                    for m in self._take_all(topic, sub)
-                ]
-                # In the order DDS received them (a batch may span ticks when the loop lags):
-                # each message is logged at the last /clock received before it.
-                batch.sort(key=lambda m: m[0])
-                for _, topic, sub, data, info in batch:
-                    self._record(topic, sub, data, info)
-        except Exception as exc:  # e.g. the context shut down during a wait
-            if not self._closed and context.ok():
-                self._node.get_logger().error(f"recorder take loop stopped: {exc}")
-
-    def _wait(self, subs: list[tuple[str, Any]], timeout: float) -> set[int]:
-        """Wait [s] for one of ``subs`` (or the wake-up guard); the ready ones' pointers."""
-        assert self._wake is not None
-        handle: Any = self._node.context.handle  # rcl's context (None once destroyed)
-        with contextlib.ExitStack() as stack:
-            for _, sub in subs:
-                stack.enter_context(sub.handle)
-            stack.enter_context(self._wake.handle)
-            stack.enter_context(handle)
-            wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, handle)
-            wait_set.clear_entities()
-            for _, sub in subs:
-                wait_set.add_subscription(sub.handle)
-            wait_set.add_guard_condition(self._wake.handle)
-            wait_set.wait(max(int(timeout * 1e9), 0))
-            return set(wait_set.get_ready_entities("subscription"))
-
-    def _take_all(self, topic: str, sub: Any) -> list[tuple[int, str, Any, bytes, Any]]:
-        """Every message ``sub`` holds: (received time [ns], topic, sub, data, info)."""
-        out = []
-        with sub.handle:
-            while not self._closed:
-                taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    break
-                data, info = taken
-                received = info.get("received_timestamp") if isinstance(info, dict) else None
-                out.append((int(received or 0), topic, sub, data, info))
-        return out
-
-    def _record(self, topic: str, sub: Any, data: bytes, info: Any) -> None:
-        if topic == CLOCK_TOPIC and self._sim_now_ns is not None:
-            clock = deserialize_message(data, sub.msg_type).clock
-            self._sim_now_ns = int(clock.sec) * 1_000_000_000 + int(clock.nanosec)
-        self._on_message(topic, data, info)
-
-    def _log_time_ns(self) -> int:
-        if self._sim_now_ns is not None:
-            return self._sim_now_ns
-        return int(self._node.get_clock().now().nanoseconds)
-
     def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
-        log_time = self._log_time_ns()
+        log_time = self._node.get_clock().now().nanoseconds
         publish_time = (
             int(info.get("source_timestamp", log_time)) if isinstance(info, dict) else log_time
         )
@@ -358,13 +257,6 @@ class Recorder:
             self._closed = True
             self._writer.close()
         self._timer.cancel()
-        if self._take_thread is not None:
-            assert self._wake is not None
-            with contextlib.suppress(Exception):  # the context may be shut down already
-                self._wake.trigger()
-            if self._take_thread is not threading.current_thread():
-                self._take_thread.join(timeout=5.0)
-            self._wake.destroy()
         for sub in list(self._subscriptions.values()):
             self._node.destroy_subscription(sub)
 

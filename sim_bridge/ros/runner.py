@@ -557,11 +557,7 @@ class _RecorderSession:
             mcap_path,
             custom_data={"scenario": scenario, "controller": controller, "transport": "ros"},
         )
-        # The recorder's subscriptions on a node of their own, taken on the recorder's
-        # thread (Recorder.start_take_loop); the executor below serves the rest.
-        self.recorder_node = Node("run_recorder_topics", context=self.context)
-        self.recorder = Recorder(self.recorder_node, writer)
-        self.recorder.start_take_loop(sim_time=True)
+        self.recorder = Recorder(self.node, writer)
         self.done: dict[str, str] | None = None
         self.events: list[tuple[str, dict[str, str]]] = []
         latched = QoSProfile(
@@ -643,4 +639,3 @@ class _RecorderSession:
         self._thread.join(timeout=5.0)
         self._executor.shutdown()
         self.node.destroy_node()
-        self.recorder_node.destroy_node()
