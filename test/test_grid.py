@@ -174,7 +174,7 @@ def test_envelope_bisection_brackets_the_threshold(tmp_path: Path) -> None:
 
 def test_envelope_pairs_the_arms_of_each_cell() -> None:
     """arm_ratios: on / off of dv per (gait, moment, direction); None when unmeasured."""
-    from sim_bridge.grid.envelope import arm_ratios
+    from sim_bridge.grid.envelope import arm_ratios, ratio_summary
 
     def cell(az: float, reactive: bool, dv: float | None, top: bool = False) -> dict[str, Any]:
         return {
@@ -204,6 +204,12 @@ def test_envelope_pairs_the_arms_of_each_cell() -> None:
     assert by_az[0.0]["speed_ratio"] == pytest.approx(2.5)
     assert by_az[90.0]["ratio"] == pytest.approx(8.0) and by_az[90.0]["lower_bound"]
     assert by_az[180.0]["ratio"] is None and by_az[180.0]["speed_ratio"] is None
+    assert ratio_summary(rows) == {
+        "min_ratio_on_off": pytest.approx(2.5),
+        "cells_at_least_2x": 2,
+        "cells_at_least_2x_speed": 2,
+        "cells_compared": 3,
+    }
 
 
 @pytest.mark.sim

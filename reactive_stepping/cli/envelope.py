@@ -409,7 +409,6 @@ def run_mujoco(args: argparse.Namespace) -> int:
         mj.bisect(cells, store, iterations, run_round, bool(args.resume))
     cell_rows = [mj.cell_result(c, int(args.lipm_iterations)) for c in cells]
     ratios = mj.arm_ratios(cell_rows)
-    measured = [r["ratio"] for r in ratios if r["ratio"] is not None]
     result: dict[str, Any] = {
         "model": "mujoco",
         "mass": args.mass if args.mass is not None else 7.5,
@@ -417,12 +416,7 @@ def run_mujoco(args: argparse.Namespace) -> int:
         "iterations": iterations,
         "cells": cell_rows,
         "ratios": ratios,  # on / off of dv per (gait, moment, direction)
-        "min_ratio_on_off": min(measured) if measured else None,
-        "cells_at_least_2x": sum(1 for r in measured if r >= 2.0),
-        "cells_at_least_2x_speed": sum(
-            1 for r in ratios if r["speed_ratio"] is not None and r["speed_ratio"] >= 2.0
-        ),
-        "cells_compared": len(ratios),
+        **mj.ratio_summary(ratios),
     }
     out.mkdir(parents=True, exist_ok=True)
     (out / "envelope.json").write_text(json.dumps(result, indent=1) + "\n")
@@ -449,7 +443,7 @@ def run_mujoco(args: argparse.Namespace) -> int:
         f"of the bob speed: {result['cells_at_least_2x_speed']}"
     )
     for r in ratios:
-        if r["ratio"] is None or r["ratio"] < 2.0:
+        if r["ratio"] is None or r["ratio"] < mj.TARGET_RATIO:
             print(
                 f"  below 2x or undetermined: {r['gait']} {r['phase']} {r['azimuth_deg']:g} deg: "
                 f"on {_num(r['on_dv']).strip()} off {_num(r['off_dv']).strip()} m/s "

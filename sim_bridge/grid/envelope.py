@@ -48,6 +48,7 @@ SPEED_MIN = 0.5  # [m/s] bottom of the bracket (assumed survived; reported if no
 SPEED_MAX = 8.0  # [m/s] top of the bracket (the 2 m rod reaches at most 8.7 m/s)
 SPEED_STEP = 0.01  # [m/s] tried speeds are rounded to this
 DEFAULT_ITERATIONS = 4  # [-] halvings after the first try at the top
+TARGET_RATIO = 2.0  # [-] issue 13: on survives >= 2x what off does, every cell
 
 
 @dataclass
@@ -228,7 +229,6 @@ def arm_ratios(cells: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         on, off = pair.get(True), pair.get(False)
         if on is None or off is None:
             continue
-        measured = on["dv"] is not None and off["dv"] is not None and off["dv"] > 0.0
         out.append(
             {
                 "gait": gait,
@@ -236,15 +236,30 @@ def arm_ratios(cells: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "azimuth_deg": azimuth,
                 "on_dv": on["dv"],  # [m/s]
                 "off_dv": off["dv"],  # [m/s]
-                "ratio": float(on["dv"]) / float(off["dv"]) if measured else None,
+                "ratio": _ratio(on["dv"], off["dv"]),
                 # the same on / off of the bisected input, the bob speed (its impulse also
                 # depends a little on how the robot moves during the strike)
-                "speed_ratio": (
-                    float(on["speed"]) / float(off["speed"])
-                    if on["speed"] is not None and off["speed"]
-                    else None
-                ),
+                "speed_ratio": _ratio(on["speed"], off["speed"]),
                 "lower_bound": bool(on["survived_top"]),
             }
         )
     return out
+
+
+def _ratio(on: float | None, off: float | None) -> float | None:
+    """on / off, None unless both were measured and off > 0."""
+    if on is None or off is None or off <= 0.0:
+        return None
+    return float(on) / float(off)
+
+
+def ratio_summary(ratios: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The keys of envelope.json that sum :func:`arm_ratios` up (against TARGET_RATIO)."""
+    by_dv = [r["ratio"] for r in ratios if r["ratio"] is not None]
+    by_speed = [r["speed_ratio"] for r in ratios if r["speed_ratio"] is not None]
+    return {
+        "min_ratio_on_off": min(by_dv) if by_dv else None,
+        "cells_at_least_2x": sum(1 for v in by_dv if v >= TARGET_RATIO),
+        "cells_at_least_2x_speed": sum(1 for v in by_speed if v >= TARGET_RATIO),
+        "cells_compared": len(ratios),
+    }
