@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 import yaml
 
+from reactive_stepping.recording.loop_stages import loop_stages
 from reactive_stepping.recording.mcap_io import iter_messages, read_channels
 from reactive_stepping.ros.messages import reference_from_msg
 from sim_bridge.controllers import make_controller
@@ -40,6 +41,7 @@ CLI = str(Path(sys.prefix) / "bin" / "reactive-stepping")
 SCENARIO = "paper_push_front"
 SCENARIO_BACK = "paper_push_back"  # reactive on recovers with margin (steady in 0.35 s)
 DURATION = 4.0  # [s] impact at 2.0 s
+CONTROL_PERIOD = 5e-3  # [s] config/sim_bridge.yaml
 RUN_TIMEOUT = 300.0  # [s] wall
 MOVED = 0.01  # [m] a landing this far from its first plan was modified
 COMMAND_TOLERANCE = 1e-9  # [rad] ROS vs in-process joint command before the impact (seen: 0)
@@ -181,6 +183,20 @@ def test_the_mcap_reads_back_with_every_expected_topic(runs: dict[str, Path]) ->
         assert reference_from_msg(rec.decoded).is_finite()
         n += 1
     assert n == ticks  # trigger clock: the planner answers every tick, t_0 included
+
+
+def test_the_recorded_loop_keeps_the_lockstep_order_every_tick(runs: dict[str, Path]) -> None:
+    # From the recording's publish times (DDS source timestamps): every tick goes /clock ->
+    # /reference/com -> /joint_states -> /joint_commands -> /trunk_error -> next /clock,
+    # tick 0 included, and the stages add up to the wall time the run took.
+    summary = _summary(runs["on"])
+    stages = loop_stages(runs["on"] / "run.mcap")
+    assert stages is not None
+    assert stages["ticks"] == round(DURATION / CONTROL_PERIOD) - 1
+    assert stages["out_of_order_ticks"] == 0
+    assert all(s["p50"] > 0.0 for s in stages["stages"].values())
+    assert sum(s["share"] for s in stages["stages"].values()) == pytest.approx(1.0)
+    assert stages["real_time_factor"] == pytest.approx(summary["real_time_factor"], rel=0.1)
 
 
 def test_reactive_off_falls_on_the_same_push(runs: dict[str, Path]) -> None:

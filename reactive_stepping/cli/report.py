@@ -30,5 +30,7 @@ def run(args: argparse.Namespace) -> int:
     written = write_report(args.mcap, out, compare=args.compare)
     for f in written["figures"]:
         print(f)
+    if "loop_stages" in written:
+        print(written["loop_stages"])
     print(written["summary"])
     return 0

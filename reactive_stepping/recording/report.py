@@ -15,11 +15,16 @@ Figures (PNG):
   dead-zone thresholds of eq. (38);
 * ``swing_foot.png`` — swing-foot position and velocity (Fig. 6 view);
 * ``cycle_time.png`` — histogram of the planner's cycle time.
+
+A recording of the three-process loop (``run --transport ros``) also gives
+``loop_stages.json`` and a section of ``summary.md``: where each tick's wall-clock
+period goes (:mod:`reactive_stepping.recording.loop_stages`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -29,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from reactive_stepping.errors import InvalidInputError
+from reactive_stepping.recording.loop_stages import loop_stages, loop_stages_markdown
 from reactive_stepping.recording.mcap_io import iter_messages
 from reactive_stepping.topic_layout import reference_from_msg, seconds_from_time
 
@@ -49,6 +55,7 @@ TOPIC_CYCLE_TIME = "/planner/cycle_time"
 SOLE_LENGTH = 0.21  # [m] Talos box sole (x)
 SOLE_WIDTH = 0.13  # [m] Talos box sole (y)
 
+LOOP_STAGES_FILE = "loop_stages.json"
 FIGURES = ("xy_plane.png", "com_zmp_time.png", "trunk_error.png", "swing_foot.png",
            "cycle_time.png")
 
@@ -323,10 +330,18 @@ def write_report(
     plt.close(fig)
 
     np.savez(out / "series.npz", **series.arrays)  # type: ignore[arg-type]
+    stages = loop_stages(path)
+    written: dict[str, Any] = {"figures": [str(out / f) for f in FIGURES],
+                               "series": str(out / "series.npz")}
+    if stages is not None:
+        (out / LOOP_STAGES_FILE).write_text(json.dumps(stages, indent=2) + "\n")
+        written["loop_stages"] = str(out / LOOP_STAGES_FILE)
     summary = _summary_markdown(series, label, other, other_label)
+    if stages is not None:
+        summary += "\n" + "\n".join(loop_stages_markdown(stages))
     (out / "summary.md").write_text(summary)
-    return {"figures": [str(out / f) for f in FIGURES], "series": str(out / "series.npz"),
-            "summary": str(out / "summary.md")}
+    written["summary"] = str(out / "summary.md")
+    return written
 
 
 def _summary_markdown(series: RunSeries, label: str, other: RunSeries | None,

@@ -132,6 +132,7 @@ WORLD_FRAME = "world"
 BASE_FRAME = "base_link"
 SOLE_FRAMES = ("left_sole_link", "right_sole_link")
 SPIN_SLICE = 0.02  # [s] longest single wait inside the tick loop (keeps signals responsive)
+NO_STAMP_NS = -(1 << 62)  # [ns] "no message yet": below the stamp of every tick, tick 0 included
 HOLD_SPIN_PERIOD = 0.01  # [s] wall: callbacks served this often while holding without controller
 
 TOPIC_CLOCK = "/clock"
@@ -471,8 +472,10 @@ class SimBridgeNode(NamedParametersNode):
         self._q_applied = self._q_nominal.copy()  # [rad] command of the previous tick
         self._tick = 0
         self._answered = -1  # last tick whose command arrived
-        self._reference_ns = -1  # [ns] latest stamp on lockstep_reference_topic
-        self._feedback_ns = -1  # [ns] latest stamp on lockstep_feedback_topic
+        # [ns] latest stamp on lockstep_reference_topic / lockstep_feedback_topic: none yet,
+        # below every tick's (-1 passed tick 0's wait, whose slack makes it -period / 2)
+        self._reference_ns = NO_STAMP_NS
+        self._feedback_ns = NO_STAMP_NS
         self._last_cmd_wall = time.monotonic()
         self._pending_reset = False
         self._last_hold_spin = 0.0
