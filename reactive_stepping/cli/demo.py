@@ -111,6 +111,8 @@ def run(args: argparse.Namespace) -> int:
 
         written = write_report(on_mcap, out / "report", compare=off_mcap)
         artifacts += [Path(f) for f in written["figures"]]
+        if "loop_stages" in written:
+            artifacts.append(Path(written["loop_stages"]))
         artifacts.append(Path(written["summary"]))
     else:
         report_note = "(no report: it is built from MCAP recordings, use --transport ros)"
