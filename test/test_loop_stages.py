@@ -8,16 +8,17 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("rclpy")
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 
 from reactive_stepping.recording.loop_stages import (
-    MILESTONES,
+    SENSOR_TOPICS,
     STAGES,
+    TOPICS,
     cdr_stamp_ns,
     loop_stages,
 )
@@ -29,14 +30,21 @@ TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/reference/com": "geometry_msgs/msg/PointStamped",
     "/joint_states": "sensor_msgs/msg/JointState",
+    "/imu": "sensor_msgs/msg/Imu",
+    "/left_foot/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/right_foot/wrench": "geometry_msgs/msg/WrenchStamped",
     "/joint_commands": "sensor_msgs/msg/JointState",
     "/trunk_error": "nav_msgs/msg/Odometry",
 }
-# [ns] wall time of each milestone after the tick's /clock; the next /clock after 6 ms
+# [ns] wall time of each message after the tick's /clock; the next /clock after 6 ms. The
+# sensors go out one after the other; the last one (a wrench) is the milestone.
 OFFSETS_NS = {
     "/clock": 0,
     "/reference/com": 1_000_000,
-    "/joint_states": 1_500_000,
+    "/joint_states": 1_100_000,
+    "/imu": 1_200_000,
+    "/left_foot/wrench": 1_400_000,
+    "/right_foot/wrench": 1_500_000,
     "/joint_commands": 3_000_000,
     "/trunk_error": 3_200_000,
 }
@@ -57,7 +65,8 @@ def _message(topic: str, ns: int) -> object:
         c = Clock()
         c.clock.sec, c.clock.nanosec = sec, nanosec
         return c
-    msg = {"/reference/com": PointStamped, "/trunk_error": Odometry}.get(topic, JointState)()
+    kinds = {"/reference/com": PointStamped, "/trunk_error": Odometry, "/imu": Imu}
+    msg = kinds.get(topic, WrenchStamped if topic.endswith("wrench") else JointState)()
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
     msg.header.frame_id = "world"
     if isinstance(msg, JointState):
@@ -71,14 +80,15 @@ def _record(path: Path, ticks: int, wall: bool = True, swap_at: int | None = Non
     ``wall`` False: publish time = log time (simulated), as an in-process recording;
     ``swap_at``: in that tick the sensors go out before the reference."""
     with Ros2McapWriter(path) as w:
-        for topic in MILESTONES:
+        for topic in TOPICS:
             w.add_topic(topic, TYPES[topic])
         for k in range(ticks):
             stamp = k * PERIOD_NS
             offsets = dict(OFFSETS_NS)
             if k == swap_at:
-                offsets["/joint_states"] = 500_000
-            for topic in sorted(MILESTONES, key=offsets.__getitem__):
+                for topic in SENSOR_TOPICS:  # all four 0.8 ms earlier: before the reference
+                    offsets[topic] -= 800_000
+            for topic in sorted(TOPICS, key=offsets.__getitem__):
                 published = WALL0_NS + k * WALL_PERIOD_NS + offsets[topic]
                 data = serialize_message(_message(topic, stamp))
                 w.write(topic, data, stamp, published if wall else stamp)
@@ -131,7 +141,7 @@ def test_the_report_writes_the_stages(tmp_path: Path) -> None:
     written = json.loads(Path(out["loop_stages"]).read_text())
     assert written == loop_stages(path)
     summary = Path(out["summary"]).read_text()
-    assert "## Loop stages" in summary and "| stabilizer | `/joint_states`" in summary
+    assert "## Loop stages" in summary and "| stabilizer | the last sensor |" in summary
 
 
 def test_the_stamp_read_from_the_cdr_bytes_is_the_decoded_one(tmp_path: Path) -> None:
@@ -146,7 +156,7 @@ def test_the_stamp_read_from_the_cdr_bytes_is_the_decoded_one(tmp_path: Path) ->
             t = decoded.clock if channel.topic == "/clock" else decoded.header.stamp
             assert cdr_stamp_ns(message.data) == t.sec * 1_000_000_000 + t.nanosec
             seen += 1
-    assert seen == 3 * len(MILESTONES)
+    assert seen == 3 * len(TOPICS)
     with pytest.raises(ValueError, match="too short"):
         cdr_stamp_ns(b"\x00\x01\x00\x00\x01")
     assert cdr_stamp_ns(serialize_message(_message("/clock", 7_000_000_123))) == 7_000_000_123

@@ -2,11 +2,12 @@
 
 A recording of ``run --transport ros`` keeps, for every message, the time its writer
 published it (``publish_time``: the DDS source timestamp, wall clock [ns]). In the
-lockstep loop each tick k goes through five publishes, in this order, each stamped t_k:
+lockstep loop each tick k goes through five milestones, in this order, each stamped t_k:
 
 1. ``/clock`` (the bridge starts tick k),
 2. ``/reference/com`` (the planner's reference of t_k is out; the bridge waits for it),
-3. ``/joint_states`` (the bridge's sensors of t_k),
+3. the last of the four sensor messages (``/joint_states``, ``/imu``, the two foot
+   wrenches: the bridge's sensors of t_k; the stabilizer runs once it has all four),
 4. ``/joint_commands`` (the stabilizer's answer),
 5. ``/trunk_error`` (its feedback for the planner; the bridge waits for it too),
 
@@ -29,11 +30,14 @@ import numpy as np
 
 from reactive_stepping.recording.mcap_io import RecordedMessage, iter_messages
 
-MILESTONES = ("/clock", "/reference/com", "/joint_states", "/joint_commands", "/trunk_error")
+SENSOR_TOPICS = ("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench")
+SENSORS = "sensors"  # milestone: the last of SENSOR_TOPICS
+MILESTONES = ("/clock", "/reference/com", SENSORS, "/joint_commands", "/trunk_error")
+TOPICS = ("/clock", "/reference/com", *SENSOR_TOPICS, "/joint_commands", "/trunk_error")
 STAGES = (  # (name, from milestone, to milestone; "next /clock": the following tick's)
     ("planner", "/clock", "/reference/com"),
-    ("bridge_sensors", "/reference/com", "/joint_states"),
-    ("stabilizer", "/joint_states", "/joint_commands"),
+    ("bridge_sensors", "/reference/com", SENSORS),
+    ("stabilizer", SENSORS, "/joint_commands"),
     ("feedback", "/joint_commands", "/trunk_error"),
     ("bridge_step", "/trunk_error", "next /clock"),
 )
@@ -67,6 +71,14 @@ def _percentiles(values: np.ndarray) -> dict[str, float]:
     }
 
 
+def _milestone_ns(first: dict[str, dict[int, int]], milestone: str, stamp: int) -> int | None:
+    """Publish time [ns] of ``milestone`` of the tick stamped ``stamp`` (None: missing)."""
+    if milestone != SENSORS:
+        return first[milestone].get(stamp)
+    times = [first[topic].get(stamp) for topic in SENSOR_TOPICS]
+    return None if any(t is None for t in times) else max(t for t in times if t is not None)
+
+
 def loop_stages_of(messages: Iterable[RecordedMessage]) -> dict[str, Any] | None:
     """The loop's stages from the milestone messages (module docstring), or None.
 
@@ -77,7 +89,7 @@ def loop_stages_of(messages: Iterable[RecordedMessage]) -> dict[str, Any] | None
     ``out_of_order_ticks`` the ticks where a stage is not positive (not the lockstep
     order). None when no tick is complete or the publish times are simulated time.
     """
-    first: dict[str, dict[int, int]] = {topic: {} for topic in MILESTONES}
+    first: dict[str, dict[int, int]] = {topic: {} for topic in TOPICS}
     wall_clock = False
     for msg in messages:
         times = first.get(msg.topic)
@@ -91,7 +103,7 @@ def loop_stages_of(messages: Iterable[RecordedMessage]) -> dict[str, Any] | None
         return None
     rows = []
     for stamp, following in itertools.pairwise(clocks):
-        points = [first[topic].get(stamp) for topic in MILESTONES]
+        points = [_milestone_ns(first, m, stamp) for m in MILESTONES]
         if any(p is None for p in points):
             continue
         points.append(first["/clock"][following])
@@ -118,7 +130,7 @@ def loop_stages_of(messages: Iterable[RecordedMessage]) -> dict[str, Any] | None
 
 def loop_stages(path: str | Path) -> dict[str, Any] | None:
     """:func:`loop_stages_of` the milestone topics of the MCAP file ``path``."""
-    return loop_stages_of(iter_messages(path, MILESTONES, decode=False))
+    return loop_stages_of(iter_messages(path, TOPICS, decode=False))
 
 
 def loop_stages_markdown(stages: dict[str, Any] | None) -> list[str]:
@@ -140,7 +152,12 @@ def loop_stages_markdown(stages: dict[str, Any] | None) -> list[str]:
     for name, start, end in STAGES:
         s = stages["stages"][name]
         lines.append(
-            f"| {name} | `{start}` | `{end}` | {s['p50'] / 1e3:.2f} | {s['p99'] / 1e3:.2f} | "
+            f"| {name} | {_label(start)} | {_label(end)} | {s['p50'] / 1e3:.2f} | "
+            f"{s['p99'] / 1e3:.2f} | "
             f"{s['max'] / 1e3:.2f} | {100.0 * s['share']:.0f} % |"
         )
     return [*lines, ""]
+
+
+def _label(milestone: str) -> str:
+    return "the last sensor" if milestone == SENSORS else f"`{milestone}`"
