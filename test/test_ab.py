@@ -187,7 +187,7 @@ def test_the_mcap_reads_back_with_every_expected_topic(runs: dict[str, Path]) ->
 
 def test_the_recorded_loop_keeps_the_lockstep_order_every_tick(runs: dict[str, Path]) -> None:
     # From the recording's publish times (DDS source timestamps): every tick goes /clock ->
-    # /reference/com -> /joint_states -> /joint_commands -> /trunk_error -> next /clock,
+    # /reference/com -> the four sensors -> /joint_commands -> /trunk_error -> next /clock,
     # tick 0 included, and the stages add up to the wall time the run took.
     summary = _summary(runs["on"])
     stages = loop_stages(runs["on"] / "run.mcap")
