@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from reactive_stepping.recording.mcap_io import RecordedMessage, iter_messages
+from reactive_stepping.timing import NS_PER_S, percentiles_us
 
 SENSOR_TOPICS = ("/joint_states", "/imu", "/left_foot/wrench", "/right_foot/wrench")
 SENSORS = "sensors"  # milestone: the last of SENSOR_TOPICS
@@ -44,8 +45,7 @@ STAGES = (  # (name, from milestone, to milestone; "next /clock": the following 
 _CDR_LITTLE_ENDIAN = 0x01  # [-] second byte of the CDR encapsulation header
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _STAMP_BE = struct.Struct(">iI")
-NS_PER_S = 1_000_000_000
-US_PER_NS = 1e-3
+S_PER_NS = 1e-9
 
 
 def cdr_stamp_ns(data: bytes) -> int:
@@ -62,13 +62,9 @@ def cdr_stamp_ns(data: bytes) -> int:
     return sec * NS_PER_S + nanosec
 
 
-def _percentiles(values: np.ndarray) -> dict[str, float]:
-    return {
-        "p50": float(np.percentile(values, 50)),
-        "p99": float(np.percentile(values, 99)),
-        "max": float(values.max()),
-        "mean": float(values.mean()),
-    }
+def _percentiles(seconds: np.ndarray) -> dict[str, float]:
+    """:func:`~reactive_stepping.timing.percentiles_us` plus the mean [us]."""
+    return {**percentiles_us(seconds), "mean": float(seconds.mean()) * 1e6}
 
 
 def _milestone_ns(first: dict[str, dict[int, int]], milestone: str, stamp: int) -> int | None:
@@ -82,8 +78,8 @@ def _milestone_ns(first: dict[str, dict[int, int]], milestone: str, stamp: int) 
 def loop_stages_of(messages: Iterable[RecordedMessage]) -> dict[str, Any] | None:
     """The loop's stages from the milestone messages (module docstring), or None.
 
-    Returns ``{"ticks", "period_us": {p50, p99, max, mean}, "stages": {name: {p50, p99,
-    max, mean, share}}, "real_time_factor", "out_of_order_ticks"}`` [us] over the ticks
+    Returns ``{"ticks", "period_us": {p50, p99, max, n, mean}, "stages": {name: {p50, p99,
+    max, n, mean, share}}, "real_time_factor", "out_of_order_ticks"}`` [us] over the ticks
     with every milestone and a next ``/clock``; ``share`` is the stage's mean over the
     mean period, ``real_time_factor`` the control period over the mean period,
     ``out_of_order_ticks`` the ticks where a stage is not positive (not the lockstep
@@ -110,20 +106,20 @@ def loop_stages_of(messages: Iterable[RecordedMessage]) -> dict[str, Any] | None
         rows.append((following - stamp, np.diff(np.asarray(points, dtype=np.int64))))
     if not rows:
         return None
-    control_period = float(np.median([r[0] for r in rows]))  # [ns] simulated
-    stages = np.array([r[1] for r in rows], dtype=float) * US_PER_NS  # (ticks, 5) [us]
+    control_period = float(np.median([r[0] for r in rows])) * S_PER_NS  # [s] simulated
+    stages = np.array([r[1] for r in rows], dtype=float) * S_PER_NS  # (ticks, 5) [s] wall
     period = stages.sum(axis=1)
     mean_period = float(period.mean())
     out: dict[str, Any] = {
         "ticks": len(rows),
         "period_us": _percentiles(period),
         "stages": {},
-        "real_time_factor": control_period * US_PER_NS / mean_period,
+        "real_time_factor": control_period / mean_period,
         "out_of_order_ticks": int(np.count_nonzero((stages <= 0.0).any(axis=1))),
     }
     for i, (name, _, _) in enumerate(STAGES):
         stats = _percentiles(stages[:, i])
-        stats["share"] = stats["mean"] / mean_period
+        stats["share"] = float(stages[:, i].mean()) / mean_period
         out["stages"][name] = stats
     return out
 

@@ -686,8 +686,8 @@ class PlannerNode(NamedParametersNode):
     def _publish(self, reference: Reference) -> None:
         t = reference.t
         self._pub_reference.publish(self._encoder.encode(reference))
-        # The other topics are for people and tools: built only when someone listens
-        # (/reference/com first: a lockstep bridge publishes the sensors once it is out).
+        # The other topics are for people and tools: built only when someone listens.
+        # /reference/com first of them: a lockstep bridge publishes the sensors once it is out.
         if self._pub_com.get_subscription_count():
             self._pub_com.publish(messages.point_stamped(reference.com_position, t))
         if self._pub_zmp.get_subscription_count():
