@@ -42,6 +42,7 @@ nominal timing is the unique optimum (T8).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -337,34 +338,32 @@ def _box_qp_2(
     wd: float,
     wp: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Exact minimiser of ``ws (u−un)² + wd (c − u − k p)² + wp (p − pn)²`` over a box (T7).
+    """Exact minimiser of ``f = ws (u−un)² + wd (c − u − k p)² + wp (p − pn)²`` over a box (T7).
 
-    Element-wise over arrays of the same shape (candidates × axes; ``k`` broadcasts). A
-    convex quadratic in two variables over a box attains its minimum at the
-    unconstrained minimiser if that is inside, else on an edge, where it is a 1-D convex
-    quadratic (a clamp): the cheapest of these five points is the exact solution.
+    Element-wise over arrays of the same shape (candidates × axes; ``k`` broadcasts).
+    ``f`` is strictly convex (ws, wp > 0), so the minimiser is found in closed form by
+    partial minimisation (docs/equations.md, T7):
+
+    1. over u ∈ R, p ∈ [p_lo, p_hi]: the joint minimiser (u_g, p_g) if p_g is inside,
+       else p on the bound it violates (the only constraint, so it is active) and u its
+       1-D minimiser there;
+    2. J(u) = min_p f(u, p) is strictly convex in u with its minimum at u_g, so over
+       [u_lo, u_hi] the minimiser is u_g clamped, and p the clamped 1-D minimiser of
+       f(u, ·).
     """
-    kk = k  # broadcasts against c
-    a12 = wd * kk
-    a22 = a12 * kk + wp
+    a12 = wd * k
+    a22 = a12 * k + wp
     det = np.maximum((ws + wd) * a22 - a12 * a12, 1e-300)  # > 0 for ws > 0, (k, wp) != 0
     r1 = ws * u_nom + wd * c
     r2 = a12 * c + wp * p_nom
-    # Five points per element: interior, u at its bounds, p at its bounds.
-    uu = np.empty((5, *c.shape))
-    pp = np.empty((5, *c.shape))
-    uu[0] = (a22 * r1 - a12 * r2) / det
-    pp[0] = ((ws + wd) * r2 - a12 * r1) / det
-    uu[1], uu[2] = u_lo, u_hi
-    pp[1:3] = np.minimum(np.maximum((a12 * (c - uu[1:3]) + wp * p_nom) / a22, p_lo), p_hi)
-    pp[3], pp[4] = p_lo, p_hi
-    uu[3:5] = np.minimum(np.maximum((ws * u_nom + wd * (c - kk * pp[3:5])) / (ws + wd), u_lo), u_hi)
-    cost = ws * (uu - u_nom) ** 2 + wd * (c - uu - kk * pp) ** 2 + wp * (pp - p_nom) ** 2
-    u0, p0 = uu[0], pp[0]
-    cost[0][(u0 < u_lo) | (u0 > u_hi) | (p0 < p_lo) | (p0 > p_hi)] = np.inf  # not inside
-    j = cost.argmin(axis=0).ravel()
-    cols = np.arange(j.size)
-    return uu.reshape(5, -1)[j, cols].reshape(c.shape), pp.reshape(5, -1)[j, cols].reshape(c.shape)
+    p_free = ((ws + wd) * r2 - a12 * r1) / det  # joint minimiser, step 1
+    p_step1 = np.minimum(np.maximum(p_free, p_lo), p_hi)
+    u_step1 = np.where(
+        p_step1 == p_free, (a22 * r1 - a12 * r2) / det, (r1 - a12 * p_step1) / (ws + wd)
+    )
+    u = np.minimum(np.maximum(u_step1, u_lo), u_hi)  # step 2
+    p = np.minimum(np.maximum((a12 * (c - u) + wp * p_nom) / a22, p_lo), p_hi)
+    return u, p
 
 
 def decide_step_timing(
@@ -440,7 +439,7 @@ def decide_step_timing(
     if times.size == 0:
         times = np.array([max(t_lo, min(t_hi, t_nom)) if t_lo <= t_hi else t_lo])
     remaining = times - t_el
-    growth = np.exp(omega * remaining)  # e^{ω (T − t)}, (T2)
+    growth = np.exp(omega * remaining)[:, None]  # e^{ω (T − t)}, (T2); a column
     # Swing-speed box per candidate (T5): horizontal window [lm T, (1 − tdm) T].
     h_end = (1.0 - swing.touchdown_margin) * times
     h_start = np.maximum(t_el, swing.liftoff_margin * times)
@@ -448,54 +447,46 @@ def decide_step_timing(
     # (the swing follows its own profile); shorter swings also the acceleration bound.
     acc_max = np.where(times < t_hi - TIME_EPS, config.swing_acc_max, UNBOUNDED_ACC)
     half, ta, _ = swing_speed_half_width(h_end - h_start, swing, acc_max)
-    coast = (
-        swing_axes.position[None, :]
-        + swing_axes.velocity[None, :] * (ta / 2.0)[:, None]
-        + swing_axes.acceleration[None, :] * (ta**2 / 12.0)[:, None]
+    ta = ta[:, None]
+    half = half[:, None]
+    # x_coast = x + v ta / 2 + a ta² / 12: the centre of the box (docs/equations.md, eq. 42).
+    coast = swing_axes.position + ta * (
+        0.5 * swing_axes.velocity + ta * swing_axes.acceleration / 12.0
     )
     moving = (t_el > swing.liftoff_margin * times)[:, None]  # else from rest at lift-off pose
-    center = np.where(moving, coast, swing_axes.position[None, :])
+    center = np.where(moving, coast, swing_axes.position)
     r_lo, r_hi = reach.world_bounds(np.asarray(stance_in_world, dtype=float), stance_yaw)
-    lo = np.maximum(r_lo[None, :], center - half[:, None])
-    hi = np.minimum(r_hi[None, :], center + half[:, None])
-    ok = (lo[:, 0] <= hi[:, 0]) & (lo[:, 1] <= hi[:, 1])
+    lo = np.maximum(r_lo, center - half)
+    hi = np.minimum(r_hi, center + half)
+    ok = (lo <= hi).all(axis=1)
     feasible = bool(ok.any())
     if not feasible:  # nothing satisfies the swing speed: reach box only
         lo = np.broadcast_to(r_lo, (times.size, 2))
         hi = np.broadcast_to(r_hi, (times.size, 2))
         ok = np.ones(times.shape, dtype=bool)
-    # Closed-form footstep and ZMP per candidate (T7): per axis a convex quadratic in
-    # (u, p) over a box, solved exactly by enumerating the interior and the four edges.
+    # Closed-form footstep and ZMP per candidate (T7): per axis a strictly convex
+    # quadratic in (u, p) over a box, minimised exactly by partial minimisation.
     ws, wd, wt, wp = config.weight_step, config.weight_dcm, config.weight_time, config.weight_zmp
     half_sole = np.asarray(sole_half_extents, dtype=float)
-    p_lo = p - half_sole
-    p_hi = p + half_sole
     u, zmp = _box_qp_2(
-        xi * growth[:, None] - b_nom[None, :],  # c: ξ(T) = c + b_nom − (g − 1) p, (T2)
-        (growth - 1.0)[:, None],
+        xi * growth - b_nom,  # c: ξ(T) = c + b_nom − (g − 1) p, (T2)
+        growth - 1.0,
         u_nom,
         p,
         lo,
         hi,
-        p_lo,
-        p_hi,
+        p - half_sole,
+        p + half_sole,
         ws,
         wd,
         wp,
     )
-    xi_land = zmp + (xi[None, :] - zmp) * growth[:, None]  # (T2) with the chosen ZMP
-    b = xi_land - u
-    tau = np.exp(omega * times)
-    tau_nom = math.exp(omega * t_nom)
-    du = (u - u_nom) ** 2  # per axis; the sums below are over the two axes
-    db = (b - b_nom) ** 2
-    dp = (zmp - p) ** 2
-    cost = (
-        ws * (du[:, 0] + du[:, 1])
-        + wd * (db[:, 0] + db[:, 1])
-        + wp * (dp[:, 0] + dp[:, 1])
-        + wt * (tau / tau_nom - 1.0) ** 2
-    )  # (T4)
+    b = zmp + (xi - zmp) * growth - u  # ξ(T) − u, (T2) with the chosen ZMP
+    # (T4): the squared deviations of both axes weighted, then the timing term;
+    # τ / τ_nom = e^{ω (T − T_nom)}.
+    deviations = np.hstack((u - u_nom, b - b_nom, zmp - p))
+    cost = np.square(deviations) @ np.array((ws, ws, wd, wd, wp, wp))
+    cost += wt * np.square(np.exp(omega * (times - t_nom)) - 1.0)
     cost[~ok] = np.inf
     j = int(cost.argmin())
     return TimingDecision(
@@ -504,7 +495,7 @@ def decide_step_timing(
         footstep_in_world=u[j].copy(),
         zmp_in_world=zmp[j].copy(),
         dcm_offset=b[j].copy(),
-        tau=float(tau[j]),
+        tau=math.exp(omega * float(times[j])),
         cost=float(cost[j]),
         nominal=abs(float(times[j]) - t_nom) <= TIME_EPS,
         feasible=feasible,
@@ -555,36 +546,44 @@ def next_single_support(
     c, s = math.cos(stance_yaw), math.sin(stance_yaw)
     b = np.array([c * b_w[0] + s * b_w[1], -s * b_w[0] + c * b_w[1]])  # new stance frame
     t_nom = float(nominal_single_support)
-    t_lo = min(config.min_single_support, t_nom)
-    dt = config.time_resolution
-    k_lo = math.ceil((t_lo - TIME_EPS) / dt)
-    k_hi = math.floor((t_nom + TIME_EPS) / dt)
-    times = np.concatenate((np.arange(k_lo, k_hi + 1, dtype=float) * dt, (t_nom,)))
-    tau = np.exp(omega * times)
+    with_swing = swing is not None and swing_start_in_stance is not None
+    times, tau, half = _next_support_grid(t_nom, omega, config, swing if with_swing else None)
     s_nom = np.asarray(nominal_step_in_stance, dtype=float)
     # Target: the nominal gait's offset (T3 at T_nom), as the decision's own (T4): the
     # supports return to T_nom afterwards, so the next landing should be on that gait.
     tau_nom = math.exp(omega * t_nom)
     b_nom = np.array([s_nom[0] / (tau_nom - 1.0), -s_nom[1] / (1.0 + tau_nom)])  # (T3)
-    need = b[None, :] * tau[:, None] - b_nom[None, :]  # s = b tau' - b_nom
+    need = b * tau - b_nom  # s = b tau' - b_nom, per candidate (rows)
     f = config.reach_fraction
-    lo = s_nom + f * (np.array([reach.forward[0], reach.lateral[0]]) - s_nom)
-    hi = s_nom + f * (np.array([reach.forward[1], reach.lateral[1]]) - s_nom)
-    lo -= 1e-12
-    hi += 1e-12
-    inside = (
-        (need[:, 0] >= lo[0])
-        & (need[:, 0] <= hi[0])
-        & (need[:, 1] >= lo[1])
-        & (need[:, 1] <= hi[1])
-    )
-    if swing is not None and swing_start_in_stance is not None:
-        window = (1.0 - swing.liftoff_margin - swing.touchdown_margin) * times
-        half, _, _ = swing_speed_half_width(window, swing, config.swing_acc_max)  # (T5)
-        start = np.asarray(swing_start_in_stance, dtype=float)
-        gap = np.abs(need - start)
-        half += 1e-12
-        inside &= (gap[:, 0] <= half) & (gap[:, 1] <= half)
+    lo = s_nom + f * (np.array([reach.forward[0], reach.lateral[0]]) - s_nom) - 1e-12
+    hi = s_nom + f * (np.array([reach.forward[1], reach.lateral[1]]) - s_nom) + 1e-12
+    inside = ((need >= lo) & (need <= hi)).all(axis=1)
+    if half is not None:  # a swing of duration T' from rest can make the step (T5)
+        gap = np.abs(need - np.asarray(swing_start_in_stance, dtype=float))
+        inside &= (gap <= half).all(axis=1)
     if not inside.any():
         return float(times[0])
     return float(times[inside].max())
+
+
+@functools.lru_cache(maxsize=16)
+def _next_support_grid(
+    nominal_single_support: float, omega: float, config: StepTimingConfig, swing: SwingConfig | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Candidates of (T10), fixed by the configuration: (times T' [s], column e^{ω T'},
+    column half width [m] of the swing-speed box of a swing from rest, or None)."""
+    t_nom = nominal_single_support
+    t_lo = min(config.min_single_support, t_nom)
+    dt = config.time_resolution
+    k_lo = math.ceil((t_lo - TIME_EPS) / dt)
+    k_hi = math.floor((t_nom + TIME_EPS) / dt)
+    times = np.concatenate((np.arange(k_lo, k_hi + 1, dtype=float) * dt, (t_nom,)))
+    tau = np.exp(omega * times)[:, None]
+    half = None
+    if swing is not None:
+        window = (1.0 - swing.liftoff_margin - swing.touchdown_margin) * times
+        half = swing_speed_half_width(window, swing, config.swing_acc_max)[0][:, None] + 1e-12
+    for array in (times, tau, half):
+        if array is not None:
+            array.flags.writeable = False  # shared between calls
+    return times, tau, half
