@@ -313,6 +313,55 @@ def test_box_qp_is_exact_against_a_general_solver() -> None:
         assert ours <= ref.fun + 1e-9 * max(1.0, abs(ref.fun))
 
 
+def test_box_qp_over_candidates_equals_the_cheapest_of_interior_and_edges() -> None:
+    """The decision's shapes (candidates x axes, k a column): the partial minimisation of
+    (T7) against the other exact method, the cheapest feasible of the interior point and
+    the four edge minimisers, over random weights and boxes, many with an active bound."""
+    rng = np.random.default_rng(7)
+    n = 90  # [-] candidate landing times
+    for _ in range(40):
+        ws, wd, wp = 10.0 ** rng.uniform(-2.0, 3.0, size=3)
+        c = rng.normal(size=(n, 2)) * 0.3
+        k = rng.uniform(0.0, 6.0, size=(n, 1))
+        un, pn = rng.normal(size=2) * 0.2, rng.normal(size=2) * 0.1
+        u_lo = rng.normal(size=(n, 2)) * 0.2
+        u_hi = u_lo + rng.uniform(0.0, 0.4, size=(n, 2))
+        p_lo, p_hi = pn - rng.uniform(0.0, 0.1, size=2), pn + rng.uniform(0.0, 0.1, size=2)
+        u, p = _box_qp_2(c, k, un, pn, u_lo, u_hi, p_lo, p_hi, ws, wd, wp)
+        weights = (ws, wd, wp)
+        a12, a22 = wd * k, wd * k * k + wp
+        det = (ws + wd) * a22 - a12 * a12
+        r1, r2 = ws * un + wd * c, a12 * c + wp * pn
+        u0, p0 = (a22 * r1 - a12 * r2) / det, ((ws + wd) * r2 - a12 * r1) / det
+        candidates = [(u0, p0)]
+        for ub in (u_lo, u_hi):  # u on an edge: p minimises f(ub, .) over its interval
+            candidates.append((ub, np.clip((a12 * (c - ub) + wp * pn) / a22, p_lo, p_hi)))
+        for pb in (p_lo + 0.0 * c, p_hi + 0.0 * c):  # p on an edge
+            candidates.append((np.clip((ws * un + wd * (c - k * pb)) / (ws + wd), u_lo, u_hi), pb))
+        costs = np.stack([_box_cost(uu, pp, c, k, un, pn, weights) for uu, pp in candidates])
+        inside = (u0 >= u_lo) & (u0 <= u_hi) & (p0 >= p_lo) & (p0 <= p_hi)
+        costs[0][~inside] = np.inf
+        best = costs.min(axis=0)
+        assert np.all((u >= u_lo - 1e-12) & (u <= u_hi + 1e-12))
+        assert np.all((p >= p_lo - 1e-12) & (p <= p_hi + 1e-12))
+        ours = _box_cost(u, p, c, k, un, pn, weights)
+        np.testing.assert_allclose(ours, best, rtol=1e-9, atol=1e-12)
+
+
+def _box_cost(
+    u: np.ndarray,
+    p: np.ndarray,
+    c: np.ndarray,
+    k: np.ndarray,
+    u_nom: np.ndarray,
+    p_nom: np.ndarray,
+    weights: tuple[float, float, float],
+) -> np.ndarray:
+    """f of (T7) element-wise."""
+    ws, wd, wp = weights
+    return ws * (u - u_nom) ** 2 + wd * (c - u - k * p) ** 2 + wp * (p - p_nom) ** 2
+
+
 # --------------------------------------------------------------------------- convergence
 def test_weights_satisfy_the_contraction_condition() -> None:
     rho = contraction_factor(CFG, T_NOM, OMEGA)
