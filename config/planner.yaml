@@ -89,9 +89,6 @@ planner_node:
       foot_width: 0.13                      # [m] sole width (ZMP support region)
       zmp_margin: 0.005                     # [m] the planned single-support ZMP is kept this far inside the sole edges
       on_demand_double_support: 0.1         # [s] double support before the first on-demand step
-      recovery_single_support: 0.0          # [s] single supports after a push detected in single support (0: unchanged)
-      recovery_double_support: 0.0          # [s] double supports from the next landing on, after a push detected in single support (0: unchanged)
-      recovery_landing_time: 0.0            # [s] after a push toward the stance foot's outer side: the swing foot lands this long after the detection (0: unchanged)
     timing:                                 # online step timing (reactive arm only)
       enabled: true                         # choose the current swing's landing time online after a push (reactive arm only; fixed_footsteps keeps the paper's timing)
       while_recovering: true                # also decide on the ticks without compensation after a push, until stepping.quiet_steps quiet landings (the re-planned state still carries the push; on-demand first swings)

@@ -323,7 +323,7 @@ def test_sweep_impact_time_and_set_reach_the_runs_and_the_row_commands(tmp_path:
     from sim_bridge.full_controller import stepper_config_of, with_stepper_overrides
 
     duration, impact = 2.4, 2.1  # [s]
-    flags = ["--impact-time", str(impact), "--set", "stepping.recovery_single_support=0.3"]
+    flags = ["--impact-time", str(impact), "--set", "timing.min_single_support=0.3"]
     cmd = [CLI, "sweep", "--transport", "inproc", "--directions", "right", "--no-scaled",
            "--duration", str(duration), "--out", str(tmp_path / "sweep"), "--json", *flags]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT)
@@ -343,12 +343,12 @@ def test_sweep_impact_time_and_set_reach_the_runs_and_the_row_commands(tmp_path:
         assert _same(again[key], first[key]), (key, again[key], first[key])
     # --set reaches the planner configuration both transports build from the scenario
     scenario = with_stepper_overrides(
-        load_scenario("paper_push_right"), {"stepping.recovery_single_support": 0.3}
+        load_scenario("paper_push_right"), {"timing.min_single_support": 0.3}
     )
-    assert stepper_config_of(scenario).stepping.recovery_single_support == 0.3
+    assert stepper_config_of(scenario).timing.min_single_support == 0.3
     assert stepper_config_of(scenario).swing.apex_time_fraction == 0.8  # the scenario's own kept
     bad = [CLI, "run", "--scenario", "paper_push_right", "--transport", "inproc",
-           "--set", "stepping.recovery_single_support=-1", "--out", str(tmp_path / "bad")]
+           "--set", "timing.min_single_support=-1", "--out", str(tmp_path / "bad")]
     proc = subprocess.run(bad, capture_output=True, text=True, timeout=RUN_TIMEOUT)
-    assert proc.returncode == 2 and "stepping.recovery_single_support" in proc.stderr
+    assert proc.returncode == 2 and "timing.min_single_support" in proc.stderr
     assert not (tmp_path / "bad" / "summary.json").exists()

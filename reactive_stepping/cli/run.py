@@ -10,7 +10,7 @@
 ``--azimuth`` the side it comes from (``push.azimuth_deg``: 0 front, 90 left),
 ``--push-mass`` / ``--push-speed`` its bob (``push.mass``, ``push.speed``); ``--set``
 changes one planner (StepperConfig) parameter of the scenario, e.g.
-``--set stepping.recovery_double_support=0.05`` (repeatable; the value is YAML;
+``--set timing.min_single_support=0.3`` (repeatable; the value is YAML;
 refused with the key named if unknown or out of range). Both apply to both
 transports.
 
@@ -111,7 +111,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--set", dest="stepper_set", type=_key_value, action="append", default=[],
         metavar="KEY=VALUE",
-        help="planner parameter of the scenario, e.g. stepping.recovery_double_support=0.05 "
+        help="planner parameter of the scenario, e.g. timing.min_single_support=0.3 "
         "(repeatable)",
     )
 

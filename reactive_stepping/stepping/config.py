@@ -60,32 +60,6 @@ class SteppingConfig:
         high=2.0,
         description="double support before the first on-demand step",
     )
-    recovery_single_support: float = param(
-        0.0,
-        unit="s",
-        low=0.0,
-        high=2.0,
-        description="after a push detected in single support, the following single supports "
-        "last this long (0: unchanged)",
-    )
-    recovery_double_support: float = param(
-        0.0,
-        unit="s",
-        low=0.0,
-        high=2.0,
-        description="after a push detected in single support, the double supports from the "
-        "next landing on last this long (0: unchanged)",
-    )
-    recovery_landing_time: float = param(
-        0.0,
-        unit="s",
-        low=0.0,
-        high=2.0,
-        description="after a push toward the stance foot's outer side detected in single "
-        "support, the swing foot lands this long after the detection if that is earlier "
-        "(0: unchanged)",
-    )
-
     def check(self) -> None:
         """Cross-field rules."""
         from reactive_stepping.errors import ConfigError

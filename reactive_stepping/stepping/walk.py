@@ -72,23 +72,6 @@ class _Step:
     commanded: bool  # part of the commanded walk (not an appended in-place step)
 
 
-OUTWARD_PUSH_COS = 0.5  # [-] cos 60 deg: a capture shift this close to the stance's outward axis
-
-
-def _pushed_outward(comp: Compensation, omega: float, stance: Side, stance_yaw: float) -> bool:
-    """True if the compensation moves the capture point toward the stance foot's outer side.
-
-    Capture-point shift (eqs. 37-38, world) against the stance sole's outward lateral
-    axis (+y of its frame for the left foot, -y for the right).
-    """
-    dxi = comp.capture_shift(omega)
-    norm = float(np.hypot(dxi[0], dxi[1]))
-    if norm <= 0.0:
-        return False
-    outward = stance.lateral_sign * _rot(stance_yaw, (0.0, 1.0))
-    return float(dxi @ outward) > OUTWARD_PUSH_COS * norm
-
-
 def _pinned(
     durations: Mapping[int, float], walk: Walk, first: int, k: int, kind: PhaseKind
 ) -> dict[int, float]:
@@ -223,8 +206,7 @@ class WalkBookkeeping:
         return self._fs[self._landed + 1 : self._landed + 1 + count]
 
     def _adapt_timing_to_push(self, t: float, comp: Compensation) -> None:
-        """Step timing after a push: the fixed recovery durations, then the online decision."""
-        self._apply_recovery_durations(t, comp)
+        """Step timing after a push: the online decision (planning/step_timing.py)."""
         if self._cfg.timing.enabled and not self._cfg.stepping.fixed_footsteps:
             self._timing_active = True  # until quiet_steps landings without compensation
             self._adapt_landing_time(t, comp)
@@ -435,55 +417,6 @@ class WalkBookkeeping:
             swing=self._cfg.swing,
             swing_start_in_stance=(c * start[0] + s * start[1], -s * start[0] + c * start[1]),
         )
-
-    def _apply_recovery_durations(self, t: float, comp: Compensation) -> None:
-        """Step timing after the first push detected in a single support of this walk.
-
-        * ``recovery_single_support`` / ``recovery_double_support``: the single supports
-          after the current one, and the double supports from the next one on, last
-          that long (the next steps come sooner);
-        * ``recovery_landing_time``: when the push moves the capture point toward the
-          outer side of the stance foot (within 60 deg of its outward lateral axis),
-          where the swing foot cannot catch it, the swing foot lands that long after
-          the detection (if earlier than planned) so that the stance foot can step out.
-        """
-        st = self._cfg.stepping
-        durations = (
-            st.recovery_single_support,
-            st.recovery_double_support,
-            st.recovery_landing_time,
-        )
-        if self._retiming is not None or not any(d > 0.0 for d in durations):
-            return
-        assert self._walk is not None
-        phase = self._walk.phases[self._walk.phase_index_at(t)]
-        if phase.kind is not PhaseKind.SINGLE:
-            return
-        k = phase.step
-        singles: dict[int, float] = {}
-        stance = phase.support.stance
-        swing = self._swing
-        if (
-            st.recovery_landing_time > 0.0
-            and stance is not None
-            and swing is not None
-            and self._swing_step == k
-            and _pushed_outward(comp, self.omega, stance, self._feet[stance][1])
-        ):
-            retimed = swing.retime(t, t + st.recovery_landing_time)
-            if retimed is not swing:
-                self._swing = retimed
-                singles[k] = retimed.t_end - phase.t_start
-        self._retiming = Retiming(
-            singles_from=(k + 1, st.recovery_single_support)
-            if st.recovery_single_support > 0.0
-            else None,
-            doubles_from=(k, st.recovery_double_support)
-            if st.recovery_double_support > 0.0
-            else None,
-            singles=singles,
-        )
-        self._rebuild_walk()
 
     def _extend_for_disturbance(self, t: float) -> None:
         """While disturbed, keep N steps ahead by appending in-place steps."""
