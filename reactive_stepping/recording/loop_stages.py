@@ -45,7 +45,7 @@ STAGES = (  # (name, from milestone, to milestone; "next /clock": the following 
 _CDR_LITTLE_ENDIAN = 0x01  # [-] second byte of the CDR encapsulation header
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _STAMP_BE = struct.Struct(">iI")
-S_PER_NS = 1e-9
+S_PER_NS = 1.0 / NS_PER_S  # [s/ns]
 
 
 def cdr_stamp_ns(data: bytes) -> int:

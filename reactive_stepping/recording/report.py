@@ -330,14 +330,13 @@ def write_report(
     plt.close(fig)
 
     np.savez(out / "series.npz", **series.arrays)  # type: ignore[arg-type]
-    stages = loop_stages(path)
     written: dict[str, Any] = {"figures": [str(out / f) for f in FIGURES],
                                "series": str(out / "series.npz")}
+    summary = _summary_markdown(series, label, other, other_label)
+    stages = loop_stages(path)
     if stages is not None:
         (out / LOOP_STAGES_FILE).write_text(json.dumps(stages, indent=2) + "\n")
         written["loop_stages"] = str(out / LOOP_STAGES_FILE)
-    summary = _summary_markdown(series, label, other, other_label)
-    if stages is not None:
         summary += "\n" + "\n".join(loop_stages_markdown(stages))
     (out / "summary.md").write_text(summary)
     written["summary"] = str(out / "summary.md")
