@@ -12,10 +12,15 @@ import numpy as np
 import pytest
 
 from reactive_stepping.cli.envelope import (
+    PushOutcome,
     Scenario,
-    _inside_hull,
     capture_bound,
     lipm_config,
+    push_limit,
+    recovered,
+    scenario,
+    simulate_push,
+    zmp_excess,
     zmp_supported,
 )
 from reactive_stepping.reference import FootReference, Reference
@@ -66,9 +71,36 @@ def test_support_region_checks() -> None:
     assert zmp_supported(ref, half)
     ref.zmp = np.array([0.0, 0.0, 0.0])
     assert not zmp_supported(ref, half)
-    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    assert _inside_hull(np.array([0.5, 0.5]), square, 0.0)
-    assert not _inside_hull(np.array([1.5, 0.5]), square, 0.0)
+    assert math.isclose(zmp_excess(ref, half), 0.085 - 0.065)  # 2 cm right of the left sole
+    ref.zmp = np.array([0.1, 0.14, 0.0])
+    assert zmp_excess(ref, half) <= 0.0
+    ref.support = Support.DOUBLE
+    ref.zmp = np.array([0.11, 0.0, 0.0])  # the hull's front edge is at x = 0.105
+    assert math.isclose(zmp_excess(ref, half), 0.005)
+    ref.zmp = np.array([0.0, 0.0, 0.0])
+    assert zmp_excess(ref, half) < 0.0
+
+
+def test_push_limit_reports_what_failed_at_the_smallest_failing_push() -> None:
+    """The bisection's bracket: the largest |dv| recovered, the smallest found to fail with
+    its reason; the same simulation gives the same result again (deterministic)."""
+    cfg = lipm_config()
+    sc = scenario(cfg, 0.4)
+    e = np.array([0.0, 1.0])  # toward the stance (left) foot: the shortest envelope
+    lim = push_limit(sc, e, cfg, iterations=3, dv_max=0.8)
+    assert lim.failure is not None and lim.failed_dv is not None
+    assert 0.0 < lim.dv < lim.failed_dv <= 0.8
+    assert math.isclose(lim.failed_dv - lim.dv, 0.8 / 2**3)  # 3 halvings of the bracket
+    assert lim.failure.outcome is not PushOutcome.RECOVERED
+    assert recovered(sc, lim.dv * e, cfg) and not recovered(sc, lim.failed_dv * e, cfg)
+    again = simulate_push(sc, lim.failed_dv * e, cfg)
+    assert again == lim.failure
+    assert 0.0 < again.time_after_push < 20.0
+    assert again.max_qp_slack >= 0.0
+    if again.outcome is PushOutcome.ZMP_OUTSIDE_SUPPORT:
+        assert again.zmp_excess > 0.0  # beyond the check's tolerance of 1e-6 m
+    ok = simulate_push(sc, lim.dv * e, cfg)
+    assert ok.outcome is PushOutcome.RECOVERED and ok.zmp_excess == 0.0
 
 
 @pytest.mark.slow
@@ -107,6 +139,18 @@ def test_envelope_command_reduced(tmp_path: Path) -> None:
     for r in rows:
         assert r["reactive"] >= r["fixed"]
         assert r["bound"] > 0.0
+        limit = r["limit"]  # below --dv-max every direction has a failing push
+        assert limit["failed_dv"] > r["reactive"]
+        assert limit["reason"] in {o.value for o in PushOutcome} - {"recovered"}
+        assert set(limit) == {
+            "failed_dv",
+            "reason",
+            "time_after_push_s",
+            "support",
+            "zmp_excess_m",
+            "max_qp_slack_m",
+        }
+        assert r["by_phase"]["0.5"]["reactive_limit"] == limit
         assert math.isclose(r["ratio_to_bound"], r["reactive"] / r["bound"])
     assert sum(r["reactive"] for r in rows) > 1.5 * sum(r["fixed"] for r in rows)
     assert math.isclose(result["min_ratio_to_bound"], min(r["ratio_to_bound"] for r in rows))

@@ -15,6 +15,12 @@ footsteps respect the reach and no-crossing limits. Bisection finds the
 largest recovered |Δv| per direction and phase, for the reactive planner and
 for ``fixed_footsteps`` (eq. 24 fluctuation only, the paper's Fig. 7).
 
+Why the envelope ends there: the smallest Δv found to fail is reported with what
+failed first (:class:`PushOutcome`), when, how far the reference ZMP left the support
+and the largest slack the footstep QP needed over the run (its ZMP bounds are elastic:
+a slack is a plan that already needs the ZMP beyond the sole, a capture limit of the
+plan rather than a solver failure).
+
 Bound: the N-step capture-point bound of Koolen et al. (2012),
 ``d_N = (l_max + d_{N-1} − r) e^(−ω Δt_s) + r`` with ``d_0 = r``, per
 direction e: r = support function of the sole rectangle along e (same foot
@@ -31,6 +37,7 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import enum
 import json
 import math
 import sys
@@ -196,35 +203,76 @@ def _sole_corners(ref_foot_pos: np.ndarray, yaw: float, half: tuple[float, float
     return np.array(out)
 
 
-def _inside_hull(point: np.ndarray, pts: np.ndarray, tol: float) -> bool:
-    """Point in the convex hull of ``pts`` (monotone chain, then half-planes)."""
-    hull = convex_hull_2d((float(q[0]), float(q[1])) for q in pts)
-    x = (float(point[0]), float(point[1]))
-    for i in range(len(hull)):
-        a, b = hull[i], hull[(i + 1) % len(hull)]
-        edge = math.hypot(b[0] - a[0], b[1] - a[1])
-        if cross2(a, b, x) < -tol * edge:
-            return False
-    return True
-
-
 def zmp_supported(ref: Reference, half: tuple[float, float], tol: float = ZMP_TOL) -> bool:
     """The reference ZMP is inside the support region of the reference's contact phase."""
+    return zmp_excess(ref, half) <= tol
+
+
+def zmp_excess(ref: Reference, half: tuple[float, float]) -> float:
+    """How far [m] the reference ZMP is outside the support region of ``ref``'s contact
+    phase (<= 0 inside): the largest excess over the sole's half extents in single support,
+    the largest distance beyond an edge of both soles' hull in double support."""
     stance = ref.support.stance
     if stance is not None:
         foot = ref.foot(stance)
         c, s = math.cos(foot.yaw), math.sin(foot.yaw)
         d = ref.zmp[:2] - foot.position[:2]
-        return (
-            abs(c * d[0] + s * d[1]) <= half[0] + tol and abs(-s * d[0] + c * d[1]) <= half[1] + tol
-        )
+        return max(abs(c * d[0] + s * d[1]) - half[0], abs(-s * d[0] + c * d[1]) - half[1])
     pts = np.vstack(
         [
             _sole_corners(ref.left_foot.position, ref.left_foot.yaw, half),
             _sole_corners(ref.right_foot.position, ref.right_foot.yaw, half),
         ]
     )
-    return _inside_hull(ref.zmp[:2], pts, tol)
+    hull = convex_hull_2d((float(q[0]), float(q[1])) for q in pts)
+    x = (float(ref.zmp[0]), float(ref.zmp[1]))
+    excess = -math.inf
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        excess = max(excess, -cross2(a, b, x) / math.hypot(b[0] - a[0], b[1] - a[1]))
+    return excess
+
+
+class PushOutcome(enum.Enum):
+    """What ended a simulated push (the first check that failed, or RECOVERED)."""
+
+    RECOVERED = "recovered"
+    ZMP_OUTSIDE_SUPPORT = "zmp_outside_support"  # the reference ZMP left the support region
+    QP_FAILED = "qp_failed"  # a footstep QP solve failed (a fallback plan was used)
+    NOT_AT_REST = "not_at_rest"  # standing again, but the COG still moving after SETTLE_TIME
+    FOOTSTEP_LIMITS = "footstep_limits"  # an executed footstep outside reach / no crossing
+    TIMEOUT = "timeout"  # not standing again by MAX_SIM_TIME
+
+
+@dataclass(frozen=True)
+class PushResult:
+    """One simulated push: its outcome and where the plan stood when it ended."""
+
+    outcome: PushOutcome
+    time_after_push: float  # [s] the tick that failed (or of the final check)
+    support: str  # contact phase of the reference at that tick
+    zmp_excess: float  # [m] beyond the support region at that tick (<= 0: inside)
+    max_qp_slack: float  # [m] largest footstep-QP slack (elastic ZMP bounds) of the run
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON form (keys with their units)."""
+        return {
+            "reason": self.outcome.value,
+            "time_after_push_s": self.time_after_push,
+            "support": self.support,
+            "zmp_excess_m": self.zmp_excess,
+            "max_qp_slack_m": self.max_qp_slack,
+        }
+
+
+@dataclass(frozen=True)
+class PushLimit:
+    """The bisection's result along one direction: the largest recovered |Δv| and the
+    smallest one found to fail, with what failed (None when ``dv_max`` was recovered)."""
+
+    dv: float  # [m/s]
+    failed_dv: float | None  # [m/s]
+    failure: PushResult | None
 
 
 def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
@@ -251,46 +299,73 @@ def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
     return True
 
 
-def recovered(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> bool:
-    """Simulate the push ``dv`` [m/s] (2,) from the scenario; True if brought to rest safely."""
+def simulate_push(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> PushResult:
+    """Simulate the push ``dv`` [m/s] (2,) from the scenario until it is brought to rest
+    safely or a check fails (module docstring)."""
     stepper = copy.deepcopy(sc.stepper)
     half = (0.5 * cfg.stepping.foot_length, 0.5 * cfg.stepping.foot_width)
     fallbacks0 = stepper.stats.qp_fallbacks
     t = sc.t_push
     error: TrunkError | None = TrunkError(np.zeros(3), -np.array([dv[0], dv[1], 0.0]), t)
     t_stand: float | None = None
-    while t < MAX_SIM_TIME:
-        ref = stepper.update(t, error)
-        error = None
+    slack = 0.0  # [m]
+
+    def result(outcome: PushOutcome, ref: Reference) -> PushResult:
+        excess = zmp_excess(ref, half) if outcome is PushOutcome.ZMP_OUTSIDE_SUPPORT else 0.0
+        return PushResult(outcome, t - sc.t_push, ref.support.name, excess, slack)
+
+    ref = stepper.update(t, error)
+    while True:
+        stats = stepper.stats
+        slack = max(slack, stats.last_qp_slack)
         if not zmp_supported(ref, half):
-            return False
-        if stepper.stats.qp_fallbacks != fallbacks0:
-            return False
+            return result(PushOutcome.ZMP_OUTSIDE_SUPPORT, ref)
+        if stats.qp_fallbacks != fallbacks0:
+            return result(PushOutcome.QP_FAILED, ref)
         if not stepper.walking:
             if t_stand is None:
                 t_stand = t
             if t - t_stand >= SETTLE_TIME:
-                return bool(
-                    np.linalg.norm(ref.com_velocity[:2]) < SETTLE_SPEED
-                ) and _footsteps_valid(stepper, cfg)
+                if not np.linalg.norm(ref.com_velocity[:2]) < SETTLE_SPEED:
+                    return result(PushOutcome.NOT_AT_REST, ref)
+                if not _footsteps_valid(stepper, cfg):
+                    return result(PushOutcome.FOOTSTEP_LIMITS, ref)
+                return result(PushOutcome.RECOVERED, ref)
         t += DT
-    return False
+        if t >= MAX_SIM_TIME:
+            return result(PushOutcome.TIMEOUT, ref)
+        ref = stepper.update(t, None)
+
+
+def recovered(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> bool:
+    """Simulate the push ``dv`` [m/s] (2,) from the scenario; True if brought to rest safely."""
+    return simulate_push(sc, dv, cfg).outcome is PushOutcome.RECOVERED
+
+
+def push_limit(
+    sc: Scenario, direction: np.ndarray, cfg: StepperConfig, iterations: int, dv_max: float = DV_MAX
+) -> PushLimit:
+    """Bisection of the largest recovered |Δv| [m/s] along ``direction``, and what failed at
+    the smallest |Δv| found to fail."""
+    first = simulate_push(sc, dv_max * direction, cfg)
+    if first.outcome is PushOutcome.RECOVERED:
+        return PushLimit(dv_max, None, None)
+    lo, hi, failure = 0.0, dv_max, first
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        res = simulate_push(sc, mid * direction, cfg)
+        if res.outcome is PushOutcome.RECOVERED:
+            lo = mid
+        else:
+            hi, failure = mid, res
+    return PushLimit(lo, hi, failure)
 
 
 def largest_push(
     sc: Scenario, direction: np.ndarray, cfg: StepperConfig, iterations: int, dv_max: float = DV_MAX
 ) -> float:
     """Bisection of the largest recovered |Δv| [m/s] along ``direction``."""
-    lo, hi = 0.0, dv_max
-    if recovered(sc, hi * direction, cfg):
-        return hi
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        if recovered(sc, mid * direction, cfg):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    return push_limit(sc, direction, cfg, iterations, dv_max).dv
 
 
 def capture_bound(sc: Scenario, direction: np.ndarray, cfg: StepperConfig) -> float:
@@ -331,30 +406,39 @@ def run(args: argparse.Namespace) -> int:
     angles = [2.0 * math.pi * i / n_dir for i in range(n_dir)]
     phases = [float(p) for p in args.phases]
     table: dict[str, list[list[float]]] = {"reactive": [], "fixed": [], "bound": []}
+    limits: list[list[PushLimit]] = []  # reactive arm, per phase and direction
     for phase in phases:
         scs = {name: scenario(cfg, phase) for name, cfg in cfgs.items()}
         rows: dict[str, list[float]] = {"reactive": [], "fixed": [], "bound": []}
+        row_limits: list[PushLimit] = []
         for a in angles:
             e = np.array([math.cos(a), math.sin(a)])
             for name, cfg in cfgs.items():
-                rows[name].append(largest_push(scs[name], e, cfg, iterations, float(args.dv_max)))
+                lim = push_limit(scs[name], e, cfg, iterations, float(args.dv_max))
+                rows[name].append(lim.dv)
+                if name == "reactive":
+                    row_limits.append(lim)
             rows["bound"].append(capture_bound(scs["reactive"], e, cfgs["reactive"]))
         for key in table:
             table[key].append(rows[key])
-    result = summarize(angles, phases, table)
+        limits.append(row_limits)
+    result = summarize(angles, phases, table, limits)
     plot(args.plot, angles, result)
     result["plot"] = str(args.plot)
     if args.json:
         print(json.dumps(result))
         return 0
     print(f"LIPM push envelope, |dv| [m/s], min over phases {phases} of the 2nd single support")
-    print(f"{'dir [deg]':>9} {'reactive':>9} {'fixed':>9} {'bound':>9} {'ratio':>7}")
+    print(
+        f"{'dir [deg]':>9} {'reactive':>9} {'fixed':>9} {'bound':>9} {'ratio':>7}"
+        "  reactive limit (worst phase): what failed first at the smallest failing |dv|"
+    )
     per_direction = result["per_direction"]
     assert isinstance(per_direction, list)
     for row in per_direction:
         print(
             f"{row['direction_deg']:9.1f} {row['reactive']:9.3f} {row['fixed']:9.3f}"
-            f" {row['bound']:9.3f} {row['ratio_to_bound']:7.2f}"
+            f" {row['bound']:9.3f} {row['ratio_to_bound']:7.2f}  {_limit_text(row['limit'])}"
         )
     print(f"min reactive/bound over directions and phases: {result['min_ratio_to_bound']:.3f}")
     print(f"polar plot: {args.plot}")
@@ -453,14 +537,38 @@ def run_mujoco(args: argparse.Namespace) -> int:
     return 0
 
 
+def _limit_text(limit: dict[str, object] | None) -> str:
+    """One line of a reactive limit (``summarize``'s ``limit``), e.g. ``0.288 m/s:
+    zmp_outside_support after 0.245 s (single LEFT, 1.0 mm out), QP slack up to 10.7 mm``."""
+    if limit is None:
+        return "none below --dv-max"
+    text = (
+        f"{limit['failed_dv']:.3f} m/s: {limit['reason']} after {limit['time_after_push_s']:.3f} s"
+        f" ({limit['support']}"
+    )
+    if limit["reason"] == PushOutcome.ZMP_OUTSIDE_SUPPORT.value:
+        text += f", {1e3 * float(limit['zmp_excess_m']):.1f} mm out"  # type: ignore[arg-type]
+    return text + f"), QP slack up to {1e3 * float(limit['max_qp_slack_m']):.1f} mm"  # type: ignore[arg-type]
+
+
 def _num(value: float | None) -> str:
     return f"{'-':>8}" if value is None else f"{value:8.3f}"
 
 
+def _limit_dict(limit: PushLimit) -> dict[str, object] | None:
+    if limit.failure is None:
+        return None
+    return {"failed_dv": limit.failed_dv, **limit.failure.to_dict()}
+
+
 def summarize(
-    angles: Sequence[float], phases: Sequence[float], table: dict[str, list[list[float]]]
+    angles: Sequence[float],
+    phases: Sequence[float],
+    table: dict[str, list[list[float]]],
+    limits: Sequence[Sequence[PushLimit]] | None = None,
 ) -> dict[str, object]:
-    """Per-direction values (worst phase) and the minimum ratio reactive / bound."""
+    """Per-direction values (worst phase) and the minimum ratio reactive / bound; with
+    ``limits`` (reactive arm, per phase and direction) what failed at each limit."""
     react = np.array(table["reactive"])
     fixed = np.array(table["fixed"])
     bound = np.array(table["bound"])
@@ -477,11 +585,13 @@ def summarize(
                 "bound": float(bound[:, i].min()),
                 "ratio_to_bound": float(ratio[j, i]),
                 "worst_phase": phases[j],
+                "limit": None if limits is None else _limit_dict(limits[j][i]),
                 "by_phase": {
                     f"{p:g}": {
                         "reactive": float(react[k, i]),
                         "fixed": float(fixed[k, i]),
                         "bound": float(bound[k, i]),
+                        "reactive_limit": None if limits is None else _limit_dict(limits[k][i]),
                     }
                     for k, p in enumerate(phases)
                 },
