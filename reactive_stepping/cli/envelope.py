@@ -250,7 +250,7 @@ class PushResult:
 
     outcome: PushOutcome
     time_after_push: float  # [s] the tick that failed (or of the final check)
-    support: str  # contact phase of the reference at that tick
+    support: Support  # contact phase of the reference at that tick
     zmp_excess: float  # [m] beyond the support region at that tick (<= 0: inside)
     max_qp_slack: float  # [m] largest footstep-QP slack (elastic ZMP bounds) of the run
 
@@ -259,7 +259,7 @@ class PushResult:
         return {
             "reason": self.outcome.value,
             "time_after_push_s": self.time_after_push,
-            "support": self.support,
+            "support": self.support.name,
             "zmp_excess_m": self.zmp_excess,
             "max_qp_slack_m": self.max_qp_slack,
         }
@@ -312,7 +312,7 @@ def simulate_push(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> PushResul
 
     def result(outcome: PushOutcome, ref: Reference) -> PushResult:
         excess = zmp_excess(ref, half) if outcome is PushOutcome.ZMP_OUTSIDE_SUPPORT else 0.0
-        return PushResult(outcome, t - sc.t_push, ref.support.name, excess, slack)
+        return PushResult(outcome, t - sc.t_push, ref.support, excess, slack)
 
     ref = stepper.update(t, error)
     while True:
@@ -537,9 +537,9 @@ def run_mujoco(args: argparse.Namespace) -> int:
     return 0
 
 
-def _limit_text(limit: dict[str, object] | None) -> str:
+def _limit_text(limit: dict[str, Any] | None) -> str:
     """One line of a reactive limit (``summarize``'s ``limit``), e.g. ``0.288 m/s:
-    zmp_outside_support after 0.245 s (single LEFT, 1.0 mm out), QP slack up to 10.7 mm``."""
+    zmp_outside_support after 0.245 s (LEFT, 1.0 mm out), QP slack up to 10.7 mm``."""
     if limit is None:
         return "none below --dv-max"
     text = (
@@ -547,8 +547,8 @@ def _limit_text(limit: dict[str, object] | None) -> str:
         f" ({limit['support']}"
     )
     if limit["reason"] == PushOutcome.ZMP_OUTSIDE_SUPPORT.value:
-        text += f", {1e3 * float(limit['zmp_excess_m']):.1f} mm out"  # type: ignore[arg-type]
-    return text + f"), QP slack up to {1e3 * float(limit['max_qp_slack_m']):.1f} mm"  # type: ignore[arg-type]
+        text += f", {1e3 * limit['zmp_excess_m']:.1f} mm out"
+    return text + f"), QP slack up to {1e3 * limit['max_qp_slack_m']:.1f} mm"
 
 
 def _num(value: float | None) -> str:
