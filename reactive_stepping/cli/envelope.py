@@ -631,14 +631,18 @@ def plot(path: Path, angles: Sequence[float], result: dict[str, object]) -> None
 
 
 __all__ = [
+    "PushLimit",
+    "PushOutcome",
+    "PushResult",
     "Scenario",
     "capture_bound",
     "largest_push",
     "lipm_config",
+    "push_limit",
     "recovered",
     "scenario",
+    "simulate_push",
     "summarize",
+    "zmp_excess",
     "zmp_supported",
 ]
-
-_ = Support  # re-exported vocabulary for callers that inspect references
