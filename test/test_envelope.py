@@ -157,6 +157,12 @@ def test_envelope_command_reduced(tmp_path: Path) -> None:
         }
         assert r["by_phase"]["0.5"]["reactive_limit"] == limit
         assert math.isclose(r["ratio_to_bound"], r["reactive"] / r["bound"])
+        # the box-LIPM bound with free timing holds the planner's recovered push
+        assert r["reactive"] <= r["timing_bound"]
+        assert math.isclose(r["ratio_to_timing_bound"], r["reactive"] / r["timing_bound"])
     assert sum(r["reactive"] for r in rows) > 1.5 * sum(r["fixed"] for r in rows)
     assert math.isclose(result["min_ratio_to_bound"], min(r["ratio_to_bound"] for r in rows))
+    assert math.isclose(
+        result["min_ratio_to_timing_bound"], min(r["ratio_to_timing_bound"] for r in rows)
+    )
     assert plot.is_file() and plot.stat().st_size > 1000

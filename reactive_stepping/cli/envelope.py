@@ -49,6 +49,14 @@ from typing import Any
 import numpy as np
 
 from reactive_stepping.geometry import convex_hull_2d, cross2
+from reactive_stepping.planning.capture_region import (
+    BoxStepModel,
+    CaptureBox,
+    CaptureLimit,
+    TimingBounds,
+    capture_boxes,
+    largest_capturable_push,
+)
 from reactive_stepping.planning.compensation import CompensationConfig
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
@@ -67,6 +75,9 @@ SETTLE_TIME = 1.0  # [s] standing time after the walk before the final check
 ZMP_TOL = 1e-6  # [m] support-region tolerance
 GEOM_TOL = 1e-6  # [m] reach tolerance
 MAX_SIM_TIME = 20.0  # [s] a run that has not settled by then failed
+TABLE_KEYS = ("reactive", "fixed", "bound", "timing_bound")  # per phase and direction [m/s]
+BOUND_STEPS = 10  # [-] steps of the box-LIPM capture bound (its region grows < 1e-3 m past 6)
+BOUND_MIN_DURATION = 1e-3  # [s] shortest remaining swing the box-LIPM bound considers
 
 
 @dataclass
@@ -78,6 +89,9 @@ class Scenario:
     stance: Side
     capture_point: np.ndarray  # (2,) nominal ICP relative to the stance sole [m]
     remaining_swing: float  # [s]
+    elapsed_swing: float = 0.0  # [s] since the lift-off of the current swing
+    swing_foot: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    # (2,) [m] the swing foot relative to the stance sole at the push
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -188,10 +202,11 @@ def scenario(cfg: StepperConfig, phase: float, step_length: float = 0.0) -> Scen
     omega = cfg.gait.omega
     xi = ref.com_position[:2] + ref.com_velocity[:2] / omega - foot.position[:2]
     remaining = ref.phase_duration - ref.phase_elapsed
+    swing_foot = ref.foot(stance.other).position[:2] - foot.position[:2]
     stepper2 = _start(cfg, step_length)  # a clean copy advanced to just before the push tick
     for j in range(k):
         stepper2.update(j * DT, None)
-    return Scenario(stepper2, t_push, stance, xi, remaining)
+    return Scenario(stepper2, t_push, stance, xi, remaining, ref.phase_elapsed, swing_foot)
 
 
 def _sole_corners(ref_foot_pos: np.ndarray, yaw: float, half: tuple[float, float]) -> np.ndarray:
@@ -395,6 +410,47 @@ def capture_bound(sc: Scenario, direction: np.ndarray, cfg: StepperConfig) -> fl
     return max(omega * (d - float(sc.capture_point @ direction)), 0.0)
 
 
+def timing_capture_boxes(sc: Scenario, cfg: StepperConfig) -> list[CaptureBox]:
+    """Capture regions of the box LIPM at ``sc``'s push, one per candidate timing within
+    ``cfg.timing``'s bounds (planning/capture_region.py)."""
+    gait = cfg.gait
+    qp = cfg.footstep
+    timing = cfg.timing
+    lat_lo = max(gait.step_width - qp.reach_inward, qp.min_foot_separation)
+    model = BoxStepModel(
+        omega=gait.omega,
+        sole_half_extents=(0.5 * cfg.stepping.foot_length, 0.5 * cfg.stepping.foot_width),
+        reach_forward=qp.reach_forward,
+        reach_backward=qp.reach_backward,
+        lateral_min=lat_lo,
+        lateral_max=max(gait.step_width + qp.reach_outward, lat_lo),
+        swing_speed=cfg.swing.v_max,
+    )
+    first_lo = max(timing.min_single_support - sc.elapsed_swing, BOUND_MIN_DURATION)
+    ss, ds = gait.single_support_duration, gait.double_support_duration
+    bounds = TimingBounds(
+        first=(min(first_lo, sc.remaining_swing), sc.remaining_swing),
+        single=(min(timing.min_single_support, ss), ss),
+        double=(min(timing.min_double_support, ds), ds),
+    )
+    return capture_boxes(model, bounds, sc.stance.other.lateral_sign, sc.swing_foot, BOUND_STEPS)
+
+
+def timing_capture_bound(
+    sc: Scenario,
+    direction: np.ndarray,
+    cfg: StepperConfig,
+    boxes: list[CaptureBox] | None = None,
+) -> CaptureLimit:
+    """Largest |Δv| [m/s] along ``direction`` that the box LIPM captures with the step
+    timing free within ``cfg.timing``'s bounds: an upper bound for any controller within
+    the reach, sole, swing-speed and timing limits of ``cfg`` (``boxes``: those of
+    :func:`timing_capture_boxes` for ``sc``, computed when None)."""
+    if boxes is None:
+        boxes = timing_capture_boxes(sc, cfg)
+    return largest_capturable_push(boxes, cfg.gait.omega, sc.capture_point, direction)
+
+
 def run(args: argparse.Namespace) -> int:
     """Measure the envelope and print it (table or JSON)."""
     if args.model == "mujoco":
@@ -405,11 +461,12 @@ def run(args: argparse.Namespace) -> int:
     n_dir = int(args.directions)
     angles = [2.0 * math.pi * i / n_dir for i in range(n_dir)]
     phases = [float(p) for p in args.phases]
-    table: dict[str, list[list[float]]] = {"reactive": [], "fixed": [], "bound": []}
+    table: dict[str, list[list[float]]] = {key: [] for key in TABLE_KEYS}
     limits: list[list[PushLimit]] = []  # reactive arm, per phase and direction
     for phase in phases:
         scs = {name: scenario(cfg, phase) for name, cfg in cfgs.items()}
-        rows: dict[str, list[float]] = {"reactive": [], "fixed": [], "bound": []}
+        boxes = timing_capture_boxes(scs["reactive"], cfgs["reactive"])
+        rows: dict[str, list[float]] = {key: [] for key in TABLE_KEYS}
         row_limits: list[PushLimit] = []
         for a in angles:
             e = np.array([math.cos(a), math.sin(a)])
@@ -419,6 +476,9 @@ def run(args: argparse.Namespace) -> int:
                 if name == "reactive":
                     row_limits.append(lim)
             rows["bound"].append(capture_bound(scs["reactive"], e, cfgs["reactive"]))
+            rows["timing_bound"].append(
+                timing_capture_bound(scs["reactive"], e, cfgs["reactive"], boxes).dv
+            )
         for key in table:
             table[key].append(rows[key])
         limits.append(row_limits)
@@ -431,6 +491,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"LIPM push envelope, |dv| [m/s], min over phases {phases} of the 2nd single support")
     print(
         f"{'dir [deg]':>9} {'reactive':>9} {'fixed':>9} {'bound':>9} {'ratio':>7}"
+        f" {'t-bound':>8} {'t-ratio':>7}"
         "  reactive limit (worst phase): what failed first at the smallest failing |dv|"
     )
     per_direction = result["per_direction"]
@@ -438,9 +499,15 @@ def run(args: argparse.Namespace) -> int:
     for row in per_direction:
         print(
             f"{row['direction_deg']:9.1f} {row['reactive']:9.3f} {row['fixed']:9.3f}"
-            f" {row['bound']:9.3f} {row['ratio_to_bound']:7.2f}  {_limit_text(row['limit'])}"
+            f" {row['bound']:9.3f} {row['ratio_to_bound']:7.2f}"
+            f" {row['timing_bound']:8.3f} {row['ratio_to_timing_bound']:7.2f}"
+            f"  {_limit_text(row['limit'])}"
         )
     print(f"min reactive/bound over directions and phases: {result['min_ratio_to_bound']:.3f}")
+    print(
+        "min reactive/timing bound (box LIPM, timing free) over directions and phases: "
+        f"{result['min_ratio_to_timing_bound']:.3f}"
+    )
     print(f"polar plot: {args.plot}")
     sys.stdout.flush()
     return 0
@@ -572,40 +639,58 @@ def summarize(
     react = np.array(table["reactive"])
     fixed = np.array(table["fixed"])
     bound = np.array(table["bound"])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(bound > 0, react / np.where(bound > 0, bound, 1.0), np.inf)
+    ratio = _ratio(react, bound)
+    timing = table.get("timing_bound")
+    timing_bound = np.array(timing) if timing else None
+    timing_ratio = None if timing_bound is None else _ratio(react, timing_bound)
     per_direction = []
     for i, a in enumerate(angles):
         j = int(np.argmin(ratio[:, i]))
-        per_direction.append(
-            {
-                "direction_deg": math.degrees(a),
-                "reactive": float(react[:, i].min()),
-                "fixed": float(fixed[:, i].min()),
-                "bound": float(bound[:, i].min()),
-                "ratio_to_bound": float(ratio[j, i]),
-                "worst_phase": phases[j],
-                "limit": None if limits is None else _limit_dict(limits[j][i]),
-                "by_phase": {
-                    f"{p:g}": {
-                        "reactive": float(react[k, i]),
-                        "fixed": float(fixed[k, i]),
-                        "bound": float(bound[k, i]),
-                        "reactive_limit": None if limits is None else _limit_dict(limits[k][i]),
-                    }
-                    for k, p in enumerate(phases)
-                },
+        row: dict[str, object] = {
+            "direction_deg": math.degrees(a),
+            "reactive": float(react[:, i].min()),
+            "fixed": float(fixed[:, i].min()),
+            "bound": float(bound[:, i].min()),
+            "ratio_to_bound": float(ratio[j, i]),
+            "worst_phase": phases[j],
+            "limit": None if limits is None else _limit_dict(limits[j][i]),
+        }
+        if timing_bound is not None and timing_ratio is not None:
+            row["timing_bound"] = float(timing_bound[:, i].min())
+            row["ratio_to_timing_bound"] = float(timing_ratio[:, i].min())
+        row["by_phase"] = {
+            f"{p:g}": {
+                "reactive": float(react[k, i]),
+                "fixed": float(fixed[k, i]),
+                "bound": float(bound[k, i]),
+                **({} if timing_bound is None else {"timing_bound": float(timing_bound[k, i])}),
+                "reactive_limit": None if limits is None else _limit_dict(limits[k][i]),
             }
-        )
-    finite = ratio[np.isfinite(ratio)]
-    return {
+            for k, p in enumerate(phases)
+        }
+        per_direction.append(row)
+    out: dict[str, object] = {
         "model": "lipm",
         "phases": list(phases),
-        "min_ratio_to_bound": float(finite.min()) if finite.size else float("nan"),
+        "min_ratio_to_bound": _finite_min(ratio),
         "reactive_above_fixed": bool(np.all(react >= fixed)),
         "mean_reactive_over_fixed": float(np.mean(react) / max(float(np.mean(fixed)), 1e-9)),
         "per_direction": per_direction,
     }
+    if timing_ratio is not None:
+        out["min_ratio_to_timing_bound"] = _finite_min(timing_ratio)
+    return out
+
+
+def _ratio(value: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """value / bound where the bound is positive, inf elsewhere."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(bound > 0, value / np.where(bound > 0, bound, 1.0), np.inf)
+
+
+def _finite_min(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.min()) if finite.size else float("nan")
 
 
 def plot(path: Path, angles: Sequence[float], result: dict[str, object]) -> None:
@@ -620,7 +705,14 @@ def plot(path: Path, angles: Sequence[float], result: dict[str, object]) -> None
     th = [*angles, angles[0]]
     fig = plt.figure(figsize=(6, 6))
     ax = fig.add_subplot(111, projection="polar")
-    for key, style in (("bound", "k--"), ("reactive", "b-o"), ("fixed", "r-s")):
+    for key, style in (
+        ("timing_bound", "g:"),
+        ("bound", "k--"),
+        ("reactive", "b-o"),
+        ("fixed", "r-s"),
+    ):
+        if key not in rows[0]:
+            continue
         vals = [r[key] for r in rows]
         ax.plot(th, [*vals, vals[0]], style, label=key, markersize=3)
     ax.set_title("largest recovered push |dv| [m/s] (ideal LIPM)")
@@ -643,6 +735,8 @@ __all__ = [
     "scenario",
     "simulate_push",
     "summarize",
+    "timing_capture_bound",
+    "timing_capture_boxes",
     "zmp_excess",
     "zmp_supported",
 ]

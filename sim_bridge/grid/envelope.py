@@ -128,7 +128,8 @@ def bisect(
 def lipm_figures(
     gait: Gait, support: str, fraction: float, azimuth_deg: float, iterations: int
 ) -> dict[str, float] | None:
-    """Ideal-LIPM largest |Δv| [m/s] (reactive, fixed) and the capture bound, or None."""
+    """Ideal-LIPM largest |Δv| [m/s] (reactive, fixed), the capture bound and the box-LIPM
+    bound with free timing (``timing_bound``), or None."""
     if gait is Gait.STANDING or support != "single":
         return None
     from reactive_stepping.cli import envelope as lipm
@@ -145,6 +146,7 @@ def lipm_figures(
         out[name] = lipm.largest_push(sc, e, cfg, iterations)
         if not fixed:
             out["bound"] = lipm.capture_bound(sc, e, cfg)
+            out["timing_bound"] = lipm.timing_capture_bound(sc, e, cfg).dv
     return out
 
 
