@@ -25,7 +25,7 @@ Outputs in DIR:
   ``footsteps_modified`` {count, largest_change [m]}, ``max_tilt_deg``,
   ``contact_time``, ``separation_time``, ``sim_time`` and ``command`` (the
   ``run`` command that reproduces the case);
-* ``robustness.md`` — survival rates per gait and arm;
+* ``robustness.md`` — survival rates per gait and arm, and the cases against the bound;
 * ``robustness.png`` — the heat map (direction × moment, a panel per gait and arm).
 
 ``--workers 0`` runs the cases serially in this process (no Ray).
@@ -146,14 +146,19 @@ def write_outputs(
 
     The descriptive labels (gait, phase, ...) are the cases' own, not the stored ones.
     """
+    from sim_bridge.grid.capture import bound_table, with_timing_bounds
     from sim_bridge.grid.plots import heat_map, survival_table
     from sim_bridge.grid.store import ResultStore
 
     stored = ResultStore(out / "results.jsonl").read()
     public = [{**public_row(stored[c.key]), **dict(c.labels)} for c in cases if c.key in stored]
+    public = with_timing_bounds(public)
     (out / "robustness.json").write_text(json.dumps(public, indent=1, sort_keys=True) + "\n")
     table = survival_table(public, gaits)
-    (out / "robustness.md").write_text(f"# {title}\n\n{table}\n")
+    bounds = bound_table(public, gaits)
+    (out / "robustness.md").write_text(
+        f"# {title}\n\n{table}\n\n## Against the box-LIPM capture bound\n\n{bounds}\n"
+    )
     heat_map(public, gaits, out / "robustness.png")
     return public
 
@@ -188,11 +193,14 @@ def run(args: argparse.Namespace) -> int:
         f"Push survival, {push} at the chest: {args.directions} directions x {args.moments} moments"
     )
     public = write_outputs(out, cases, args.gaits, title)
+    from sim_bridge.grid.capture import bound_table
     from sim_bridge.grid.plots import survival_table
 
     print(report.line())
     print()
     print(survival_table(public, args.gaits))
+    print()
+    print(bound_table(public, args.gaits))
     print()
     for name in ("robustness.json", "results.jsonl", "robustness.md", "robustness.png"):
         print(f"wrote {out / name}")
