@@ -15,6 +15,7 @@ from reactive_stepping.planning.capture_region import (
     StepDurations,
     TimingBounds,
     capture_box,
+    capture_box_in_double_support,
     capture_boxes,
     largest_capturable_push,
     ray_exit,
@@ -114,3 +115,22 @@ def test_largest_push_exits_the_best_timing_region() -> None:
         max(OMEGA * ray_exit(b.lo, b.hi, xi, np.array([0.0, 1.0])) for b in boxes) / 0.8,
     )
     assert ray_exit(np.zeros(2), np.ones(2), np.array([2.0, 0.5]), e) == -math.inf
+
+
+def test_double_support_region_is_the_box_then_the_coming_single_support() -> None:
+    """From a double support: standing in both soles' box, or (T13) over the rest of the
+    double support (ZMP in that box) into the coming single support's region."""
+    model = _model(2.0)
+    d = StepDurations(0.3, 0.3, 0.05)
+    other = np.array([0.0, 0.17])  # the next swing foot, at rest left of the coming stance
+    lo1, hi1 = capture_box(model, d, +1.0, other, 4)
+    hx, hy = HALF
+    box_lo, box_hi = np.array([-hx, -hy]), np.array([hx, 0.17 + hy])
+    for remaining in (0.0, 0.05):
+        a0 = math.exp(-OMEGA * remaining)
+        lo, hi = capture_box_in_double_support(model, remaining, d, +1.0, other, 4)
+        assert np.allclose(lo, np.minimum(box_lo, (1 - a0) * box_lo + a0 * lo1), atol=1e-12)
+        assert np.allclose(hi, np.maximum(box_hi, (1 - a0) * box_hi + a0 * hi1), atol=1e-12)
+        assert np.all(lo <= box_lo) and np.all(hi >= box_hi)
+    with pytest.raises(InvalidInputError, match="remaining"):
+        capture_box_in_double_support(model, -0.1, d, +1.0, other, 4)

@@ -92,6 +92,8 @@ class Scenario:
     elapsed_swing: float = 0.0  # [s] since the lift-off of the current swing
     swing_foot: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     # (2,) [m] the swing foot relative to the stance sole at the push
+    double_support: bool = False  # the push is in a double support (stance: the coming
+    # one, swing_foot: the next to swing, remaining_swing: the double support's rest [s])
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -190,23 +192,62 @@ def scenario(cfg: StepperConfig, phase: float, step_length: float = 0.0) -> Scen
         gait.single_support_duration + gait.double_support_duration
     )
     t_push = round((t_ss0 + phase * gait.single_support_duration) / DT) * DT
-    stepper = _start(cfg, step_length)
-    k = 0
-    while k * DT < t_push - 1e-9:
-        stepper.update(k * DT, None)
-        k += 1
-    ref = stepper.update(t_push, None)  # the state at the push, before it
+    stepper, ref, _ = _walk_until(cfg, t_push, step_length)
     stance = ref.support.stance
     assert stance is not None, "the push must happen in single support"
+    return _pushed(cfg, stepper, ref, t_push, stance, ref.phase_elapsed, double_support=False)
+
+
+def double_support_scenario(
+    cfg: StepperConfig, fraction: float, step_length: float = 0.0
+) -> Scenario:
+    """The walk of :func:`scenario` up to ``fraction`` of the double support after the pushed
+    step's landing: the coming stance foot is the one that landed, the next to swing the
+    other (stance of the pushed single support)."""
+    gait = cfg.gait
+    t_ds0 = gait.initial_double_support_duration + PUSHED_STEP * gait.single_support_duration
+    t_ds0 += (PUSHED_STEP - 1) * gait.double_support_duration
+    t_push = round((t_ds0 + fraction * gait.double_support_duration) / DT) * DT
+    stepper, ref, last_stance = _walk_until(cfg, t_push, step_length)
+    assert ref.support.stance is None and last_stance is not None, "not in a double support"
+    return _pushed(cfg, stepper, ref, t_push, last_stance.other, 0.0, double_support=True)
+
+
+def _walk_until(
+    cfg: StepperConfig, t_push: float, step_length: float
+) -> tuple[ReactiveStepper, Reference, Side | None]:
+    """(a stepper advanced to just before the push tick, the reference at that tick, the
+    stance of the last single support before it)."""
+    stepper = _start(cfg, step_length)
+    k = 0
+    last_stance = None
+    while k * DT < t_push - 1e-9:
+        stance = stepper.update(k * DT, None).support.stance
+        last_stance = stance if stance is not None else last_stance
+        k += 1
+    ref = stepper.update(t_push, None)  # the state at the push, before it
+    clean = _start(cfg, step_length)  # a copy advanced to just before the push tick
+    for j in range(k):
+        clean.update(j * DT, None)
+    return clean, ref, last_stance
+
+
+def _pushed(
+    cfg: StepperConfig,
+    stepper: ReactiveStepper,
+    ref: Reference,
+    t_push: float,
+    stance: Side,
+    elapsed: float,
+    *,
+    double_support: bool,
+) -> Scenario:
     foot = ref.foot(stance)
     omega = cfg.gait.omega
     xi = ref.com_position[:2] + ref.com_velocity[:2] / omega - foot.position[:2]
     remaining = ref.phase_duration - ref.phase_elapsed
     swing_foot = ref.foot(stance.other).position[:2] - foot.position[:2]
-    stepper2 = _start(cfg, step_length)  # a clean copy advanced to just before the push tick
-    for j in range(k):
-        stepper2.update(j * DT, None)
-    return Scenario(stepper2, t_push, stance, xi, remaining, ref.phase_elapsed, swing_foot)
+    return Scenario(stepper, t_push, stance, xi, remaining, elapsed, swing_foot, double_support)
 
 
 def _sole_corners(ref_foot_pos: np.ndarray, yaw: float, half: tuple[float, float]) -> np.ndarray:
@@ -426,14 +467,24 @@ def timing_capture_boxes(sc: Scenario, cfg: StepperConfig) -> list[CaptureBox]:
         lateral_max=max(gait.step_width + qp.reach_outward, lat_lo),
         swing_speed=cfg.swing.v_max,
     )
-    first_lo = max(timing.min_single_support - sc.elapsed_swing, BOUND_MIN_DURATION)
     ss, ds = gait.single_support_duration, gait.double_support_duration
+    single = (min(timing.min_single_support, ss), ss)
+    if sc.double_support:  # the first swing is the coming single support's
+        first = single
+    else:
+        first_lo = max(timing.min_single_support - sc.elapsed_swing, BOUND_MIN_DURATION)
+        first = (min(first_lo, sc.remaining_swing), sc.remaining_swing)
     bounds = TimingBounds(
-        first=(min(first_lo, sc.remaining_swing), sc.remaining_swing),
-        single=(min(timing.min_single_support, ss), ss),
-        double=(min(timing.min_double_support, ds), ds),
+        first=first, single=single, double=(min(timing.min_double_support, ds), ds)
     )
-    return capture_boxes(model, bounds, sc.stance.other.lateral_sign, sc.swing_foot, BOUND_STEPS)
+    return capture_boxes(
+        model,
+        bounds,
+        sc.stance.other.lateral_sign,
+        sc.swing_foot,
+        BOUND_STEPS,
+        double_support_left=sc.remaining_swing if sc.double_support else None,
+    )
 
 
 def timing_capture_bound(
@@ -728,6 +779,7 @@ __all__ = [
     "PushResult",
     "Scenario",
     "capture_bound",
+    "double_support_scenario",
     "largest_push",
     "lipm_config",
     "push_limit",

@@ -164,6 +164,33 @@ def capture_box(
     return lo, hi
 
 
+def capture_box_in_double_support(
+    model: BoxStepModel,
+    remaining: float,
+    durations: StepDurations,
+    first_lateral_sign: float,
+    swing_foot: np.ndarray,
+    n_steps: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (2,) [m] of the DCM offsets from the coming stance sole captured from a
+    double support with ``remaining`` [s] left: standing in both soles' box, or (T13) over
+    the rest of it with the ZMP in that box, then :func:`capture_box` from the coming
+    single support (``durations.first``; its swing foot, at rest at ``swing_foot`` (2,) [m]
+    in the coming stance frame, on side ``first_lateral_sign``)."""
+    if remaining < 0.0:
+        raise InvalidInputError("remaining", remaining, "must be >= 0 [s]")
+    lo1, hi1 = capture_box(model, durations, first_lateral_sign, swing_foot, n_steps)
+    half = np.asarray(model.sole_half_extents, dtype=float)
+    foot = np.asarray(swing_foot, dtype=float)[:N_PLANES]
+    box_lo = np.minimum(-half, foot - half)
+    box_hi = np.maximum(half, foot + half)
+    a0 = math.exp(-model.omega * remaining)
+    return (
+        np.minimum(box_lo, (1.0 - a0) * box_lo + a0 * lo1),
+        np.maximum(box_hi, (1.0 - a0) * box_hi + a0 * hi1),
+    )
+
+
 def ray_exit(lo: np.ndarray, hi: np.ndarray, start: np.ndarray, direction: np.ndarray) -> float:
     """Largest s >= 0 [m] with ``start + s direction`` inside the box [lo, hi]; -inf when
     ``start`` is outside it."""
@@ -195,16 +222,31 @@ def capture_boxes(
     swing_foot: np.ndarray,
     n_steps: int,
     grid: int = 6,
+    double_support_left: float | None = None,
 ) -> list[CaptureBox]:
     """The regions of ``grid`` durations per kind of ``bounds`` (the later supports sharing
-    theirs); timings whose current swing cannot reach its reach box are left out."""
+    theirs); timings whose current swing cannot reach its reach box are left out. With
+    ``double_support_left`` [s] the push is in a double support
+    (:func:`capture_box_in_double_support`; ``bounds.first``: the coming single support)."""
     out = []
     for t1 in np.linspace(*bounds.first, grid):
         for ts in np.linspace(*bounds.single, grid):
             for td in np.linspace(*bounds.double, grid):
                 durations = StepDurations(float(t1), float(ts), float(td))
                 try:
-                    lo, hi = capture_box(model, durations, first_lateral_sign, swing_foot, n_steps)
+                    if double_support_left is None:
+                        lo, hi = capture_box(
+                            model, durations, first_lateral_sign, swing_foot, n_steps
+                        )
+                    else:
+                        lo, hi = capture_box_in_double_support(
+                            model,
+                            double_support_left,
+                            durations,
+                            first_lateral_sign,
+                            swing_foot,
+                            n_steps,
+                        )
                 except InvalidInputError:
                     continue  # the current swing cannot land in its reach that soon
                 out.append(CaptureBox(durations, lo, hi))
@@ -233,6 +275,7 @@ __all__ = [
     "StepDurations",
     "TimingBounds",
     "capture_box",
+    "capture_box_in_double_support",
     "capture_boxes",
     "largest_capturable_push",
     "ray_exit",
