@@ -104,3 +104,4 @@ planner_node:
       reach_fraction: 0.3                   # part of the reach box around the nominal step the next step may use when the following single supports are chosen (T10)
       min_double_support: 0.05              # [s] double supports before the single supports the online decision shortens (T11; 0: unchanged)
       retime_tolerance: 0.01                # [s] a chosen landing earlier than the planned one by less than this keeps the current swing
+      capture_margin: 0.08                  # [m] (T15) DCM beyond the stance foot's centre and the planned landing's box-LIPM capture region holding it by less than this: land at the candidate time with the largest margin (0: off; only with next_supports)

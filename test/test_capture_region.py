@@ -17,6 +17,8 @@ from reactive_stepping.planning.capture_region import (
     capture_box,
     capture_box_in_double_support,
     capture_boxes,
+    capture_margins,
+    first_landing_values,
     largest_capturable_push,
     ray_exit,
 )
@@ -134,3 +136,19 @@ def test_double_support_region_is_the_box_then_the_coming_single_support() -> No
         assert np.all(lo <= box_lo) and np.all(hi >= box_hi)
     with pytest.raises(InvalidInputError, match="remaining"):
         capture_box_in_double_support(model, -0.1, d, +1.0, other, 4)
+
+
+def test_capture_margins_match_the_region_of_each_landing_time() -> None:
+    """The margins of the precomputed first-landing values (T15's fast path) are the
+    distance of the DCM to the edge of capture_box's region for each remaining time."""
+    model = _model(2.0)
+    values = first_landing_values(model, -1.0, 0.25, 0.05, 4)
+    remaining = np.array([0.05, 0.12, 0.3, 0.5])
+    swing, xi = np.array([0.0, -0.17]), np.array([0.01, 0.05])
+    margins = capture_margins(model, values, remaining, swing, xi)
+    for t1, margin in zip(remaining, margins, strict=True):
+        lo, hi = capture_box(model, StepDurations(float(t1), 0.25, 0.05), -1.0, swing, 4)
+        assert margin == pytest.approx(min(np.min(xi - lo), np.min(hi - xi)), abs=1e-3)
+    assert not np.allclose(margins, margins[0])  # the landing time matters
+    far = capture_margins(model, values, np.array([0.01]), np.array([0.0, -1.0]), xi)
+    assert far[0] == -math.inf  # the swing foot cannot reach its reach box that soon

@@ -318,3 +318,27 @@ def test_double_supports_are_shortened_while_recovering() -> None:
         assert runs[name][2] == pytest.approx(
             [g.double_support_duration] * len(runs[name][2]), abs=DT / 2
         ), name
+
+
+def _margin(cfg: StepperConfig, margin: float) -> StepperConfig:
+    return dataclasses.replace(cfg, timing=dataclasses.replace(cfg.timing, capture_margin=margin))
+
+
+def test_the_capture_margin_brings_a_stance_side_landing_forward() -> None:
+    """(T15) Pushed forward and toward the stance side (left stance, +y) mid-swing, the
+    planned landing's box-LIPM region holds the DCM by less than timing.capture_margin:
+    the swing lands earlier than with the margin off, not before min_single_support after
+    lift-off; a push toward the swing side (-y) is not the guard's (same landing)."""
+    cfg = _on(lipm_config())
+    assert cfg.timing.capture_margin > 0.0
+    guarded, refs, _ = _pushed_run(cfg, (0.2, 0.2))
+    plain, _, _ = _pushed_run(_margin(cfg, 0.0), (0.2, 0.2))
+    g = cfg.gait
+    lift_off = g.initial_double_support_duration + g.single_support_duration
+    lift_off += g.double_support_duration
+    assert _landing(guarded, 2) < _landing(plain, 2) - 0.05
+    assert _landing(guarded, 2) >= lift_off + cfg.timing.min_single_support - 1e-9
+    assert all(zmp_supported(r, HALF_SOLE, 1e-6) for r in refs)
+    swing_side, _, _ = _pushed_run(cfg, (0.2, -0.2))
+    swing_side_plain, _, _ = _pushed_run(_margin(cfg, 0.0), (0.2, -0.2))
+    assert _landing(swing_side, 2) == _landing(swing_side_plain, 2)

@@ -27,6 +27,7 @@ interval depend on the previous step: a dynamic programme over a grid of footste
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -89,18 +90,17 @@ class CaptureLimit:
 FOOTSTEP_GRID = 101  # [-] footstep values per step and plane of the dynamic programme
 
 
-def _upper_end(
+def _first_landing_values(
     reach: list[tuple[float, float]],
     half: float,
     a: float,
     b: float,
-    b1: float,
     travel: float,
-) -> float:
-    """Upper end [m] of one plane's capture interval (stance frame) for the footstep
-    intervals ``reach`` (relative to the previous foothold; the first already within the
-    current swing's speed box), sole half extent ``half``, a = e^{−ω D}, b = e^{−ω T},
-    b1 = e^{−ω T1} and the later swings' travel bound [m].
+) -> tuple[np.ndarray, np.ndarray]:
+    """(grid, H_1 on it) of one plane's upper end (stance frame): the DCM at the first
+    landing at u from which the steps of ``reach`` (footstep intervals relative to the
+    previous foothold, the first one's grid spanning it) capture, sole half extent
+    ``half``, a = e^{−ω D}, b = e^{−ω T} and the later swings' travel bound [m].
 
     Value of step i given the previous step p (its foot lifted off at −p from the stance):
     ``G_i(p) = (1 − b) h + b max_{u, |u + p| <= travel} H_i(u)`` with the landing's
@@ -118,6 +118,20 @@ def _upper_end(
         g_next = (1.0 - b) * half + b * best  # G_i on the grid of step i - 1
         go_on = (1.0 - a) * box[i - 1] + a * (grids[i - 1] + g_next)
         value = np.maximum(box[i - 1], go_on)  # H_{i-1}: stand at that landing, or step on
+    return grids[0], value
+
+
+def _upper_end(
+    reach: list[tuple[float, float]],
+    half: float,
+    a: float,
+    b: float,
+    b1: float,
+    travel: float,
+) -> float:
+    """Upper end [m] of one plane's capture interval (stance frame), the first footstep
+    interval already within the current swing's speed box; b1 = e^{−ω T1}."""
+    _, value = _first_landing_values(reach, half, a, b, travel)
     return float((1.0 - b1) * half + b1 * value.max())
 
 
@@ -162,6 +176,76 @@ def capture_box(
         mirrored = [(-u_hi, -u_lo) for u_lo, u_hi in steps]  # the lower end: x -> -x
         lo[k] = -_upper_end(mirrored, h, a, b, b1, travel)
     return lo, hi
+
+
+@dataclass(frozen=True)
+class FirstLandingValues:
+    """What the steps after the current swing's landing can capture, per plane, for a
+    landing anywhere in its reach box: the upper end of the DCM interval at the landing
+    (``upper``, on ``grid``) and the lower one (``lower``, mirrored: on ``-grid``)."""
+
+    grid: tuple[np.ndarray, ...]  # per plane (FOOTSTEP_GRID,) [m] landings, stance frame
+    upper: tuple[np.ndarray, ...]  # per plane [m]
+    lower: tuple[np.ndarray, ...]  # per plane [m], the mirrored programme's upper end
+
+
+@functools.lru_cache(maxsize=32)
+def first_landing_values(
+    model: BoxStepModel,
+    first_lateral_sign: float,
+    single: float,
+    double: float,
+    n_steps: int,
+) -> FirstLandingValues:
+    """:class:`FirstLandingValues` of (T14) with the later supports lasting ``single`` and
+    ``double`` [s] (built once per model and timing: the arrays are shared, not written)."""
+    reach = [model.reach(first_lateral_sign * (-1.0) ** i) for i in range(n_steps)]
+    a = math.exp(-model.omega * double)
+    b = math.exp(-model.omega * single)
+    travel = model.swing_speed * single
+    grid, upper, lower = [], [], []
+    for k in range(N_PLANES):
+        h = model.sole_half_extents[k]
+        steps = [(float(r_lo[k]), float(r_hi[k])) for r_lo, r_hi in reach]
+        g, up = _first_landing_values(steps, h, a, b, travel)
+        mirrored = [(-u_hi, -u_lo) for u_lo, u_hi in steps]
+        _, down = _first_landing_values(mirrored, h, a, b, travel)
+        for array in (g, up, down):
+            array.flags.writeable = False
+        grid.append(g)
+        upper.append(up)
+        lower.append(down)
+    return FirstLandingValues(tuple(grid), tuple(upper), tuple(lower))
+
+
+def capture_margins(
+    model: BoxStepModel,
+    values: FirstLandingValues,
+    remaining: np.ndarray,
+    swing_foot: np.ndarray,
+    dcm_offset: np.ndarray,
+) -> np.ndarray:
+    """[m] per remaining swing time of ``remaining`` (K,) [s]: how far the DCM offset
+    (2,) [m] from the stance sole is inside the capture region (negative: outside), the
+    swing foot at ``swing_foot`` (2,) [m] landing within ``model.swing_speed`` times the
+    remaining time of it (the landings of ``values``' grid inside that box)."""
+    t1 = np.asarray(remaining, dtype=float)
+    b1 = np.exp(-model.omega * t1)
+    reach = model.swing_speed * t1
+    foot = np.asarray(swing_foot, dtype=float)[:N_PLANES]
+    xi = np.asarray(dcm_offset, dtype=float)[:N_PLANES]
+    margin = np.full(t1.shape, math.inf)
+    for k in range(N_PLANES):
+        g = values.grid[k][None, :]
+        inside = np.abs(g - foot[k]) <= reach[:, None]  # (K, grid) landings in the speed box
+        up = np.where(inside, values.upper[k][None, :], -math.inf).max(axis=1)
+        # the mirrored programme's landing -u is inside iff u is
+        down = np.where(inside[:, ::-1], values.lower[k][None, :], -math.inf).max(axis=1)
+        h = model.sole_half_extents[k]
+        hi = (1.0 - b1) * h + b1 * up
+        lo = -((1.0 - b1) * h + b1 * down)
+        margin = np.minimum(margin, np.minimum(xi[k] - lo, hi - xi[k]))
+    return margin
 
 
 def capture_box_in_double_support(
@@ -272,11 +356,14 @@ __all__ = [
     "BoxStepModel",
     "CaptureBox",
     "CaptureLimit",
+    "FirstLandingValues",
     "StepDurations",
     "TimingBounds",
     "capture_box",
     "capture_box_in_double_support",
     "capture_boxes",
+    "capture_margins",
+    "first_landing_values",
     "largest_capturable_push",
     "ray_exit",
 ]

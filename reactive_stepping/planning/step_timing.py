@@ -174,6 +174,16 @@ class StepTimingConfig:
         description="a chosen landing earlier than the planned one by less than this keeps "
         "the current swing",
     )
+    capture_margin: float = param(
+        0.08,
+        unit="m",
+        low=0.0,
+        high=1.0,
+        description="(T15) with the DCM beyond the stance foot's centre away from the swing "
+        "foot, a planned landing whose box-LIPM capture region (T13-T14: later supports at "
+        "min_single_support / min_double_support) holds the DCM by less than this moves to "
+        "the candidate time with the largest margin (0: off; only with next_supports)",
+    )
 
     def check(self) -> None:
         """Cross-field rules."""

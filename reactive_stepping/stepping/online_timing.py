@@ -17,6 +17,12 @@ import math
 import numpy as np
 
 from reactive_stepping.footstep.qp import FootstepQPConfig
+from reactive_stepping.planning.capture_region import (
+    BoxStepModel,
+    FirstLandingValues,
+    capture_margins,
+    first_landing_values,
+)
 from reactive_stepping.planning.step_timing import (
     ReachBox,
     StepTimingConfig,
@@ -27,16 +33,125 @@ from reactive_stepping.planning.step_timing import (
 )
 from reactive_stepping.planning.swing import SwingTrajectory
 
-__all__ = ["landing_time", "reach_box"]
+__all__ = [
+    "box_step_model",
+    "capture_margin_landing",
+    "landing_time",
+    "lateral_limits",
+    "prepare_capture_margins",
+    "reach_box",
+]
+
+
+CAPTURE_MARGIN_STEPS = 4  # [-] steps of the box-LIPM region of (T15)
+CAPTURE_MARGIN_CANDIDATES = 6  # [-] landing times from the earliest to the planned one (T15)
+CAPTURE_MARGIN_GAIN = 1e-4  # [m] a candidate replaces the best only if this much better
+MIN_REMAINING = 0.005  # [s] shortest remaining swing a candidate of (T15) has
+
+
+def lateral_limits(step_width: float, qp: FootstepQPConfig) -> tuple[float, float]:
+    """(min, max) [m] outward foot separation of the footstep QP (min: no crossing)."""
+    lateral_min = max(step_width - qp.reach_inward, qp.min_foot_separation)
+    return lateral_min, max(step_width + qp.reach_outward, lateral_min)
 
 
 def reach_box(lateral_sign: float, step_width: float, qp: FootstepQPConfig) -> ReachBox:
     """The footstep QP's reach and no-crossing limits as a box (previous foothold frame)."""
-    lateral_min = max(step_width - qp.reach_inward, qp.min_foot_separation)
-    lateral_max = max(step_width + qp.reach_outward, lateral_min)
+    lateral_min, lateral_max = lateral_limits(step_width, qp)
     return ReachBox.for_swing(
         lateral_sign, qp.reach_forward, qp.reach_backward, lateral_min, lateral_max
     )
+
+
+def box_step_model(
+    omega: float,
+    sole_half_extents: tuple[float, float],
+    step_width: float,
+    qp: FootstepQPConfig,
+    swing_speed: float,
+) -> BoxStepModel:
+    """The box-LIPM limits of (T15): ω [1/s], the ZMP region of a sole [m], the footstep
+    QP's reach, the swing's speed limit [m/s]."""
+    lateral_min, lateral_max = lateral_limits(step_width, qp)
+    return BoxStepModel(
+        omega=float(omega),
+        sole_half_extents=(float(sole_half_extents[0]), float(sole_half_extents[1])),
+        reach_forward=qp.reach_forward,
+        reach_backward=qp.reach_backward,
+        lateral_min=lateral_min,
+        lateral_max=lateral_max,
+        swing_speed=float(swing_speed),
+    )
+
+
+def _first_landing_values(
+    model: BoxStepModel, lateral_sign: float, config: StepTimingConfig
+) -> FirstLandingValues:
+    return first_landing_values(
+        model,
+        float(lateral_sign),
+        config.min_single_support,
+        config.min_double_support,
+        CAPTURE_MARGIN_STEPS,
+    )
+
+
+def prepare_capture_margins(model: BoxStepModel, config: StepTimingConfig) -> None:
+    """Build (T15)'s first-landing values of both swing sides now (a few ms), not on the
+    first tick that needs them (cached by :func:`first_landing_values`)."""
+    if config.enabled and config.next_supports and config.capture_margin > 0.0:
+        for lateral_sign in (1.0, -1.0):
+            _first_landing_values(model, lateral_sign, config)
+
+
+def capture_margin_landing(
+    *,
+    t: float,
+    xi_in_stance: np.ndarray,
+    swing: SwingTrajectory,
+    swing_in_stance: np.ndarray,
+    lateral_sign: float,
+    step_width: float,
+    omega: float,
+    qp: FootstepQPConfig,
+    config: StepTimingConfig,
+    sole_half_extents: tuple[float, float],
+) -> float | None:
+    """(T15) The latest single support [s] the decision may choose, or None (no limit).
+
+    Toward the stance side (the DCM beyond the stance foot's centre, away from the swing
+    foot) no landing of the swing foot catches the DCM; the freed stance foot must step
+    out, and the planned landing is kept only while its box-LIPM capture region
+    (planning/capture_region.py, the later supports at their shortest) holds the DCM by
+    ``config.capture_margin``. Otherwise the landing time of the candidates from the
+    earliest to the planned one with the largest margin bounds the decision. Only with
+    ``config.next_supports`` (T10 then shortens the following supports as the region
+    assumes).
+    """
+    if (
+        config.capture_margin <= 0.0
+        or not config.next_supports  # the region has the following supports at their shortest
+        or -lateral_sign * float(xi_in_stance[1]) <= 0.0
+    ):
+        return None
+    elapsed = t - swing.t_start
+    planned = swing.t_end - swing.t_start - elapsed  # [s] remaining
+    earliest = max(
+        config.min_single_support - elapsed, swing.earliest_landing(t) - t, MIN_REMAINING
+    )
+    if planned <= earliest + config.retime_tolerance:
+        return None
+    model = box_step_model(omega, sole_half_extents, step_width, qp, swing.config.v_max)
+    values = _first_landing_values(model, lateral_sign, config)
+    candidates = np.linspace(earliest, planned, CAPTURE_MARGIN_CANDIDATES)
+    margins = capture_margins(model, values, candidates, swing_in_stance, xi_in_stance)
+    best_margin, best = float(margins[-1]), planned
+    if best_margin >= config.capture_margin:
+        return None
+    for remaining, margin in zip(candidates[:-1], margins[:-1], strict=True):
+        if margin > best_margin + CAPTURE_MARGIN_GAIN:
+            best_margin, best = float(margin), float(remaining)
+    return None if best >= planned else elapsed + best
 
 
 def landing_time(
@@ -85,6 +200,28 @@ def landing_time(
     step = np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
     stance = np.asarray(stance_in_world, dtype=float)
     sample = swing.evaluate(t)
+    latest = capture_margin_landing(
+        t=t,
+        xi_in_stance=np.array(
+            [
+                c * (xi[0] - stance[0]) + s * (xi[1] - stance[1]),
+                -s * (xi[0] - stance[0]) + c * (xi[1] - stance[1]),
+            ]
+        ),
+        swing=swing,
+        swing_in_stance=np.array(
+            [
+                c * (sample.position[0] - stance[0]) + s * (sample.position[1] - stance[1]),
+                -s * (sample.position[0] - stance[0]) + c * (sample.position[1] - stance[1]),
+            ]
+        ),
+        lateral_sign=lateral_sign,
+        step_width=step_width,
+        omega=omega,
+        qp=qp,
+        config=config,
+        sole_half_extents=sole_half_extents,
+    )
     decision = decide_step_timing(
         dcm_in_world=xi,
         stance_zmp_in_world=stance[:2],
@@ -101,7 +238,7 @@ def landing_time(
         config=config,
         sole_half_extents=sole_half_extents,
         earliest_remaining=swing.earliest_landing(t) - t,
-        latest_single_support=planned,
+        latest_single_support=planned if latest is None else min(planned, latest),
     )
     if decision.single_support >= planned - config.retime_tolerance:
         return None, decision

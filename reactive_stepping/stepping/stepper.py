@@ -81,6 +81,7 @@ from reactive_stepping.planning.lipm import Float2
 from reactive_stepping.planning.planner import HorizonPlan, plan_horizon
 from reactive_stepping.reference import FootReference, Footstep, Reference, TrunkError
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.online_timing import box_step_model, prepare_capture_margins
 from reactive_stepping.stepping.walk import StepperStats, WalkBookkeeping, _rot
 from reactive_stepping.types import Side, Support
 
@@ -152,6 +153,7 @@ class ReactiveStepper(WalkBookkeeping):
         self._last_ref: Reference | None = None
         self._last_warning = -math.inf
         self._ready = False
+        self._prepare_capture_margins()
 
     # ------------------------------------------------------------------ config
     @property
@@ -171,6 +173,19 @@ class ReactiveStepper(WalkBookkeeping):
         )
         if config.footstep != self._solver.config:
             self._solver.set_config(config.footstep)
+        self._prepare_capture_margins()
+
+    def _prepare_capture_margins(self) -> None:
+        """(T15)'s box-LIPM values built at configuration time, not in a tick."""
+        cfg = self._cfg
+        model = box_step_model(
+            cfg.gait.omega,
+            self._sole_half_extents(),
+            cfg.gait.step_width,
+            cfg.footstep,
+            cfg.swing.v_max,
+        )
+        prepare_capture_margins(model, cfg.timing)
 
     @property
     def stats(self) -> StepperStats:
