@@ -200,21 +200,16 @@ def landing_time(
     step = np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
     stance = np.asarray(stance_in_world, dtype=float)
     sample = swing.evaluate(t)
+
+    def in_stance(point: np.ndarray) -> np.ndarray:  # world -> stance frame (x, y) [m]
+        dx, dy = float(point[0] - stance[0]), float(point[1] - stance[1])
+        return np.array([c * dx + s * dy, -s * dx + c * dy])
+
     latest = capture_margin_landing(
         t=t,
-        xi_in_stance=np.array(
-            [
-                c * (xi[0] - stance[0]) + s * (xi[1] - stance[1]),
-                -s * (xi[0] - stance[0]) + c * (xi[1] - stance[1]),
-            ]
-        ),
+        xi_in_stance=in_stance(xi),
         swing=swing,
-        swing_in_stance=np.array(
-            [
-                c * (sample.position[0] - stance[0]) + s * (sample.position[1] - stance[1]),
-                -s * (sample.position[0] - stance[0]) + c * (sample.position[1] - stance[1]),
-            ]
-        ),
+        swing_in_stance=in_stance(sample.position),
         lateral_sign=lateral_sign,
         step_width=step_width,
         omega=omega,
