@@ -50,7 +50,6 @@ import numpy as np
 
 from reactive_stepping.geometry import convex_hull_2d, cross2
 from reactive_stepping.planning.capture_region import (
-    BoxStepModel,
     CaptureBox,
     CaptureLimit,
     TimingBounds,
@@ -60,6 +59,7 @@ from reactive_stepping.planning.capture_region import (
 from reactive_stepping.planning.compensation import CompensationConfig
 from reactive_stepping.reference import Reference, TrunkError
 from reactive_stepping.stepping.config import StepperConfig, WalkCommand
+from reactive_stepping.stepping.online_timing import box_step_model, lateral_limits
 from reactive_stepping.stepping.stepper import ReactiveStepper
 from reactive_stepping.types import Side, Support
 
@@ -334,8 +334,7 @@ class PushLimit:
 def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
     qp = cfg.footstep
     width = cfg.gait.step_width
-    lat_lo = max(width - qp.reach_inward, qp.min_foot_separation)
-    lat_hi = max(width + qp.reach_outward, lat_lo)
+    lat_lo, lat_hi = lateral_limits(width, qp)
     steps = stepper.executed_footsteps
     last = {f.side: f for f in steps if f.index == 0}
     for f in steps:
@@ -433,8 +432,7 @@ def capture_bound(sc: Scenario, direction: np.ndarray, cfg: StepperConfig) -> fl
     ex, ey = float(direction[0]), float(direction[1])
     r = half[0] * abs(ex) + half[1] * abs(ey)  # support function of the sole along e
     width = gait.step_width
-    lat_lo = max(width - qp.reach_inward, qp.min_foot_separation)
-    lat_hi = max(width + qp.reach_outward, lat_lo)
+    lat_lo, lat_hi = lateral_limits(width, qp)
 
     def l_max(swing: Side) -> float:
         fwd = qp.reach_forward if ex >= 0 else -qp.reach_backward
@@ -455,18 +453,9 @@ def timing_capture_boxes(sc: Scenario, cfg: StepperConfig) -> list[CaptureBox]:
     """Capture regions of the box LIPM at ``sc``'s push, one per candidate timing within
     ``cfg.timing``'s bounds (planning/capture_region.py)."""
     gait = cfg.gait
-    qp = cfg.footstep
     timing = cfg.timing
-    lat_lo = max(gait.step_width - qp.reach_inward, qp.min_foot_separation)
-    model = BoxStepModel(
-        omega=gait.omega,
-        sole_half_extents=(0.5 * cfg.stepping.foot_length, 0.5 * cfg.stepping.foot_width),
-        reach_forward=qp.reach_forward,
-        reach_backward=qp.reach_backward,
-        lateral_min=lat_lo,
-        lateral_max=max(gait.step_width + qp.reach_outward, lat_lo),
-        swing_speed=cfg.swing.v_max,
-    )
+    whole_sole = (0.5 * cfg.stepping.foot_length, 0.5 * cfg.stepping.foot_width)  # [m]
+    model = box_step_model(gait.omega, whole_sole, gait.step_width, cfg.footstep, cfg.swing.v_max)
     ss, ds = gait.single_support_duration, gait.double_support_duration
     single = (min(timing.min_single_support, ss), ss)
     if sc.double_support:  # the first swing is the coming single support's

@@ -121,18 +121,20 @@ def _first_landing_values(
     return grids[0], value
 
 
-def _upper_end(
-    reach: list[tuple[float, float]],
-    half: float,
-    a: float,
-    b: float,
-    b1: float,
-    travel: float,
-) -> float:
-    """Upper end [m] of one plane's capture interval (stance frame), the first footstep
-    interval already within the current swing's speed box; b1 = e^{−ω T1}."""
-    _, value = _first_landing_values(reach, half, a, b, travel)
-    return float((1.0 - b1) * half + b1 * value.max())
+def _plane_values(
+    steps: list[tuple[float, float]], half: float, a: float, b: float, travel: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(grid, upper, lower) of one plane: :func:`_first_landing_values` of ``steps`` and of
+    the mirrored programme (x -> -x, its landing -u on ``-grid``) for the lower end."""
+    grid, upper = _first_landing_values(steps, half, a, b, travel)
+    mirrored = [(-u_hi, -u_lo) for u_lo, u_hi in steps]
+    _, lower = _first_landing_values(mirrored, half, a, b, travel)
+    return grid, upper, lower
+
+
+def _plane_steps(reach: list[tuple[np.ndarray, np.ndarray]], k: int) -> list[tuple[float, float]]:
+    """The footstep intervals [m] of plane k of the steps' reach boxes."""
+    return [(float(lo[k]), float(hi[k])) for lo, hi in reach]
 
 
 def capture_box(
@@ -166,15 +168,14 @@ def capture_box(
     b = math.exp(-w * durations.single)
     b1 = math.exp(-w * durations.first)
     travel = model.swing_speed * durations.single  # [m] a later swing, per axis
+    reach[0] = (lo0, hi0)
     lo = np.empty(N_PLANES)
     hi = np.empty(N_PLANES)
     for k in range(N_PLANES):
         h = model.sole_half_extents[k]
-        steps = [(float(lo0[k]), float(hi0[k]))]
-        steps += [(float(r_lo[k]), float(r_hi[k])) for r_lo, r_hi in reach[1:]]
-        hi[k] = _upper_end(steps, h, a, b, b1, travel)
-        mirrored = [(-u_hi, -u_lo) for u_lo, u_hi in steps]  # the lower end: x -> -x
-        lo[k] = -_upper_end(mirrored, h, a, b, b1, travel)
+        _, upper, lower = _plane_values(_plane_steps(reach, k), h, a, b, travel)
+        hi[k] = (1.0 - b1) * h + b1 * upper.max()  # (T13) over the current swing
+        lo[k] = -((1.0 - b1) * h + b1 * lower.max())
     return lo, hi
 
 
@@ -205,11 +206,9 @@ def first_landing_values(
     travel = model.swing_speed * single
     grid, upper, lower = [], [], []
     for k in range(N_PLANES):
-        h = model.sole_half_extents[k]
-        steps = [(float(r_lo[k]), float(r_hi[k])) for r_lo, r_hi in reach]
-        g, up = _first_landing_values(steps, h, a, b, travel)
-        mirrored = [(-u_hi, -u_lo) for u_lo, u_hi in steps]
-        _, down = _first_landing_values(mirrored, h, a, b, travel)
+        g, up, down = _plane_values(
+            _plane_steps(reach, k), model.sole_half_extents[k], a, b, travel
+        )
         for array in (g, up, down):
             array.flags.writeable = False
         grid.append(g)

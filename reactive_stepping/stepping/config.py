@@ -60,6 +60,11 @@ class SteppingConfig:
         high=2.0,
         description="double support before the first on-demand step",
     )
+
+    def zmp_half_extents(self) -> tuple[float, float]:
+        """(half length, half width) [m] of the sole region the planned ZMP stays in."""
+        return (0.5 * self.foot_length - self.zmp_margin, 0.5 * self.foot_width - self.zmp_margin)
+
     def check(self) -> None:
         """Cross-field rules."""
         from reactive_stepping.errors import ConfigError

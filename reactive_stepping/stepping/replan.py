@@ -28,8 +28,7 @@ def make_reactive_replan(config: StepperConfig | None = None) -> ReplanFn:
             (dx, dvx), (dy, dvy) = com_offset
             cx = (cx[0] + dx, cx[1] + dvx)  # eq. (37)/(38)
             cy = (cy[0] + dy, cy[1] + dvy)
-        st = cfg.stepping
-        half = (0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin)
+        half = cfg.stepping.zmp_half_extents()
         plan, steps, _ = reactive_plan(
             planner.walk,
             planner.footsteps,

@@ -318,8 +318,7 @@ class ReactiveStepper(WalkBookkeeping):
             log.warning(text)
 
     def _sole_half_extents(self) -> tuple[float, float]:
-        st = self._cfg.stepping
-        return (0.5 * st.foot_length - st.zmp_margin, 0.5 * st.foot_width - st.zmp_margin)
+        return self._cfg.stepping.zmp_half_extents()
 
     def _current_p4(self, t: float) -> Float2 | None:
         return None if self._plan is None else self._plan.current_p4(t)

@@ -266,10 +266,7 @@ class WalkBookkeeping:
             omega=self.omega,
             qp=self._cfg.footstep,
             config=self._cfg.timing,
-            sole_half_extents=(
-                0.5 * st.foot_length - st.zmp_margin,
-                0.5 * st.foot_width - st.zmp_margin,
-            ),
+            sole_half_extents=st.zmp_half_extents(),
         )
         if out is None:
             return
