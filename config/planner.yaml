@@ -57,7 +57,7 @@ planner_node:
       q2: 20.0                              # [1/m^2] Q2: weight on the ZMP fluctuation amplitude of each section (eq. 31)
       reach_forward: 0.4                    # [m] largest forward step, in the previous foothold's frame
       reach_backward: 0.3                   # [m] largest backward step, in the previous foothold's frame
-      reach_outward: 0.2                    # [m] largest lateral distance added to the nominal foot separation
+      reach_outward: 0.3                    # [m] largest lateral distance added to the nominal foot separation
       reach_inward: 0.1                     # [m] largest lateral distance removed from the nominal foot separation
       min_foot_separation: 0.14             # [m] no leg crossing: smallest lateral distance between the feet (stance frame)
       max_fluctuation_x: 0.085              # [m] admissible ZMP fluctuation amplitude in x, single-support sections

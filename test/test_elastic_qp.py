@@ -403,10 +403,10 @@ def test_a_failed_solve_keeps_the_previous_plan() -> None:
             break
     assert previous is not None, "the push must need slack"
     solver = stepper._solver
-    failures = solver.failures
+    failures, held = solver.failures, solver.held_after_failure  # earlier ticks' (tight tolerance)
     solver.set_config(dataclasses.replace(cfg.footstep, elastic_max_iter=1))
     ref = stepper.update((i + 1) * DT, None)
-    assert solver.failures == failures + 1 and solver.held_after_failure == 1
+    assert solver.failures == failures + 1 and solver.held_after_failure == held + 1
     assert stepper.stats.last_qp_status is FootstepStatus.HELD
     assert np.all(np.isfinite(ref.com_position))
     # continuous: one tick of the previous plan's motion

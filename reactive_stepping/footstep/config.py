@@ -41,7 +41,7 @@ class FootstepQPConfig:
         description="largest backward step, in the previous foothold's frame",
     )
     reach_outward: float = param(
-        0.20,
+        0.30,
         unit="m",
         low=0.0,
         high=1.0,
