@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 
 import numpy as np
 
@@ -24,6 +23,7 @@ from reactive_stepping.cli.envelope import (
     lipm_config,
     scenario,
     simulate_push,
+    step_offsets,
 )
 from reactive_stepping.reference import TrunkError
 from reactive_stepping.stepping.config import StepperConfig
@@ -53,20 +53,8 @@ def _after_push(sc: Scenario, dv: np.ndarray) -> ReactiveStepper:
 
 
 def _widest_step(stepper: ReactiveStepper) -> float:
-    """Largest lateral distance [m] of a landing from the foot it stepped from (that foot's
-    frame, outward positive)."""
-    last = {f.side: f for f in stepper.executed_footsteps if f.index == 0}
-    widest = 0.0
-    for f in stepper.executed_footsteps:
-        if f.index == 0:
-            continue
-        prev = last[f.side.other]
-        c, s = math.cos(prev.yaw), math.sin(prev.yaw)
-        dx = f.position[0] - prev.position[0]
-        dy = f.position[1] - prev.position[1]
-        widest = max(widest, f.side.lateral_sign * (-s * dx + c * dy))
-        last[f.side] = f
-    return widest
+    """Largest outward lateral distance [m] of a landing from the foot it stepped from."""
+    return max(lat for _, lat in step_offsets(stepper))
 
 
 def test_a_stance_side_push_is_recovered_with_the_default_reach_only() -> None:

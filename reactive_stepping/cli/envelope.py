@@ -41,7 +41,7 @@ import enum
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -331,10 +331,9 @@ class PushLimit:
     failure: PushResult | None
 
 
-def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
-    qp = cfg.footstep
-    width = cfg.gait.step_width
-    lat_lo, lat_hi = lateral_limits(width, qp)
+def step_offsets(stepper: ReactiveStepper) -> Iterator[tuple[float, float]]:
+    """(forward, outward lateral) [m] of each executed landing in the frame of the foot it
+    stepped from (the footstep QP's reach and no-crossing frame), in landing order."""
     steps = stepper.executed_footsteps
     last = {f.side: f for f in steps if f.index == 0}
     for f in steps:
@@ -344,14 +343,18 @@ def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
         c, s = math.cos(prev.yaw), math.sin(prev.yaw)
         dx = f.position[0] - prev.position[0]
         dy = f.position[1] - prev.position[1]
-        fwd = c * dx + s * dy
-        lat = f.side.lateral_sign * (-s * dx + c * dy)
-        if not (-qp.reach_backward - GEOM_TOL <= fwd <= qp.reach_forward + GEOM_TOL):
-            return False
-        if not (lat_lo - GEOM_TOL <= lat <= lat_hi + GEOM_TOL):
-            return False
+        yield c * dx + s * dy, f.side.lateral_sign * (-s * dx + c * dy)
         last[f.side] = f
-    return True
+
+
+def _footsteps_valid(stepper: ReactiveStepper, cfg: StepperConfig) -> bool:
+    qp = cfg.footstep
+    lat_lo, lat_hi = lateral_limits(cfg.gait.step_width, qp)
+    return all(
+        -qp.reach_backward - GEOM_TOL <= fwd <= qp.reach_forward + GEOM_TOL
+        and lat_lo - GEOM_TOL <= lat <= lat_hi + GEOM_TOL
+        for fwd, lat in step_offsets(stepper)
+    )
 
 
 def simulate_push(sc: Scenario, dv: np.ndarray, cfg: StepperConfig) -> PushResult:
